@@ -1,0 +1,1 @@
+"""control stage of ZeST-Nav."""

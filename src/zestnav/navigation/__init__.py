@@ -1,0 +1,1 @@
+"""navigation stage of ZeST-Nav."""

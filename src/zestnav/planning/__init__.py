@@ -1,0 +1,1 @@
+"""planning stage of ZeST-Nav."""

@@ -1,0 +1,65 @@
+"""Configuration: defaults, YAML loading, field-named errors, the shipped default file."""
+
+from pathlib import Path
+
+import pytest
+
+from zestnav.config import ZestConfig, dump_config_yaml, load_config
+from zestnav.errors import ConfigError
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_defaults_load_without_file():
+    cfg = load_config()
+    assert isinstance(cfg, ZestConfig)
+    assert cfg.mapping.resolution_m == pytest.approx(0.1)
+    assert cfg.mapping.max_range_m == pytest.approx(10.0)
+
+
+def test_shipped_default_yaml_matches_models():
+    shipped = (REPO / "configs" / "default.yaml").read_text(encoding="utf-8")
+    assert shipped == dump_config_yaml(), "regenerate with: zest config dump -o configs/default.yaml"
+
+
+def test_dumped_yaml_round_trips(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text(dump_config_yaml())
+    assert load_config(path) == ZestConfig()
+
+
+def test_invalid_value_names_field(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("mapping:\n  resolution_m: -0.5\n")
+    with pytest.raises(ConfigError, match=r"mapping\.resolution_m"):
+        load_config(path)
+
+
+def test_unknown_key_is_rejected(tmp_path):
+    path = tmp_path / "typo.yaml"
+    path.write_text("mapping:\n  resolutoin_m: 0.2\n")
+    with pytest.raises(ConfigError, match=r"mapping\.resolutoin_m.*unknown key"):
+        load_config(path)
+
+
+def test_malformed_yaml_and_missing_file(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("mapping: [unclosed\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(path)
+    with pytest.raises(ConfigError, match="not found"):
+        load_config(tmp_path / "nope.yaml")
+
+
+def test_partial_file_keeps_other_defaults(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("mapping:\n  resolution_m: 0.2\n")
+    cfg = load_config(path)
+    assert cfg.mapping.resolution_m == pytest.approx(0.2)
+    assert cfg.mapping.max_range_m == pytest.approx(10.0)
+
+
+def test_config_is_frozen():
+    cfg = load_config()
+    with pytest.raises(Exception):
+        cfg.mapping.resolution_m = 0.3  # type: ignore[misc]
