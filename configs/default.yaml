@@ -38,12 +38,36 @@ oracle:
   # Model name for the OpenAI-compatible backend (the paper: GPT-4o) [paper]
   model: gpt-4o
 
-# Voxel map geometry, insertion limits and priors.
+# Voxel map geometry, insertion limits, priors and pillar-compression band.
 mapping:
   # Voxel edge length, metres
   resolution_m: 0.1
   # Insertion range; the paper's 10 m map horizon [paper]
   max_range_m: 10.0
+  # Beta prior hit count alpha0 of every voxel (uniform prior)
+  alpha0: 1.0
+  # Beta prior pass count beta0 of every voxel (uniform prior)
+  beta0: 1.0
+  # A voxel is occupied when alpha / (alpha + beta) exceeds this
+  occupancy_threshold: 0.5
+  # NIG prior mean traversability gamma0 (neutral)
+  gamma0: 0.5
+  # NIG prior pseudo-count kappa0 of the mean
+  kappa0: 0.5
+  # NIG prior shape a0; must exceed 0.5 so nu = 2 a0 > 1 and CVaR exists
+  a0: 1.0
+  # NIG prior rate b0 (prior noise scale sqrt(b0/a0) = 0.1)
+  b0: 0.01
+  # Voxels down to this depth below ground_z belong to a column's band (ground surface)
+  band_below_ground_m: 0.2
+  # Band top = ground_z + robot height + this margin; voxels above are overhangs, ignored
+  band_margin_m: 0.1
+  # An occupied voxel with at least this many traversability observations is 'covered' and decided by its CVaR, not by the geometric occupancy veto
+  obstacle_min_observations: 1.0
+  # Initial number of voxel slots (grows by doubling)
+  initial_capacity: 65536
+  # Largest dense per-scan scratch box (cells, 1 byte each) used to count each voxel once per scan; bigger scans fall back to a slower hash-stamp pass
+  scratch_max_cells: 67108864
 
 # CVaR confidence, method and scale.
 risk:
@@ -73,7 +97,71 @@ sim:
   # Simulation step, seconds
   dt_s: 0.05
 
-# Rates of the loop's stages.
+# Rates of the loop's stages, the query policy, the local window and episode limits.
 navigation:
+  # A camera image is captured every this many seconds
+  camera_period_s: 0.5
+  # A LiDAR scan is inserted every this many seconds (4 Hz)
+  lidar_period_s: 0.25
+  # The 2-D grid is rebuilt from the voxel map every this many seconds
+  map_period_s: 0.5
   # Replan with RRT* at least this often, seconds
-  replan_period_s: 1.0
+  replan_period_s: 2.0
+  # MPPI computes a new command every this many seconds (10 Hz)
+  control_period_s: 0.1
+  # Side of the square grid window around the robot that planning and control see, metres
+  window_size_m: 24.0
+  # A goal outside the window is replaced by the window point nearest it, this far inside
+  goal_in_window_margin_m: 1.0
+  # The current path is checked for lethal cells this far ahead on every new grid, metres
+  path_check_lookahead_m: 4.0
+  # Plan to within this of the goal, metres
+  goal_tolerance_m: 0.5
+  # Oracle queries in flight at once (the paper: one)
+  max_in_flight: 1
+  # When the navigator sends a camera image to the oracle.
+  query_policy:
+    # 'every_image': as the paper, send each image while no query is in flight; 'information': send only when enough of the visible ground is still uncertain
+    kind: every_image
+    # information policy: a visible ground cell is uncertain while its count is below this
+    count_threshold: 2.0
+    # information policy: query when at least this fraction of visible ground cells is uncertain
+    min_uncertain_fraction: 0.15
+    # information policy: query anyway when no query was sent for this long (safety net), seconds
+    max_interval_s: 8.0
+    # information policy: ground cells farther than this from the camera do not count, metres
+    visible_range_m: 6.0
+  # The CoNVOI-style baseline: candidate paths drawn on the image, the oracle picks one.
+  convoi:
+    # Candidate paths drawn on each image
+    n_candidates: 7
+    # Length of each candidate path (a constant-curvature arc), metres
+    length_m: 4.0
+    # Candidate arcs end within +/- this angle of the goal bearing, radians
+    fan_half_angle_rad: 0.9
+    # Width of the drawn candidate paths, pixels
+    line_width_px: 5
+    # Simulated path choice: std of the Gaussian noise on each path's traversability score
+    choice_noise_std: 0.1
+    # Simulated path choice: weight of the goal alignment (cos of the end bearing error) in the score
+    goal_weight: 0.3
+  # Compute budgets of the planner and controller inside the loop (override the stage defaults).
+  budget:
+    # RRT* iteration budget per replan inside the loop
+    rrt_max_iterations: 1500
+    # RRT* wall-time budget per replan inside the loop, seconds
+    rrt_time_budget_s: 0.25
+    # MPPI rollouts K inside the loop
+    mppi_num_samples: 512
+    # MPPI horizon N inside the loop
+    mppi_horizon: 30
+    # LiDAR azimuth samples per ring inside the loop (a VLP-16 has 1800)
+    lidar_points_per_ring: 360
+  # An episode fails as a timeout after this much simulated time
+  episode_timeout_s: 120.0
+  # An episode also ends as a timeout when the robot moved less than 0.5 m in this long
+  stuck_timeout_s: 30.0
+  # Token estimate per query when a backend reports none (image ~765 + prompt ~300)
+  prompt_tokens_per_query: 1100
+  # Completion token estimate per query when a backend reports none
+  completion_tokens_per_query: 120

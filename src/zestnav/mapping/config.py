@@ -1,4 +1,17 @@
-"""Configuration of the probabilistic voxel map (DESIGN §3) and pillar compression (§4)."""
+"""Configuration of the probabilistic voxel map (DESIGN §3) and pillar compression (§4).
+
+Prior choice (documented in ``docs/mapping.md``):
+
+* Occupancy: ``Beta(alpha0, beta0)`` with ``alpha0 = beta0 = 1`` is the uniform prior; a voxel
+  is occupied when its posterior mean ``alpha / (alpha + beta)`` exceeds
+  ``occupancy_threshold`` (0.5). One hit makes a fresh voxel occupied (2/3), one hit and one
+  pass leave it at 0.5 (not occupied), so "hits must outnumber passes".
+* Traversability: ``NIG(gamma0, kappa0, a0, b0)``. ``gamma0 = 0.5`` is the neutral middle of
+  [0, 1]; ``kappa0 = 0.5`` weighs the prior mean like half an observation; ``a0 = 1`` gives
+  ``nu0 = 2 a0 = 2 > 1``, so the Student-t CVaR exists everywhere (DESIGN §4 needs a0 > 0.5);
+  ``b0 = 0.01`` puts the prior noise scale ``sqrt(b0 / a0) = 0.1`` on the order of the spread
+  of repeated oracle answers (values are given to one decimal).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +21,39 @@ __all__ = ["MapConfig"]
 
 
 class MapConfig(ConfigModel):
-    """Voxel map geometry, insertion limits and priors."""
+    """Voxel map geometry, insertion limits, priors and pillar-compression band."""
 
     resolution_m: float = field(0.1, "Voxel edge length, metres", gt=0)
     max_range_m: float = paper(10.0, "Insertion range; the paper's 10 m map horizon", gt=0)
+    # -- occupancy: counting sensor model with a Beta prior (paper eq. Beta(alpha0, beta0))
+    alpha0: float = field(1.0, "Beta prior hit count alpha0 of every voxel (uniform prior)", gt=0)
+    beta0: float = field(1.0, "Beta prior pass count beta0 of every voxel (uniform prior)", gt=0)
+    occupancy_threshold: float = field(
+        0.5, "A voxel is occupied when alpha / (alpha + beta) exceeds this", gt=0, lt=1
+    )
+    # -- traversability: Normal-Inverse-Gamma prior (DESIGN §3)
+    gamma0: float = field(0.5, "NIG prior mean traversability gamma0 (neutral)", ge=0, le=1)
+    kappa0: float = field(0.5, "NIG prior pseudo-count kappa0 of the mean", gt=0)
+    a0: float = field(1.0, "NIG prior shape a0; must exceed 0.5 so nu = 2 a0 > 1 and CVaR exists", gt=0.5)
+    b0: float = field(0.01, "NIG prior rate b0 (prior noise scale sqrt(b0/a0) = 0.1)", gt=0)
+    # -- pillar compression (DESIGN §4)
+    band_below_ground_m: float = field(
+        0.2, "Voxels down to this depth below ground_z belong to a column's band (ground surface)", ge=0
+    )
+    band_margin_m: float = field(
+        0.1, "Band top = ground_z + robot height + this margin; voxels above are overhangs, ignored", ge=0
+    )
+    obstacle_min_observations: float = field(
+        1.0,
+        "An occupied voxel with at least this many traversability observations is 'covered' and "
+        "decided by its CVaR, not by the geometric occupancy veto",
+        gt=0,
+    )
+    # -- implementation limits
+    initial_capacity: int = field(1 << 16, "Initial number of voxel slots (grows by doubling)", ge=16)
+    scratch_max_cells: int = field(
+        1 << 26,
+        "Largest dense per-scan scratch box (cells, 1 byte each) used to count each voxel once per "
+        "scan; bigger scans fall back to a slower hash-stamp pass",
+        ge=0,
+    )
