@@ -99,9 +99,14 @@ def test_posterior_batched_ragged_via_zero_weights():
 
 
 def test_prior_defaults_config_and_overrides():
+    from zestnav.mapping.config import MapConfig
+
     p = nig.prior()
+    c = MapConfig()
+    assert p == (c.gamma0, c.kappa0, c.a0, c.b0)
     assert p == (nig.DEFAULT_GAMMA0, nig.DEFAULT_KAPPA0, nig.DEFAULT_A0, nig.DEFAULT_B0)
     assert 2 * p.a > 1
+    assert nig.prior(MapConfig(kappa0=2.0, b0=0.3)) == (c.gamma0, 2.0, c.a0, 0.3)
 
     class Cfg:
         gamma0 = 0.2
@@ -111,9 +116,6 @@ def test_prior_defaults_config_and_overrides():
     q = nig.prior(Cfg())
     assert q == (0.2, 3.0, 2.0, nig.DEFAULT_B0)
     assert nig.prior(Cfg(), a0=0.75).a == 0.75
-    from zestnav.mapping.config import MapConfig
-
-    nig.prior(MapConfig())  # works whether or not MapConfig has the prior fields yet
     with pytest.raises(InputError, match="a0"):
         nig.prior(a0=0.5)
     with pytest.raises(InputError, match="kappa0"):

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from zestnav.errors import InputError
+from zestnav.mapping.config import MapConfig
 
 __all__ = [
     "NIGParams",
@@ -49,15 +50,16 @@ __all__ = [
     "nig_update_scalar",
 ]
 
-#: Default prior location: no knowledge, the middle of [0, 1].
+# Fallback prior values, used only for fields a ``config`` object lacks. They equal the
+# defaults of :class:`~zestnav.mapping.config.MapConfig` (which documents the choice).
+#: Prior location: the neutral middle of [0, 1].
 DEFAULT_GAMMA0 = 0.5
-#: Default prior pseudo-count: one observation's worth of belief in ``gamma0``.
-DEFAULT_KAPPA0 = 1.0
-#: Default prior shape: ``nu0 = 2 a0 = 2`` > 1, so CVaR exists everywhere (DESIGN §4).
+#: Prior pseudo-count: the prior mean weighs like half an observation.
+DEFAULT_KAPPA0 = 0.5
+#: Prior shape: ``nu0 = 2 a0 = 2`` > 1, so CVaR exists everywhere (DESIGN §4).
 DEFAULT_A0 = 1.0
-#: Default prior rate: with the defaults above the predictive scale is
-#: ``sqrt(b0 (kappa0 + 1) / (a0 kappa0)) = 0.32`` — an unobserved cell is very uncertain.
-DEFAULT_B0 = 0.05
+#: Prior rate: prior noise scale ``sqrt(b0 / a0) = 0.1``.
+DEFAULT_B0 = 0.01
 
 
 class NIGParams(NamedTuple):
@@ -123,14 +125,15 @@ def prior(
 
     Values come from, in order of precedence: the explicit keyword arguments, the attributes
     ``gamma0, kappa0, a0, b0`` of ``config`` (a :class:`~zestnav.mapping.config.MapConfig`;
-    any object with those attributes works, missing ones fall back), and the module defaults
-    :data:`DEFAULT_GAMMA0` = 0.5, :data:`DEFAULT_KAPPA0` = 1, :data:`DEFAULT_A0` = 1,
-    :data:`DEFAULT_B0` = 0.05.
+    any object with those attributes works, missing ones fall back to the module constants
+    :data:`DEFAULT_GAMMA0` = 0.5, :data:`DEFAULT_KAPPA0` = 0.5, :data:`DEFAULT_A0` = 1,
+    :data:`DEFAULT_B0` = 0.01).
 
     Parameters
     ----------
     config : MapConfig or None
-        Map configuration holding the prior fields.
+        Map configuration holding the prior fields; ``None`` means ``MapConfig()`` (the
+        shipped defaults).
     gamma0, kappa0, a0, b0 : float, optional
         Explicit overrides.
 
@@ -147,10 +150,12 @@ def prior(
     """
     defaults = {"gamma0": DEFAULT_GAMMA0, "kappa0": DEFAULT_KAPPA0, "a0": DEFAULT_A0, "b0": DEFAULT_B0}
     given = {"gamma0": gamma0, "kappa0": kappa0, "a0": a0, "b0": b0}
+    if config is None:
+        config = MapConfig()
     vals = {}
     for key, default in defaults.items():
         v = given[key]
-        if v is None and config is not None:
+        if v is None:
             v = getattr(config, key, None)
         v = default if v is None else v
         try:
