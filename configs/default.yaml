@@ -24,12 +24,68 @@ robot:
   # Drive type (the paper's robot is skid-steer) [paper]
   drive: skid-steer
 
-# Segmenter choice and region count.
+# Segmenter choice, region count and post-processing.
 segmentation:
   # Segmenter; the paper deploys SLIC (0.1 s) over SAM (1 s) [paper]
   method: slic
   # Upper bound N on the number of regions
   max_regions: 40
+  # Regions smaller than this fraction of the image are merged into the neighbour they share the longest boundary with (so every number has room)
+  min_region_fraction: 0.003
+  # SLIC/Felzenszwalb run on the image downscaled (area interpolation) to at most this many pixels; labels are upsampled (nearest) to the input size. None = full resolution
+  max_working_pixels: 76800
+  # SLIC superpixels (Achanta et al. 2012), the paper's real-time mask generator.
+  slic:
+    # Implementation: 'numba' (our SLIC kernel, fastest, measured in benchmarks/bench_segment.py), 'opencv' (cv2.ximgproc SLICO/SLIC) or 'skimage' (skimage.segmentation.slic)
+    backend: numba
+    # Number of superpixel seeds; None = max_regions (tiny regions are merged afterwards)
+    n_segments: null
+    # Weight m of the spatial distance against the CIELAB colour distance (D = sqrt(d_lab^2 + (d_xy / S)^2 m^2)); larger = more regular, square-ish regions
+    compactness: 10.0
+    # Number of assignment/update iterations (the SLIC paper uses 10)
+    iterations: 10
+    # cv2.ximgproc algorithm when backend='opencv' (SLICO adapts the compactness per region)
+    opencv_algorithm: slico
+  # Felzenszwalb-Huttenlocher graph segmentation (skimage.segmentation.felzenszwalb).
+  felzenszwalb:
+    # Scale k of the merge criterion at the working resolution; larger = larger regions
+    scale: 150.0
+    # Gaussian pre-smoothing sigma (pixels at the working resolution)
+    sigma: 0.8
+  # Segment Anything (SAM / SAM 2) automatic masks; optional extra ``pip install zestnav[sam]``.
+  sam:
+    # 'sam' = package segment-anything, 'sam2' = package sam2 (install it separately)
+    variant: sam
+    # Path to the model checkpoint file (.pth / .pt); required, never fetched from a hub
+    checkpoint_path: null
+    # SAM: registry key 'vit_b' | 'vit_l' | 'vit_h'; SAM 2: the model config name (e.g. 'configs/sam2.1/sam2.1_hiera_t.yaml')
+    model_type: vit_b
+    # torch device, e.g. 'cpu' or 'cuda'
+    device: cpu
+    # Point-grid density of the automatic mask generator
+    points_per_side: 16
+    # Drop masks whose predicted IoU is below this
+    pred_iou_thresh: 0.86
+    # Drop masks whose stability score is below this
+    stability_score_thresh: 0.92
+  # Numbered marks (set-of-marks) drawn on the image the VLM sees.
+  marks:
+    # Height of the digits as a fraction of the shorter image side
+    font_height_fraction: 0.04
+    # Lower bound of the digit height in pixels
+    min_font_height_px: 12
+    # RGB colour of the numbers
+    text_color: [255, 255, 255]
+    # RGB colour of the filled box behind each number
+    box_color: [0, 0, 0]
+    # Opacity of the box behind each number (0 = no box)
+    box_alpha: 0.85
+    # Draw region boundaries
+    draw_outlines: true
+    # RGB colour of the region boundaries
+    outline_color: [255, 255, 0]
+    # Opacity of the region boundaries
+    outline_alpha: 0.7
 
 # Backend choice and request parameters.
 oracle:

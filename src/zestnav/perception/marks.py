@@ -1,0 +1,207 @@
+"""Numbered marks (set-of-marks) on a segmented image: what the VLM sees (paper §"Mask Generation").
+
+Each region ``i`` of a label image gets the number ``i`` drawn at a point deep inside it (the
+maximum of the distance to the region's boundary, so the number stays inside concave
+regions), as white digits on a dark box, with optional region outlines.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from zestnav.errors import InputError
+from zestnav.perception.config import MarksConfig
+from zestnav.perception.segmentation._image import as_rgb_image
+
+__all__ = ["region_anchor_points", "region_boundaries", "draw_marks", "validate_labels"]
+
+_FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
+def validate_labels(labels: ArrayLike, name: str = "labels", shape: tuple[int, int] | None = None) -> NDArray[np.int32]:
+    """Check a label image: (H, W) integers >= 0 with every id 1..max(labels) present.
+
+    Label 0 (no region) is allowed and gets no mark.
+
+    Returns
+    -------
+    ndarray, shape (H, W), int32 (C-contiguous; a copy when a conversion was needed)
+
+    Raises
+    ------
+    InputError
+        On a non-integer array, wrong shape, negative ids, ids missing from 1..N, or an
+        image without any region.
+    """
+    arr = np.asarray(labels)
+    if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise InputError(f"{name}: expected a non-empty (H, W) label image, got shape {arr.shape}")
+    if shape is not None and arr.shape != tuple(shape):
+        raise InputError(f"{name}: shape {arr.shape} does not match the image {tuple(shape)}")
+    if not np.issubdtype(arr.dtype, np.integer):
+        raise InputError(f"{name}: expected an integer label image, got dtype {arr.dtype}")
+    lo, hi = int(arr.min()), int(arr.max())
+    if lo < 0:
+        raise InputError(f"{name}: negative label {lo}; ids must be 0 (none) or 1..N")
+    if hi < 1:
+        raise InputError(f"{name}: no region (all labels are 0)")
+    if hi > np.iinfo(np.int32).max:
+        raise InputError(f"{name}: label {hi} does not fit int32")
+    out = np.ascontiguousarray(arr, dtype=np.int32)
+    present = np.bincount(out.ravel(), minlength=hi + 1)[1:] > 0
+    if not present.all():
+        missing = (np.flatnonzero(~present) + 1)[:5].tolist()
+        raise InputError(f"{name}: ids must be contiguous 1..{hi}; missing {missing}")
+    return out
+
+
+def region_boundaries(labels: NDArray[np.integer]) -> NDArray[np.bool_]:
+    """Pixels (H, W) bool whose right or lower 4-neighbour has a different label."""
+    b = np.zeros(labels.shape, dtype=bool)
+    dx = labels[:, 1:] != labels[:, :-1]
+    dy = labels[1:, :] != labels[:-1, :]
+    b[:, :-1] |= dx
+    b[:-1, :] |= dy
+    return b
+
+
+@numba.njit(cache=True)
+def _argmax_per_label(labels: np.ndarray, dist: np.ndarray, n: int) -> np.ndarray:  # pragma: no cover - jitted
+    """(n, 2) (row, col) of the largest ``dist`` per label 1..n (first in raster order on ties)."""
+    h, w = labels.shape
+    best = np.full(n + 1, -1.0, dtype=np.float64)
+    out = np.zeros((n + 1, 2), dtype=np.int64)
+    for y in range(h):
+        for x in range(w):
+            r = labels[y, x]
+            if r > 0 and dist[y, x] > best[r]:
+                best[r] = dist[y, x]
+                out[r, 0] = y
+                out[r, 1] = x
+    return out[1:]
+
+
+def _inner_distance(labels: NDArray[np.int32]) -> NDArray[np.float32]:
+    """Euclidean distance (pixels) of every pixel to the nearest pixel outside its region
+    (image border counted as outside)."""
+    padded = np.pad(labels, 1, mode="constant", constant_values=-1)
+    inside = np.ones(padded.shape, dtype=np.uint8)
+    inside[:, 1:] &= (padded[:, 1:] == padded[:, :-1]).astype(np.uint8)
+    inside[:, :-1] &= (padded[:, :-1] == padded[:, 1:]).astype(np.uint8)
+    inside[1:, :] &= (padded[1:, :] == padded[:-1, :]).astype(np.uint8)
+    inside[:-1, :] &= (padded[:-1, :] == padded[1:, :]).astype(np.uint8)
+    dist = cv2.distanceTransform(inside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return dist[1:-1, 1:-1]
+
+
+def region_anchor_points(labels: ArrayLike) -> NDArray[np.int64]:
+    """A point deep inside each region: the maximum of its distance transform.
+
+    Each pixel's distance to the nearest pixel where the label changes (or to the image
+    border) is computed once for the whole image (``cv2.distanceTransform``); region ``i``'s
+    anchor is its pixel of largest distance, i.e. the centre of its largest inscribed disc,
+    which lies inside the region even when the region is concave (C/U shapes).
+
+    Parameters
+    ----------
+    labels : array_like, shape (H, W), integer
+        Label image with ids 1..N (0 = no region, gets no anchor).
+
+    Returns
+    -------
+    ndarray, shape (N, 2), int64
+        ``(row, col)`` of region ``i + 1`` in row ``i``; ``labels[row, col] == i + 1``.
+
+    Raises
+    ------
+    InputError
+        On an invalid label image (see :func:`validate_labels`).
+    """
+    lab = validate_labels(labels)
+    n = int(lab.max())
+    dist = _inner_distance(lab)
+    return _argmax_per_label(lab, dist, n)
+
+
+def _font_scale_for_height(height_px: float, thickness: int) -> float:
+    (_, h), _ = cv2.getTextSize("0", _FONT, 1.0, thickness)
+    return float(height_px) / float(h)
+
+
+def draw_marks(
+    image: ArrayLike,
+    labels: ArrayLike,
+    *,
+    config: MarksConfig | None = None,
+    anchors: ArrayLike | None = None,
+) -> NDArray[np.uint8]:
+    """Draw each region's number (1..N) at its anchor point; the marked image for the VLM.
+
+    Parameters
+    ----------
+    image : array_like, shape (H, W, 3) | (H, W, 4) | (H, W)
+        RGB / RGBA / gray, uint8 or float in [0, 1]. Not modified.
+    labels : array_like, shape (H, W), integer
+        Label image with ids 1..N (0 = no region).
+    config : MarksConfig, optional
+        Font size, colours, outlines.
+    anchors : array_like, shape (N, 2), optional
+        ``(row, col)`` per region; default :func:`region_anchor_points`.
+
+    Returns
+    -------
+    ndarray, shape (H, W, 3), uint8
+        A new RGB image.
+
+    Raises
+    ------
+    InputError
+        On an invalid image, label image, or a shape mismatch.
+    """
+    cfg = config if config is not None else MarksConfig()
+    rgb = as_rgb_image(image)
+    h, w = rgb.shape[:2]
+    lab = validate_labels(labels, shape=(h, w))
+    n = int(lab.max())
+    if anchors is None:
+        pts = _argmax_per_label(lab, _inner_distance(lab), n)
+    else:
+        pts = np.asarray(anchors)
+        if pts.shape != (n, 2) or not np.issubdtype(pts.dtype, np.integer):
+            raise InputError(f"anchors: expected an integer array of shape ({n}, 2), got {pts.dtype} {pts.shape}")
+    out = rgb.copy()
+
+    if cfg.draw_outlines and cfg.outline_alpha > 0:
+        edge = region_boundaries(lab)
+        color = np.asarray(cfg.outline_color, dtype=np.float32)
+        a = np.float32(cfg.outline_alpha)
+        out[edge] = np.clip((1 - a) * out[edge].astype(np.float32) + a * color, 0, 255).astype(np.uint8)
+
+    text_h = max(float(cfg.min_font_height_px), cfg.font_height_fraction * min(h, w))
+    thickness = max(1, int(round(text_h / 8.0)))
+    scale = _font_scale_for_height(text_h, thickness)
+    pad = max(1, int(round(text_h * 0.25)))
+    boxes = []
+    for i in range(n):
+        txt = str(i + 1)
+        (tw, th), base = cv2.getTextSize(txt, _FONT, scale, thickness)
+        bw, bh = tw + 2 * pad, th + 2 * pad
+        r, c = int(pts[i, 0]), int(pts[i, 1])
+        x0 = min(max(c - bw // 2, 0), max(w - bw, 0))
+        y0 = min(max(r - bh // 2, 0), max(h - bh, 0))
+        boxes.append((txt, x0, y0, bw, bh, th))
+    if cfg.box_alpha > 0:
+        overlay = out.copy()
+        for _, x0, y0, bw, bh, _ in boxes:
+            cv2.rectangle(overlay, (x0, y0), (x0 + bw - 1, y0 + bh - 1), tuple(int(v) for v in cfg.box_color), -1)
+        if cfg.box_alpha >= 1:
+            out = overlay
+        else:
+            out = cv2.addWeighted(overlay, cfg.box_alpha, out, 1 - cfg.box_alpha, 0.0)
+    color = tuple(int(v) for v in cfg.text_color)
+    for txt, x0, y0, bw, bh, th in boxes:
+        cv2.putText(out, txt, (x0 + pad, y0 + pad + th), _FONT, scale, color, thickness, cv2.LINE_AA)
+    return out

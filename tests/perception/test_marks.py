@@ -1,0 +1,151 @@
+"""Anchor points and drawn marks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from zestnav.errors import InputError
+from zestnav.perception import MarksConfig, SegmentationConfig, draw_marks, make_segmenter, region_anchor_points
+from zestnav.perception.marks import region_boundaries, validate_labels
+
+
+def _c_shape(h: int = 80, w: int = 80) -> np.ndarray:
+    """Region 1 = a thick 'C' (concave; its centroid lies outside it), region 2 = the rest."""
+    labels = np.full((h, w), 2, np.int32)
+    labels[10:70, 10:30] = 1  # spine
+    labels[10:25, 10:70] = 1  # top arm
+    labels[55:70, 10:70] = 1  # bottom arm
+    return labels
+
+
+def test_anchor_inside_concave_region() -> None:
+    labels = _c_shape()
+    ys, xs = np.nonzero(labels == 1)
+    cy, cx = int(round(ys.mean())), int(round(xs.mean()))
+    assert labels[cy, cx] != 1  # the centroid is outside the C: a naive anchor fails
+    pts = region_anchor_points(labels)
+    assert pts.shape == (2, 2)
+    for i, (r, c) in enumerate(pts):
+        assert labels[r, c] == i + 1
+    # deep inside: at least 5 px from any other label / the border
+    r, c = pts[0]
+    win = labels[max(r - 5, 0) : r + 6, max(c - 5, 0) : c + 6]
+    assert (win == 1).all()
+
+
+def test_anchor_u_shape_and_ring() -> None:
+    labels = np.ones((60, 90), np.int32)
+    labels[:45, 20:70] = 2  # U-shaped region 1 around a notch from the top
+    pts = region_anchor_points(labels)
+    assert labels[tuple(pts[0])] == 1 and labels[tuple(pts[1])] == 2
+    ring = np.ones((50, 50), np.int32)
+    ring[10:40, 10:40] = 2
+    ring[20:30, 20:30] = 3
+    pts = region_anchor_points(ring)
+    for i, p in enumerate(pts):
+        assert ring[tuple(p)] == i + 1
+
+
+def test_anchor_many_random_regions() -> None:
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 256, size=(70, 90, 3), dtype=np.uint8)
+    labels = make_segmenter(SegmentationConfig(max_regions=30, max_working_pixels=None)).segment(img)
+    pts = region_anchor_points(labels)
+    assert pts.shape == (labels.max(), 2)
+    np.testing.assert_array_equal(labels[pts[:, 0], pts[:, 1]], np.arange(1, labels.max() + 1))
+
+
+def test_anchor_single_pixel_regions_and_zero() -> None:
+    labels = np.array([[1, 2, 0], [3, 3, 3]], np.int64)
+    pts = region_anchor_points(labels)
+    np.testing.assert_array_equal(pts[:2], [[0, 0], [0, 1]])
+    assert pts[2, 0] == 1
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        np.zeros((4, 4), np.int32),  # no region
+        np.array([[1, 3], [3, 1]]),  # id 2 missing
+        np.array([[1, -1]]),
+        np.ones((4, 4), np.float32),
+        np.ones((2, 2, 2), np.int32),
+        np.ones((0, 3), np.int32),
+    ],
+)
+def test_bad_labels(bad) -> None:
+    with pytest.raises(InputError):
+        region_anchor_points(bad)
+    with pytest.raises(InputError):
+        validate_labels(bad)
+
+
+def test_draw_marks_changes_pixels_near_anchors_only_there() -> None:
+    rng = np.random.default_rng(0)
+    img = np.full((120, 160, 3), 128, np.uint8)
+    img += rng.integers(0, 10, size=img.shape, dtype=np.uint8)
+    labels = np.ones((120, 160), np.int32)
+    labels[:, 80:] = 2
+    labels[60:, :80] = 3
+    before = img.copy()
+    out = draw_marks(img, labels, config=MarksConfig(draw_outlines=False))
+    np.testing.assert_array_equal(img, before)  # input not mutated
+    assert out.shape == img.shape and out.dtype == np.uint8
+    changed = (out != img).any(axis=2)
+    pts = region_anchor_points(labels)
+    for r, c in pts:
+        assert changed[max(r - 4, 0) : r + 5, max(c - 4, 0) : c + 5].any()
+    # away from every anchor nothing changed (no outlines requested)
+    far = np.ones_like(changed)
+    for r, c in pts:
+        far[max(r - 25, 0) : r + 26, max(c - 25, 0) : c + 26] = False
+    assert not changed[far].any()
+    # light digits on a darkened box
+    assert (out.min(axis=2) > 200).sum() > 10
+    assert (out.max(axis=2) < 60).sum() > 30
+
+
+def test_draw_marks_outlines_and_legibility_on_any_background() -> None:
+    for bg in (0, 255):
+        img = np.full((90, 120, 3), bg, np.uint8)
+        labels = np.ones((90, 120), np.int32)
+        labels[:, 60:] = 2
+        out = draw_marks(img, labels, config=MarksConfig(box_alpha=1.0))
+        # a dark box and white text appear whatever the background
+        dark = (out.max(axis=2) < 20).sum()
+        light = (out.min(axis=2) > 235).sum()
+        assert dark > 30 and light > 10
+        # the boundary column is outlined
+        edge = region_boundaries(labels)
+        assert edge[:, 59].all() and edge.sum() == 90
+        assert (out[edge] != img[edge]).any(axis=1).mean() > 0.8
+
+
+def test_draw_marks_inputs() -> None:
+    rgb = np.random.default_rng(1).integers(0, 256, size=(33, 47, 3), dtype=np.uint8)
+    labels = np.ones((33, 47), np.int32)
+    labels[10:, 20:] = 2
+    rgba = np.concatenate([rgb, np.zeros((33, 47, 1), np.uint8)], axis=2)
+    np.testing.assert_array_equal(draw_marks(rgba, labels), draw_marks(rgb, labels))
+    gray = draw_marks(rgb[:, :, 0], labels)
+    assert gray.shape == (33, 47, 3)
+    flt = draw_marks(rgb / 255.0, labels)
+    np.testing.assert_array_equal(flt, draw_marks(rgb, labels))
+    with pytest.raises(InputError, match="labels"):
+        draw_marks(rgb, labels[:-1])
+    with pytest.raises(InputError):
+        draw_marks(rgb * 2.0, labels)
+    with pytest.raises(InputError, match="anchors"):
+        draw_marks(rgb, labels, anchors=np.zeros((3, 2), np.int64))
+
+
+def test_font_scales_with_image() -> None:
+    def ink(h: int, w: int) -> int:
+        img = np.full((h, w, 3), 100, np.uint8)
+        labels = np.ones((h, w), np.int32)
+        out = draw_marks(img, labels, config=MarksConfig(draw_outlines=False, box_alpha=1.0))
+        return int((out != 100).any(axis=2).sum())
+
+    small, large = ink(300, 400), ink(1200, 1600)  # digit height 12 px vs 48 px
+    assert large > 8 * small  # area of the mark grows ~ quadratically with the side
