@@ -1,11 +1,66 @@
-"""``zest bench``. (Being written; see the issue tracker.)"""
+"""``zest bench``: closed-loop navigation benchmarks (``zest bench nav``)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import typer
 
 __all__ = ["register"]
 
+_DEFAULT_SCENARIOS = "outdoor,indoor,mud_trap,grass_passage"
+_DEFAULT_METHODS = "zest,geometric,convoi,ground_truth"
+
+
+def _split(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
 
 def register(app: typer.Typer) -> None:
-    """Attach ``zest bench`` to ``app``."""
+    """Attach the ``bench`` command group to ``app``."""
+    group = typer.Typer(help="Benchmarks (closed-loop navigation).", no_args_is_help=True)
+
+    @group.command("nav")
+    def nav(
+        scenarios: str = typer.Option(_DEFAULT_SCENARIOS, "--scenarios", help="Comma-separated world kinds: "
+                                      "outdoor, indoor, mud_trap, grass_passage, easy."),
+        methods: str = typer.Option(_DEFAULT_METHODS, "--methods", help="Comma-separated methods: zest, geometric, "
+                                    "convoi, ground_truth, zest_last_value, zest_no_count, zest_no_speed."),
+        episodes: int = typer.Option(20, "--episodes", "-n", min=1, help="Episodes per scenario and method."),
+        seed: int = typer.Option(0, "--seed", help="Picks the worlds and every random stream (same seed, same results)."),
+        workers: int = typer.Option(1, "--workers", "-w", min=1, help="Parallel worker processes."),
+        out: Path | None = typer.Option(None, "--out", help="Directory for table.md, results.csv, episodes.csv, "
+                                        "results.json."),
+        json_path: Path | None = typer.Option(None, "--json", help="Also write the JSON document here."),
+        config: Path | None = typer.Option(None, "--config", "-c", help="YAML config merged over the defaults."),
+        query_policy: str | None = typer.Option(None, "--query-policy", help="Override navigation.query_policy.kind: "
+                                                "every_image or information."),
+        backend: str | None = typer.Option(None, "--backend", help="Oracle backend (default: config, 'sim')."),
+        no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
+    ) -> None:
+        """Run seeded episodes of every scenario x method and print the paper's Table I (successes/runs)."""
+        from zestnav.config import load_config
+        from zestnav.errors import ConfigError, ZestError
+        from zestnav.navigation.bench import run_benchmark, write_outputs
+
+        try:
+            cfg = load_config(config)
+            if query_policy is not None:
+                qp = cfg.navigation.query_policy.replace(kind=query_policy)
+                cfg = cfg.replace(navigation=cfg.navigation.replace(query_policy=qp))
+            sc, me = _split(scenarios), _split(methods)
+            results = run_benchmark(sc, me, episodes, seed, workers=workers, config=cfg, oracle_backend=backend,
+                                    progress=not no_progress)
+            meta = {"scenarios": sc, "methods": me, "episodes": episodes, "seed": seed, "workers": workers,
+                    "backend": backend or cfg.oracle.backend, "query_policy": cfg.navigation.query_policy.kind}
+            _, md = write_outputs(results, cfg, meta, out, json_path)
+        except (ConfigError, ZestError, ValueError) as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2) from None
+        typer.echo(md, nl=False)
+        wall = sum(r.wall_s for r in results)
+        typer.echo(f"{len(results)} episodes, {wall:.1f} s of episode CPU time"
+                   + (f"; wrote {out}/table.md, results.csv, episodes.csv, results.json" if out else "")
+                   + (f"; JSON {json_path}" if json_path else ""))
+
+    app.add_typer(group, name="bench")

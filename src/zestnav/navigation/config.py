@@ -1,13 +1,108 @@
-"""Configuration of the closed ZeST navigation loop."""
+"""Configuration of the closed ZeST navigation loop (rates, query policy, window, episode limits).
+
+Every rate is in simulated seconds when the loop is driven by a simulation clock (the
+episode runner) and in wall seconds when a live system drives :class:`ZestNavigator`.
+The defaults are chosen so that one simulated episode costs a few seconds of CPU (the full
+``zest bench nav`` matrix must finish in about 40 minutes on 2 cores); see
+``docs/navigation.md`` for the measured per-episode cost.
+"""
 
 from __future__ import annotations
 
+from typing import Literal
+
 from zestnav.config_base import ConfigModel, field
 
-__all__ = ["NavigatorConfig"]
+__all__ = ["NavigatorConfig", "QueryPolicyConfig", "ConvoiConfig", "LoopBudgetConfig"]
+
+
+class QueryPolicyConfig(ConfigModel):
+    """When the navigator sends a camera image to the oracle."""
+
+    kind: Literal["every_image", "information"] = field(
+        "every_image",
+        "'every_image': as the paper, send each image while no query is in flight; "
+        "'information': send only when enough of the visible ground is still uncertain",
+    )
+    count_threshold: float = field(
+        2.0, "information policy: a visible ground cell is uncertain while its count is below this", ge=0
+    )
+    min_uncertain_fraction: float = field(
+        0.15, "information policy: query when at least this fraction of visible ground cells is uncertain",
+        ge=0, le=1,
+    )
+    max_interval_s: float = field(
+        8.0, "information policy: query anyway when no query was sent for this long (safety net), seconds",
+        gt=0,
+    )
+    visible_range_m: float = field(
+        6.0, "information policy: ground cells farther than this from the camera do not count, metres", gt=0
+    )
+
+
+class ConvoiConfig(ConfigModel):
+    """The CoNVOI-style baseline: candidate paths drawn on the image, the oracle picks one."""
+
+    n_candidates: int = field(7, "Candidate paths drawn on each image", ge=2, le=12)
+    length_m: float = field(4.0, "Length of each candidate path (a constant-curvature arc), metres", gt=0)
+    fan_half_angle_rad: float = field(
+        0.9, "Candidate arcs end within +/- this angle of the goal bearing, radians", gt=0, le=3.1416
+    )
+    line_width_px: int = field(5, "Width of the drawn candidate paths, pixels", ge=1)
+    choice_noise_std: float = field(
+        0.1, "Simulated path choice: std of the Gaussian noise on each path's traversability score", ge=0
+    )
+    goal_weight: float = field(
+        0.3, "Simulated path choice: weight of the goal alignment (cos of the end bearing error) in the score",
+        ge=0,
+    )
+
+
+class LoopBudgetConfig(ConfigModel):
+    """Compute budgets of the planner and controller inside the loop (override the stage defaults)."""
+
+    rrt_max_iterations: int = field(1500, "RRT* iteration budget per replan inside the loop", ge=10)
+    rrt_time_budget_s: float = field(0.25, "RRT* wall-time budget per replan inside the loop, seconds", gt=0)
+    mppi_num_samples: int = field(512, "MPPI rollouts K inside the loop", ge=8)
+    mppi_horizon: int = field(30, "MPPI horizon N inside the loop", ge=2)
+    lidar_points_per_ring: int = field(
+        360, "LiDAR azimuth samples per ring inside the loop (a VLP-16 has 1800)", ge=8
+    )
 
 
 class NavigatorConfig(ConfigModel):
-    """Rates of the loop's stages."""
+    """Rates of the loop's stages, the query policy, the local window and episode limits."""
 
-    replan_period_s: float = field(1.0, "Replan with RRT* at least this often, seconds", gt=0)
+    camera_period_s: float = field(0.5, "A camera image is captured every this many seconds", gt=0)
+    lidar_period_s: float = field(0.25, "A LiDAR scan is inserted every this many seconds (4 Hz)", gt=0)
+    map_period_s: float = field(0.5, "The 2-D grid is rebuilt from the voxel map every this many seconds", gt=0)
+    replan_period_s: float = field(2.0, "Replan with RRT* at least this often, seconds", gt=0)
+    control_period_s: float = field(0.1, "MPPI computes a new command every this many seconds (10 Hz)", gt=0)
+    window_size_m: float = field(
+        24.0, "Side of the square grid window around the robot that planning and control see, metres", gt=0
+    )
+    goal_in_window_margin_m: float = field(
+        1.0, "A goal outside the window is replaced by the window point nearest it, this far inside", ge=0
+    )
+    path_check_lookahead_m: float = field(
+        4.0, "The current path is checked for lethal cells this far ahead on every new grid, metres", gt=0
+    )
+    goal_tolerance_m: float = field(0.5, "Plan to within this of the goal, metres", gt=0)
+    query_policy: QueryPolicyConfig = QueryPolicyConfig()
+    convoi: ConvoiConfig = ConvoiConfig()
+    budget: LoopBudgetConfig = LoopBudgetConfig()
+    stuck_timeout_s: float = field(
+        40.0, "Episode runner: a timeout also ends an episode whose robot moved less than 0.5 m in this long "
+        "(the episode's overall limit is sim.episode_timeout_s)", gt=0
+    )
+    depth_stride_px: int = field(
+        4, "Episode runner: the depth image is back-projected every this many pixels (points captured with "
+        "the image, inserted as a scan from the camera and given the answer's values)", ge=1
+    )
+    depth_max_range_m: float = field(8.0, "Episode runner: depth pixels farther than this are dropped, metres", gt=0)
+    prompt_tokens_per_query: int = field(
+        1100, "Token estimate per query when a backend reports none (image ~765 + prompt ~300)", ge=0
+    )
+    completion_tokens_per_query: int = field(
+        120, "Completion token estimate per query when a backend reports none", ge=0
+    )

@@ -1,0 +1,312 @@
+"""The CoNVOI-style baseline: candidate paths drawn on the image, the oracle picks one.
+
+CoNVOI (Sathyamoorthy et al., 2024) asks a VLM to choose among path proposals drawn on the
+camera image; a classical LiDAR obstacle avoider then follows the chosen path. As in the ZeST
+paper's comparison, the behaviour prompt asks for the path that is traversable and obstacle
+free and leads towards the goal. There is no map memory: each decision sees one image.
+
+The oracle package answers *region* prompts; a path-choice prompt needs its own answer type,
+so it lives here: :class:`PathChoiceRequest` / :class:`PathChoiceAnswer`, the
+:class:`PathChoiceOracle` protocol, the seeded :class:`SimulatedPathChoiceOracle` (scores each
+drawn path by the true traversability of the pixels it covers, plus goal alignment and
+Gaussian noise), and :class:`OpenAIPathChoiceOracle` for any OpenAI-compatible VLM.
+"""
+
+from __future__ import annotations
+
+import base64
+import re
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from zestnav.errors import InputError
+from zestnav.navigation.config import ConvoiConfig
+
+__all__ = [
+    "PathChoiceRequest", "PathChoiceAnswer", "PathChoiceOracle", "SimulatedPathChoiceOracle",
+    "OpenAIPathChoiceOracle", "candidate_arcs", "project_paths", "draw_candidates",
+    "parse_path_choice", "PATH_CHOICE_PROMPT",
+]
+
+_PALETTE = [(255, 64, 64), (64, 160, 255), (255, 200, 0), (160, 64, 255), (0, 220, 120),
+            (255, 120, 200), (0, 200, 220), (255, 140, 0), (120, 255, 0), (200, 200, 200),
+            (255, 255, 255), (120, 120, 255)]
+
+PATH_CHOICE_PROMPT = (
+    "You are guiding a small skid-steer ground robot ({robot}). The image is its front camera. "
+    "{n} numbered candidate paths are drawn on the ground. The goal is {goal}. Choose the path that is "
+    "traversable and obstacle free for this robot (avoid walls, trees, rocks, water and mud; short or tall "
+    "grass is passable) and leads towards the goal. Answer with the number of one path only."
+)
+
+
+@dataclass(frozen=True)
+class PathChoiceRequest:
+    """One path-choice query.
+
+    Attributes
+    ----------
+    image : (H, W, 3) uint8
+        The camera image with the candidates drawn and numbered (what a VLM sees).
+    path_masks : (K, H, W) bool
+        Pixels each drawn candidate covers (the simulated oracle reads them).
+    end_bearing_error_rad : (K,) float
+        Angle between each candidate's end point and the goal, seen from the robot.
+    class_image : (H, W) int32 or None
+        Ground-truth class per pixel (simulated oracle only).
+    goal_text : str
+        Goal description for the prompt (e.g. "8.0 m ahead, 20 degrees to the left").
+    request_id : str
+    """
+
+    image: NDArray[np.uint8]
+    path_masks: NDArray[np.bool_]
+    end_bearing_error_rad: NDArray[np.float64]
+    class_image: NDArray[np.int32] | None = None
+    goal_text: str = "ahead"
+    request_id: str = ""
+
+    @property
+    def n_paths(self) -> int:
+        """Number of candidates K."""
+        return int(self.path_masks.shape[0])
+
+
+@dataclass(frozen=True)
+class PathChoiceAnswer:
+    """The oracle's choice: ``choice`` in 0..K-1 (None when the answer gave none) and bookkeeping."""
+
+    choice: int | None
+    latency_s: float
+    raw_text: str = ""
+    model: str = ""
+    prompt_tokens: int | None = None
+    completion_tokens: int | None = None
+    error: str | None = None
+    scores: tuple[float, ...] = field(default_factory=tuple)
+
+
+class PathChoiceOracle(Protocol):
+    """Answers a :class:`PathChoiceRequest`."""
+
+    name: str
+
+    def choose(self, request: PathChoiceRequest) -> PathChoiceAnswer:
+        """Pick one candidate."""
+        ...
+
+
+def parse_path_choice(text: str, n_paths: int) -> int | None:
+    """The first integer in ``1..n_paths`` in ``text`` as a 0-based index, or None."""
+    for m in re.finditer(r"\d+", text or ""):
+        k = int(m.group(0))
+        if 1 <= k <= n_paths:
+            return k - 1
+    return None
+
+
+def candidate_arcs(state: NDArray[np.float64], goal_xy: NDArray[np.float64],
+                   config: ConvoiConfig, step_m: float = 0.1) -> NDArray[np.float64]:
+    """Constant-curvature arcs from ``state`` whose end points fan around the goal bearing.
+
+    Parameters
+    ----------
+    state : (3,) float
+        Robot pose (x, y, psi) in the map frame.
+    goal_xy : (2,) float
+    config : ConvoiConfig
+    step_m : float
+        Spacing of the returned poses.
+
+    Returns
+    -------
+    (K, M, 3) float
+        K candidate paths of M poses each (x, y, psi), map frame. End bearings relative to the
+        robot are clipped to +/- 1.4 rad so every arc starts forward (the camera sees ahead).
+    """
+    x, y, psi = (float(v) for v in state)
+    goal_bearing = np.arctan2(goal_xy[1] - y, goal_xy[0] - x) - psi
+    goal_bearing = (goal_bearing + np.pi) % (2 * np.pi) - np.pi
+    k = config.n_candidates
+    ends = np.clip(goal_bearing + np.linspace(-config.fan_half_angle_rad, config.fan_half_angle_rad, k), -1.4, 1.4)
+    length = min(config.length_m, max(1.0, float(np.hypot(goal_xy[0] - x, goal_xy[1] - y)) + 0.5))
+    s = np.arange(0.0, length + 1e-9, step_m)
+    out = np.empty((k, s.size, 3))
+    for i, phi in enumerate(ends):
+        # an arc from the origin, heading 0, ending at bearing phi: curvature 2 sin(phi) / chord;
+        # for a fixed arc length L, chord = L sin(phi)/phi, so curvature = 2 phi / L.
+        kappa = 2.0 * phi / length
+        th = kappa * s
+        if abs(kappa) < 1e-9:
+            xl, yl = s, np.zeros_like(s)
+        else:
+            xl, yl = np.sin(th) / kappa, (1 - np.cos(th)) / kappa
+        c, sn = np.cos(psi), np.sin(psi)
+        out[i, :, 0] = x + c * xl - sn * yl
+        out[i, :, 1] = y + sn * xl + c * yl
+        out[i, :, 2] = psi + th
+    return out
+
+
+def project_paths(paths_map: NDArray[np.float64], T_map_optical: NDArray[np.float64], camera: Any,
+                  ground_z: float = 0.0) -> list[NDArray[np.float64]]:
+    """Project each path (on the ground at ``ground_z``) into the image.
+
+    Returns one ``(m, 2)`` array of (u, v) pixel coordinates per path, keeping only the poses
+    in front of the camera and inside the image (possibly empty).
+    """
+    T_optical_map = np.linalg.inv(np.asarray(T_map_optical, dtype=np.float64))
+    out = []
+    for path in np.asarray(paths_map, dtype=np.float64):
+        pts = np.column_stack([path[:, 0], path[:, 1], np.full(path.shape[0], ground_z)])
+        p_opt = pts @ T_optical_map[:3, :3].T + T_optical_map[:3, 3]
+        uv, valid = camera.project(p_opt)
+        out.append(np.asarray(uv, dtype=np.float64)[np.asarray(valid, dtype=bool)])
+    return out
+
+
+def draw_candidates(rgb: NDArray[np.uint8], paths_uv: list[NDArray[np.float64]],
+                    line_width_px: int = 5) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
+    """Draw numbered candidate paths on a copy of ``rgb``.
+
+    Returns
+    -------
+    image : (H, W, 3) uint8
+        The annotated image.
+    masks : (K, H, W) bool
+        Pixels covered by each drawn path (before numbering).
+    """
+    img = np.ascontiguousarray(np.asarray(rgb, dtype=np.uint8)[..., :3]).copy()
+    h, w = img.shape[:2]
+    masks = np.zeros((len(paths_uv), h, w), dtype=bool)
+    for i, uv in enumerate(paths_uv):
+        if uv.shape[0] < 2:
+            continue
+        pts = np.round(uv).astype(np.int32).reshape(-1, 1, 2)
+        m = np.zeros((h, w), dtype=np.uint8)
+        cv2.polylines(m, [pts], False, 1, thickness=int(line_width_px))
+        masks[i] = m.astype(bool)
+        cv2.polylines(img, [pts], False, _PALETTE[i % len(_PALETTE)], thickness=int(line_width_px),
+                      lineType=cv2.LINE_AA)
+    scale = max(0.4, h / 480.0)
+    for i, uv in enumerate(paths_uv):
+        if uv.shape[0] < 1:
+            continue
+        u, v = np.round(uv[-1]).astype(int)
+        u, v = int(np.clip(u, 8, w - 16)), int(np.clip(v, 14, h - 4))
+        label = str(i + 1)
+        cv2.putText(img, label, (u, v), cv2.FONT_HERSHEY_SIMPLEX, 0.8 * scale, (0, 0, 0), 4, cv2.LINE_AA)
+        cv2.putText(img, label, (u, v), cv2.FONT_HERSHEY_SIMPLEX, 0.8 * scale, _PALETTE[i % len(_PALETTE)], 2,
+                    cv2.LINE_AA)
+    return img, masks
+
+
+class SimulatedPathChoiceOracle:
+    """Seeded stand-in for a VLM choosing a path: scores paths by the true terrain they cover.
+
+    Score of candidate k: ``0.5 * mean + 0.5 * q10`` of the true traversability means of the
+    pixels its drawn line covers (``q10`` = 10th percentile, so one wall pixel matters), plus
+    ``goal_weight * cos(end bearing error)``, plus N(0, ``choice_noise_std``²). A candidate
+    not visible at all scores -inf. The argmax is the answer; latency as the paper's histogram.
+
+    Parameters
+    ----------
+    class_traversability : mapping int -> (mean, std)
+        True traversability per class id (``World.class_traversability()``).
+    config : ConvoiConfig
+    seed : int
+    latency : SimOracleConfig, optional
+        Latency model (the same as the region oracle's, ``zestnav.oracle.sample_latencies``).
+    """
+
+    name = "sim-path-choice"
+
+    def __init__(self, class_traversability: Mapping[int, tuple[float, float]],
+                 config: ConvoiConfig | None = None, seed: int = 0, latency: Any = None) -> None:
+        self.config = config or ConvoiConfig()
+        self.latency = latency
+        self._rng = np.random.default_rng(seed)
+        ids = np.array(sorted(int(k) for k in class_traversability), dtype=np.int64)
+        if ids.size == 0 or ids.min() < 0:
+            raise InputError("class_traversability: need non-negative class ids")
+        self._lut = np.full(int(ids.max()) + 1, np.nan)
+        for k, (mean, _std) in class_traversability.items():
+            self._lut[int(k)] = float(mean)
+
+    def choose(self, request: PathChoiceRequest) -> PathChoiceAnswer:
+        """Score the candidates and return the best one."""
+        if request.class_image is None:
+            raise InputError("class_image: the simulated path-choice oracle needs ground-truth classes")
+        cls = np.asarray(request.class_image)
+        scores = np.full(request.n_paths, -np.inf)
+        for k in range(request.n_paths):
+            ids = cls[request.path_masks[k]]
+            ids = ids[(ids >= 0) & (ids < self._lut.size)]
+            if ids.size == 0:
+                continue
+            t = self._lut[ids]
+            t = t[np.isfinite(t)]
+            if t.size == 0:
+                continue
+            scores[k] = 0.5 * t.mean() + 0.5 * np.quantile(t, 0.1)
+        noise = self._rng.normal(0.0, self.config.choice_noise_std, request.n_paths)
+        total = scores + self.config.goal_weight * np.cos(request.end_bearing_error_rad) + noise
+        from zestnav.oracle import sample_latencies
+
+        latency = float(sample_latencies(1, self._rng, self.latency)[0])
+        if not np.isfinite(total).any():
+            return PathChoiceAnswer(None, latency, "none of the paths is visible", self.name, error="no visible path")
+        k = int(np.argmax(total))
+        return PathChoiceAnswer(k, latency, str(k + 1), self.name, prompt_tokens=None, completion_tokens=None,
+                                scores=tuple(float(v) for v in total))
+
+
+class OpenAIPathChoiceOracle:
+    """Path choice by any OpenAI-compatible VLM (``OPENAI_API_KEY`` / ``OPENAI_BASE_URL`` as the SDK reads them).
+
+    Parameters
+    ----------
+    model : str
+    robot_name : str
+    timeout_s : float
+    client : optional
+        An ``openai.OpenAI`` client (injected in tests); created lazily otherwise.
+    """
+
+    def __init__(self, model: str = "gpt-4o", robot_name: str = "TerraSentia", timeout_s: float = 20.0,
+                 client: Any = None) -> None:
+        self.model = model
+        self.name = f"openai-path-choice:{model}"
+        self.robot_name = robot_name
+        self.timeout_s = timeout_s
+        self._client = client
+
+    def choose(self, request: PathChoiceRequest) -> PathChoiceAnswer:
+        """Send the annotated image; parse the first valid path number in the reply."""
+        if self._client is None:
+            import openai
+
+            self._client = openai.OpenAI(timeout=self.timeout_s)
+        ok, buf = cv2.imencode(".jpg", cv2.cvtColor(request.image, cv2.COLOR_RGB2BGR))
+        if not ok:
+            raise InputError("image: could not be JPEG-encoded")
+        url = "data:image/jpeg;base64," + base64.b64encode(buf.tobytes()).decode("ascii")
+        prompt = PATH_CHOICE_PROMPT.format(robot=self.robot_name, n=request.n_paths, goal=request.goal_text)
+        t0 = time.perf_counter()
+        try:
+            resp = self._client.chat.completions.create(
+                model=self.model, temperature=0.0,
+                messages=[{"role": "user", "content": [{"type": "text", "text": prompt},
+                                                        {"type": "image_url", "image_url": {"url": url}}]}])
+        except Exception as exc:  # network/API errors become a documented failed answer
+            return PathChoiceAnswer(None, time.perf_counter() - t0, "", self.model, error=type(exc).__name__)
+        text = resp.choices[0].message.content or ""
+        usage = getattr(resp, "usage", None)
+        return PathChoiceAnswer(parse_path_choice(text, request.n_paths), time.perf_counter() - t0, text, self.model,
+                                getattr(usage, "prompt_tokens", None), getattr(usage, "completion_tokens", None))

@@ -1,0 +1,323 @@
+"""The simulated episode: a world, its sensors and robot, one navigator, one simulation clock.
+
+:func:`run_episode` steps a simulation clock in integer ticks of ``sim.dt_s``; the camera,
+LiDAR, control and the navigator's own periods are multiples of it, so an episode is a pure
+function of (config, scenario, method, seed, episode index): no wall-clock quantity enters it
+(the RRT* budget is iterations only in sim-clock mode, every random stream is seeded from
+:func:`episode_seeds`). Methods compared on the same (seed, scenario, episode) see the same
+world, the same sensor noise streams and the same oracle noise streams.
+"""
+
+from __future__ import annotations
+
+import time
+import zlib
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from zestnav.errors import InputError
+from zestnav.navigation.methods import get_method
+
+__all__ = ["EpisodeResult", "EpisodeRecord", "episode_seeds", "run_episode", "SCENARIOS", "make_scenario_world",
+           "pose_to_T", "Outcome"]
+
+#: Scenario names accepted by ``zest bench nav`` (the world generator kinds of zestnav.sim).
+SCENARIOS = ("outdoor", "indoor", "mud_trap", "grass_passage", "easy")
+
+Outcome = Literal["success", "collision", "hazard", "timeout"]
+
+
+def episode_seeds(seed: int, scenario: str, episode: int) -> dict[str, int]:
+    """Independent seeds for one episode, derived from ``(seed, scenario, episode)`` only.
+
+    ``world`` picks the world; ``lidar``, ``oracle``, ``path_oracle`` and ``nav`` seed the
+    sensor noise, the oracle noise and the planner/controller. The scenario enters through a
+    CRC32 of its name (stable across machines and Python runs, unlike ``hash``).
+    """
+    ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, zlib.crc32(scenario.encode()), int(episode)])
+    w, lidar, oracle, path_oracle, nav = (int(x) for x in ss.generate_state(5, dtype=np.uint32))
+    return {"world": w, "lidar": lidar, "oracle": oracle, "path_oracle": path_oracle, "nav": nav}
+
+
+def pose_to_T(state: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Planar pose (x, y, psi) → 4x4 ``T_map_base`` (z = 0)."""
+    x, y, psi = (float(v) for v in state)
+    c, s = np.cos(psi), np.sin(psi)
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[0, 3], T[1, 3] = x, y
+    return T
+
+
+def _mount_T(xyz: Any, rpy: Any) -> NDArray[np.float64]:
+    from scipy.spatial.transform import Rotation
+
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("xyz", np.asarray(rpy, dtype=np.float64)).as_matrix()
+    T[:3, 3] = np.asarray(xyz, dtype=np.float64)
+    return T
+
+
+def make_scenario_world(scenario: str, world_seed: int, config: Any = None) -> Any:
+    """The world of a scenario for a seed (``zestnav.sim.make_world``)."""
+    from zestnav.sim import make_world
+
+    if scenario not in SCENARIOS:
+        raise InputError(f"scenario: unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
+    try:
+        return make_world(scenario, seed=world_seed, config=None if config is None else config.sim)
+    except TypeError:
+        return make_world(scenario, seed=world_seed)
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """Outcome and metrics of one episode (what the benchmark tables aggregate).
+
+    ``time_s`` and ``path_length_m`` are simulated time and driven distance until the episode
+    ended; ``wall_s`` is the CPU wall time it took (reported separately, never in results that
+    must be reproducible).
+    """
+
+    scenario: str
+    method: str
+    episode: int
+    seed: int
+    outcome: Outcome
+    time_s: float
+    path_length_m: float
+    n_queries: int
+    n_answers: int
+    tokens: int
+    n_replans: int
+    n_plan_failures: int
+    min_goal_distance_m: float
+    wall_s: float
+    message: str = ""
+
+    @property
+    def success(self) -> bool:
+        """Whether the goal was reached."""
+        return self.outcome == "success"
+
+    def to_dict(self, include_wall: bool = False) -> dict[str, Any]:
+        """JSON-ready dict (``wall_s`` only when asked)."""
+        d = {k: getattr(self, k) for k in ("scenario", "method", "episode", "seed", "outcome", "time_s",
+                                           "path_length_m", "n_queries", "n_answers", "tokens", "n_replans",
+                                           "n_plan_failures", "min_goal_distance_m", "message")}
+        d["time_s"] = round(float(d["time_s"]), 6)
+        d["path_length_m"] = round(float(d["path_length_m"]), 6)
+        d["min_goal_distance_m"] = round(float(d["min_goal_distance_m"]), 6)
+        if include_wall:
+            d["wall_s"] = round(float(self.wall_s), 3)
+        return d
+
+
+@dataclass
+class EpisodeRecord:
+    """What the per-episode figure needs (kept only when ``record=True``)."""
+
+    world: Any
+    trajectory: NDArray[np.float64]
+    paths: list[tuple[float, NDArray[np.float64]]] = field(default_factory=list)
+    grid: Any = None
+    marked_image: NDArray[np.uint8] | None = None
+    camera_rgb: NDArray[np.uint8] | None = None
+    answer_values: NDArray[np.float64] | None = None
+    labels: NDArray[np.int32] | None = None
+    frames: list[dict[str, Any]] = field(default_factory=list)
+
+
+def _make_oracle(config: Any, world: Any, seed: int, backend: str | None) -> Any:
+    from zestnav.oracle import SimulatedOracle
+
+    backend = backend or config.oracle.backend
+    if backend == "sim":
+        return SimulatedOracle(world.class_traversability(), config.oracle, seed=seed)
+    if backend == "openai":
+        from zestnav.oracle import OpenAIOracle
+
+        try:
+            return OpenAIOracle(config.oracle)
+        except TypeError:
+            from zestnav.oracle import load_profile  # type: ignore[attr-defined]
+
+            return OpenAIOracle(config.oracle, load_profile(None))
+    if backend == "replay":
+        from zestnav.oracle import ReplayOracle
+
+        return ReplayOracle(config.oracle.cache_dir)
+    raise InputError(f"oracle backend: unknown backend {backend!r} (sim, openai, replay)")
+
+
+def run_episode(
+    scenario: str,
+    method: str,
+    *,
+    seed: int = 0,
+    episode: int = 0,
+    config: Any = None,
+    world: Any = None,
+    oracle_backend: str | None = None,
+    record: bool = False,
+    frame_period_s: float | None = None,
+) -> tuple[EpisodeResult, EpisodeRecord | None]:
+    """Run one closed-loop episode on a simulation clock.
+
+    Parameters
+    ----------
+    scenario : str
+        World kind (:data:`SCENARIOS`); ignored for world generation when ``world`` is given.
+    method : str
+        Navigation method (see :mod:`zestnav.navigation.methods`).
+    seed, episode : int
+        Select the world and every random stream (:func:`episode_seeds`).
+    config : ZestConfig, optional
+    world : World, optional
+        Use this world instead of generating one.
+    oracle_backend : {"sim", "openai", "replay"}, optional
+        Default ``config.oracle.backend``. Non-sim backends see the rendered marked images.
+    record : bool
+        Keep what the per-episode figure needs (trajectory, paths, final grid, last marked image).
+    frame_period_s : float, optional
+        With ``record``, also keep a snapshot every this many simulated seconds (animation).
+
+    Returns
+    -------
+    (EpisodeResult, EpisodeRecord or None)
+    """
+    from zestnav.config import ZestConfig
+    from zestnav.navigation.convoi import SimulatedPathChoiceOracle
+    from zestnav.navigation.navigator import ZestNavigator
+    from zestnav.perception.camera import PinholeCamera, optical_from_camera_link
+    from zestnav.sim import CameraRenderer, Lidar, Robot
+    from zestnav.sim.robot import reached_goal
+
+    t_wall = time.perf_counter()
+    cfg = config if config is not None else ZestConfig()
+    spec = get_method(method)
+    seeds = episode_seeds(seed, scenario, episode)
+    if world is None:
+        world = make_scenario_world(scenario, seeds["world"], cfg)
+    sim = cfg.sim
+    nav = cfg.navigation
+    dt = sim.dt_s
+
+    def ticks(period: float) -> int:
+        return max(1, int(round(period / dt)))
+
+    k_cam, k_lidar, k_ctrl = ticks(nav.camera_period_s), ticks(nav.lidar_period_s), ticks(nav.control_period_s)
+    n_max = int(np.ceil(sim.episode_timeout_s / dt))
+    k_stuck = ticks(nav.stuck_timeout_s)
+
+    cam_cfg = sim.camera
+    camera = PinholeCamera.from_fov(cam_cfg.width_px, cam_cfg.height_px, np.radians(cam_cfg.hfov_deg))
+    T_base_cam = _mount_T(cam_cfg.mount_xyz_m, cam_cfg.mount_rpy_rad)
+    T_base_optical = T_base_cam @ optical_from_camera_link()
+    lidar_cfg = sim.lidar.replace(points_per_ring=nav.budget.lidar_points_per_ring)
+    T_base_lidar = _mount_T(lidar_cfg.mount_xyz_m, lidar_cfg.mount_rpy_rad)
+    lidar = Lidar(lidar_cfg)
+    renderer = CameraRenderer(camera)
+    robot = Robot(cfg.robot, sim.robot)
+    rng_lidar = np.random.default_rng(seeds["lidar"])
+
+    oracle = _make_oracle(cfg, world, seeds["oracle"], oracle_backend) if spec.fusion != "none" else None
+    path_oracle = (SimulatedPathChoiceOracle(world.class_traversability(), nav.convoi, seed=seeds["path_oracle"],
+                                             latency=cfg.oracle.sim)
+                   if spec.grid == "convoi" else None)
+    gt_grid = None
+    if spec.grid == "ground_truth":
+        gt_grid = world.ground_truth_grid(cfg.mapping.resolution_m, sigmas=sim.world.ground_truth_sigmas,
+                                          count=sim.world.ground_truth_count)
+    navigator = ZestNavigator(cfg, oracle, camera, T_base_optical, T_base_lidar, method=spec,
+                              goal_xy=world.goal[:2], ground_truth_grid=gt_grid, path_oracle=path_oracle,
+                              seed=seeds["nav"])
+
+    state = np.array(world.start, dtype=np.float64)
+    traj = [state.copy()]
+    rec = EpisodeRecord(world=world, trajectory=np.empty((0, 3))) if record else None
+    k_frame = ticks(frame_period_s) if (record and frame_period_s) else 0
+    length = 0.0
+    outcome: Outcome = "timeout"
+    message = ""
+    command = np.zeros(2)
+    last_path_id = None
+    min_goal = float(np.hypot(*(world.goal[:2] - state[:2])))
+    anchor_xy, anchor_k = state[:2].copy(), 0
+    k = 0
+    try:
+        for k in range(n_max + 1):
+            t = k * dt
+            if reached_goal(state, world):
+                outcome = "success"
+                break
+            T_mb = pose_to_T(state)
+            if k % k_lidar == 0:
+                pts = lidar.scan(world, T_mb @ T_base_lidar, rng_lidar)
+                navigator.on_scan(t, pts, T_mb)
+            if k % k_cam == 0:
+                T_mo = T_mb @ T_base_optical
+                frame = renderer.render(world, T_mo)
+                depth = np.where(np.asarray(frame.depth) <= nav.depth_max_range_m, frame.depth, np.nan)
+                p_opt = camera.depth_to_points(depth, stride=nav.depth_stride_px)
+                p_map = p_opt @ T_mo[:3, :3].T + T_mo[:3, 3]
+                navigator.on_scan(t, p_map, T_mb, T_base_sensor=T_base_optical)
+                navigator.on_image(t, frame.rgb, T_mb, p_map, frame.class_ids)
+                if rec is not None:
+                    rec.camera_rgb = frame.rgb
+            if k % k_ctrl == 0:
+                out = navigator.step(t, state)
+                command = out.command
+                if rec is not None and out.path is not None and id(out.path) != last_path_id:
+                    rec.paths.append((t, np.array(out.path)))
+                    last_path_id = id(out.path)
+            if rec is not None and k_frame and k % k_frame == 0:
+                rec.frames.append({"t": t, "state": state.copy(), "path": None if navigator.path is None
+                                   else np.array(navigator.path), "grid": navigator.grid,
+                                   "trajectory": np.array(traj)})
+            if k == n_max:
+                break
+            res = robot.step(state, command, dt, world)
+            length += float(res.distance_m)
+            state = np.asarray(res.state, dtype=np.float64)
+            traj.append(state.copy())
+            min_goal = min(min_goal, float(np.hypot(*(world.goal[:2] - state[:2]))))
+            if res.event == "collision":
+                outcome, message = "collision", f"collision at ({state[0]:.2f}, {state[1]:.2f}), t={t:.1f}s"
+                break
+            if res.event == "hazard":
+                cid = int(world.class_at(state[:2]))
+                name = world.terrains[cid].name if cid in world.terrains else "?"
+                outcome, message = "hazard", f"stuck in {name} at ({state[0]:.2f}, {state[1]:.2f}), t={t:.1f}s"
+                break
+            if np.hypot(*(state[:2] - anchor_xy)) > 0.5:
+                anchor_xy, anchor_k = state[:2].copy(), k
+            elif k - anchor_k >= k_stuck:
+                outcome, message = "timeout", f"no progress for {nav.stuck_timeout_s:g}s at t={t:.1f}s"
+                break
+        else:
+            pass
+        if outcome == "timeout" and not message:
+            message = f"goal not reached in {sim.episode_timeout_s:g}s"
+    finally:
+        navigator.close()
+    t_end = min(k, n_max) * dt
+    st = navigator.stats
+    result = EpisodeResult(
+        scenario=scenario, method=spec.name, episode=int(episode), seed=int(seed), outcome=outcome,
+        time_s=float(t_end), path_length_m=float(length), n_queries=st.n_queries, n_answers=st.n_answers,
+        tokens=st.tokens, n_replans=st.n_replans, n_plan_failures=st.n_plan_failures,
+        min_goal_distance_m=min_goal, wall_s=time.perf_counter() - t_wall, message=message)
+    if rec is not None:
+        rec.trajectory = np.array(traj)
+        rec.grid = navigator.grid
+        rec.marked_image = navigator.last_marked_image
+        rec.answer_values = navigator.last_answer_values
+        rec.labels = navigator.last_labels
+        if navigator.path is not None and (not rec.paths or rec.paths[-1][1] is not navigator.path):
+            rec.paths.append((t_end, np.array(navigator.path)))
+        rec.frames = rec.frames
+    return result, rec

@@ -1,0 +1,172 @@
+"""Per-episode figures: the marked camera image, CVaR and count layers with the planned path and
+the driven trajectory, and the true terrain map (matplotlib, Agg backend; no display needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from zestnav.navigation.episode import EpisodeRecord, EpisodeResult
+
+__all__ = ["episode_figure", "episode_animation"]
+
+_OUTCOME_COLOUR = {"success": "#1a9850", "collision": "#d73027", "hazard": "#f46d43", "timeout": "#fdae61"}
+
+
+def _class_rgb(world: Any) -> np.ndarray:
+    lut = np.zeros((256, 3))
+    for cid, t in world.terrains.items():
+        lut[int(cid)] = np.asarray(t.color, dtype=np.float64)[:3] / 255.0
+    return lut[np.asarray(world.class_map)]
+
+
+def _overlay(ax: Any, rec: EpisodeRecord, world: Any) -> None:
+    traj = rec.trajectory
+    for i, (_, p) in enumerate(rec.paths[:-1]):
+        ax.plot(p[:, 0], p[:, 1], "-", color="white", lw=0.6, alpha=0.35, zorder=2)
+    if rec.paths:
+        p = rec.paths[-1][1]
+        ax.plot(p[:, 0], p[:, 1], "-", color="#00e5ff", lw=1.8, label="last planned path", zorder=3)
+    if len(traj):
+        ax.plot(traj[:, 0], traj[:, 1], "-", color="#ff00aa", lw=1.8, label="driven", zorder=4)
+        ax.plot(traj[0, 0], traj[0, 1], "o", color="white", mec="black", ms=6, zorder=5, label="start")
+        ax.plot(traj[-1, 0], traj[-1, 1], "s", color="#ff00aa", mec="black", ms=5, zorder=5)
+    g = world.goal
+    ax.add_patch(_circle(g[0], g[1], g[2]))
+    ax.plot(g[0], g[1], "*", color="gold", mec="black", ms=12, zorder=6, label="goal")
+
+
+def _circle(x: float, y: float, r: float) -> Any:
+    from matplotlib.patches import Circle
+
+    return Circle((x, y), r, fill=False, ec="gold", lw=1.5, zorder=6)
+
+
+def episode_figure(result: EpisodeResult, rec: EpisodeRecord, path: str | Path, *, dpi: int = 110) -> Path:
+    """Write the episode's figure as PNG and return its path.
+
+    Panels: (1) the last image sent to the oracle with its numbered regions (or the candidate
+    paths for the CoNVOI-style baseline; the raw camera image when nothing was queried);
+    (2) the CVaR layer of the last grid and (3) its count layer, each with the planned paths
+    (faint: earlier ones; cyan: the last) and the driven trajectory; (4) the true terrain map
+    with the trajectory.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    world = rec.world
+    fig, axes = plt.subplots(1, 4, figsize=(19, 5.0), gridspec_kw={"width_ratios": [1.25, 1, 1, 1]})
+    ax = axes[0]
+    img = rec.marked_image if rec.marked_image is not None else rec.camera_rgb
+    if img is not None:
+        ax.imshow(img)
+        ttl = "oracle image with marks" if rec.marked_image is not None else "camera (no oracle query)"
+        if result.method == "convoi" and rec.marked_image is not None:
+            ttl = "camera with candidate paths"
+        ax.set_title(ttl)
+    ax.axis("off")
+    x0, x1, y0, y1 = world.extent_xy
+    grid = rec.grid
+    for ax, layer, cmap, vmin, vmax, label in (
+        (axes[1], "cvar", "RdYlGn", 0.0, 1.0, "CVaR (traversability, lower tail)"),
+        (axes[2], "count", "viridis", 0.0, None, "count (oracle observations)"),
+    ):
+        if grid is not None and layer in grid:
+            data = np.asarray(grid[layer], dtype=np.float64)
+            if layer == "count":
+                data = np.minimum(data, 30.0)
+            if layer == "cvar" and "occupancy" in grid:
+                data = np.where(np.asarray(grid["occupancy"]) >= 0.5, np.nan, data)
+            cm = plt.get_cmap(cmap).copy()
+            cm.set_bad("#303030")
+            im = ax.imshow(data, origin="lower", extent=grid.extent_xy, cmap=cm, vmin=vmin,
+                           vmax=vmax if vmax is not None else max(1.0, float(np.nanmax(data)) if np.isfinite(data).any() else 1.0),
+                           interpolation="nearest")
+            fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02)
+            ax.set_title(label + ("" if layer != "cvar" else "\n(dark: geometric obstacle)"), fontsize=10)
+        _overlay(ax, rec, world)
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+    axes[1].set_ylabel("y [m]")
+    ax = axes[3]
+    ax.imshow(_class_rgb(world), origin="lower", extent=world.extent_xy, interpolation="nearest")
+    _overlay(ax, rec, world)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_title("true terrain")
+    ax.set_xlabel("x [m]")
+    present = [int(c) for c in np.unique(world.class_map)]
+    handles = [Patch(color=np.asarray(world.terrains[c].color)[:3] / 255.0, label=world.terrains[c].name)
+               for c in present if c in world.terrains]
+    leg1 = ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False,
+                     title="terrain")
+    ax.add_artist(leg1)
+    h2, l2 = axes[1].get_legend_handles_labels()
+    ax.legend(h2, l2, loc="lower left", bbox_to_anchor=(1.01, 0.0), fontsize=8, frameon=False)
+    colour = _OUTCOME_COLOUR.get(result.outcome, "black")
+    fig.suptitle(f"{result.scenario} / {result.method} / seed {result.seed} ep {result.episode}:  "
+                 f"{result.outcome.upper()}   t = {result.time_s:.1f} s, driven {result.path_length_m:.1f} m, "
+                 f"{result.n_queries} oracle queries" + (f"  ({result.message})" if result.message else ""),
+                 color=colour, fontsize=12, fontweight="bold")
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out
+
+
+def episode_animation(result: EpisodeResult, rec: EpisodeRecord, path: str | Path, *, fps: int = 5) -> Path:
+    """Write a GIF of the recorded frames (CVaR layer, path and trajectory over time).
+
+    Needs ``run_episode(..., record=True, frame_period_s=...)``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    world = rec.world
+    x0, x1, y0, y1 = world.extent_xy
+    fig, ax = plt.subplots(figsize=(6, 6))
+    ax.imshow(_class_rgb(world), origin="lower", extent=world.extent_xy, interpolation="nearest", alpha=0.35)
+    im = ax.imshow(np.zeros((2, 2)), origin="lower", extent=(x0, x1, y0, y1), cmap="RdYlGn", vmin=0, vmax=1,
+                   alpha=0.8)
+    (ln_path,) = ax.plot([], [], "-", color="#00e5ff", lw=1.8)
+    (ln_traj,) = ax.plot([], [], "-", color="#ff00aa", lw=1.8)
+    g = world.goal
+    ax.plot(g[0], g[1], "*", color="gold", mec="black", ms=12)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    title = ax.set_title("")
+
+    def draw(i: int) -> list[Any]:
+        fr = rec.frames[i]
+        grid = fr["grid"]
+        if grid is not None and "cvar" in grid:
+            data = np.asarray(grid["cvar"])
+            if "occupancy" in grid:
+                data = np.where(np.asarray(grid["occupancy"]) >= 0.5, 0.0, data)
+            im.set_data(data)
+            im.set_extent(grid.extent_xy)
+        p = fr["path"]
+        ln_path.set_data(([], []) if p is None else (p[:, 0], p[:, 1]))
+        tr = fr["trajectory"]
+        ln_traj.set_data(tr[:, 0], tr[:, 1])
+        title.set_text(f"{result.scenario}/{result.method}  t = {fr['t']:.1f} s")
+        return [im, ln_path, ln_traj, title]
+
+    anim = FuncAnimation(fig, draw, frames=len(rec.frames), blit=False)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    anim.save(out, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return out

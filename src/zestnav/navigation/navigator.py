@@ -1,0 +1,617 @@
+"""The closed ZeST loop as one reusable component (paper Fig. 1; DESIGN §1).
+
+:class:`ZestNavigator` is sensor-agnostic: whatever drives it (the simulator's episode runner,
+a ROS node, a bag player) calls
+
+- :meth:`ZestNavigator.on_scan` with each range scan (map frame points and the pose at capture),
+- :meth:`ZestNavigator.on_image` with each camera image, the pose and the points captured with it,
+- :meth:`ZestNavigator.step` at the control rate, which polls the asynchronous oracle, fuses the
+  answers that have *arrived by then* with the points and pose captured with their image, rebuilds
+  the 2-D grid, replans (periodically, and at once when the current path turns invalid on a new
+  grid) and runs MPPI.
+
+All times are the caller's clock in seconds. With ``oracle.queries.clock = "sim"`` the oracle's
+latency passes in that clock: an answer to an image captured at ``t`` with latency ``L`` is
+fused at the first :meth:`step` with ``time_s >= t + L``, never earlier.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from zestnav.errors import InputError
+from zestnav.mapping.grid import GridMap
+from zestnav.navigation.config import NavigatorConfig
+from zestnav.navigation.convoi import (
+    PathChoiceOracle,
+    PathChoiceRequest,
+    candidate_arcs,
+    draw_candidates,
+    project_paths,
+)
+from zestnav.navigation.last_value import LastValueLayer
+from zestnav.navigation.methods import MethodSpec, get_method
+from zestnav.navigation.policy import make_query_policy
+from zestnav.validation import as_pose2d, as_transform
+
+__all__ = ["ZestNavigator", "NavStep", "NavigatorStats", "ImageContext", "FusionRecord", "crop_grid"]
+
+#: Count claimed by grids that carry no epistemic uncertainty (geometric / CoNVOI baselines).
+SATURATED_COUNT = 1000.0
+
+
+@dataclass(frozen=True, eq=False)
+class ImageContext:
+    """What was captured with an image; travels through the oracle untouched (DESIGN §1).
+
+    Attributes
+    ----------
+    capture_time_s : float
+    T_map_base : (4, 4) float
+        Robot pose at capture.
+    T_map_optical : (4, 4) float
+        Camera optical frame pose at capture.
+    points_map : (N, 3) float
+        Points captured with the image (map frame), to which the answer's values are given.
+    labels : (H, W) int32 or None
+        Region label image of the query (None for a path-choice query).
+    paths_map : (K, M, 3) float or None
+        Candidate paths of a path-choice query (CoNVOI-style), map frame.
+    image_index : int
+    """
+
+    capture_time_s: float
+    T_map_base: NDArray[np.float64]
+    T_map_optical: NDArray[np.float64]
+    points_map: NDArray[np.float64]
+    labels: NDArray[np.int32] | None = None
+    paths_map: NDArray[np.float64] | None = None
+    image_index: int = 0
+
+
+@dataclass(frozen=True)
+class FusionRecord:
+    """One fused (or rejected) oracle answer: when it was captured, arrived and was used."""
+
+    request_id: str
+    capture_time_s: float
+    arrival_time_s: float
+    fused_time_s: float
+    n_points: int
+    error: str | None = None
+
+
+@dataclass
+class NavigatorStats:
+    """Counters of one navigator's life (read them; the navigator updates them)."""
+
+    n_images: int = 0
+    n_queries: int = 0
+    n_answers: int = 0
+    n_failed_answers: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    n_scans: int = 0
+    n_grids: int = 0
+    n_replans: int = 0
+    n_invalid_path_replans: int = 0
+    n_plan_failures: int = 0
+    fusions: list[FusionRecord] = field(default_factory=list)
+    uncertain_fractions: list[float] = field(default_factory=list)
+
+    @property
+    def tokens(self) -> int:
+        """Prompt + completion tokens (reported by the backend, or estimated)."""
+        return self.prompt_tokens + self.completion_tokens
+
+
+@dataclass(frozen=True, eq=False)
+class NavStep:
+    """Result of :meth:`ZestNavigator.step`.
+
+    Attributes
+    ----------
+    command : (2,) float
+        ``(v, omega)`` in m/s and rad/s.
+    path : (M, 3) float or None
+        Current reference path (map frame) or None when there is none.
+    rollout : (N+1, 3) float or None
+        MPPI's optimal predicted states, when the controller ran.
+    replanned : bool
+        Whether a new plan was computed in this step.
+    status : str
+        ``"tracking"``, ``"no_path"`` (recovery: turn in place to look around), ``"waiting"``
+        (CoNVOI-style: no path chosen yet), ``"goal"`` (within tolerance: stop).
+    """
+
+    command: NDArray[np.float64]
+    path: NDArray[np.float64] | None
+    rollout: NDArray[np.float64] | None
+    replanned: bool
+    status: str
+
+
+def crop_grid(grid: GridMap, center_xy: ArrayLike, size_m: float) -> GridMap:
+    """The square window of ``grid`` (side ``size_m``) centred on ``center_xy``, clipped to the grid."""
+    c = np.asarray(center_xy, dtype=np.float64).reshape(2)
+    h, w = grid.shape
+    r = grid.resolution_m
+    half = int(np.ceil(0.5 * size_m / r))
+    iy, ix = grid.world_to_cell(c)
+    y0, y1 = max(0, int(iy) - half), min(h, int(iy) + half)
+    x0, x1 = max(0, int(ix) - half), min(w, int(ix) + half)
+    if y1 <= y0 or x1 <= x0:
+        raise InputError(f"center_xy: {c.tolist()} is outside the grid {grid.extent_xy}")
+    layers = {k: v[y0:y1, x0:x1] for k, v in grid.layers.items()}
+    origin = grid.origin_xy + np.array([x0 * r, y0 * r])
+    return GridMap(layers=layers, resolution_m=r, origin_xy=origin)
+
+
+def _clamp_goal_to_grid(grid: GridMap, goal_xy: NDArray[np.float64], margin_m: float) -> NDArray[np.float64]:
+    x0, x1, y0, y1 = grid.extent_xy
+    m = min(margin_m, 0.25 * (x1 - x0), 0.25 * (y1 - y0))
+    return np.array([np.clip(goal_xy[0], x0 + m, x1 - m), np.clip(goal_xy[1], y0 + m, y1 - m)])
+
+
+class ZestNavigator:
+    """The ZeST navigation loop: oracle → NIG voxel map → grid → RRT* → MPPI.
+
+    Parameters
+    ----------
+    config : ZestConfig
+        The whole configuration (sections ``navigation``, ``mapping``, ``risk``, ``planning``,
+        ``control``, ``robot``, ``segmentation`` are read).
+    oracle : Oracle, AsyncOracle or None
+        A region oracle (``zestnav.oracle``) for the map-based methods; wrapped in an
+        ``AsyncOracle`` with the configured clock unless it already is one. Not needed by
+        ``geometric`` / ``ground_truth``.
+    camera : PinholeCamera or None
+        Intrinsics of the images given to :meth:`on_image`.
+    T_base_optical : (4, 4) array_like or None
+        Camera optical frame in base_link.
+    T_base_lidar : (4, 4) array_like or None
+        Range sensor frame in base_link (origin of the scans' rays).
+    method : str or MethodSpec
+        ``zest`` (default), ``geometric``, ``convoi``, ``ground_truth``, ``zest_last_value``,
+        ``zest_no_count``, ``zest_no_speed`` (see :mod:`zestnav.navigation.methods`).
+    goal_xy : (2,) array_like, optional
+        Goal position in the map frame (or call :meth:`set_goal`).
+    segmenter : Segmenter, optional
+        Default ``make_segmenter(config.segmentation)``.
+    ground_truth_grid : GridMap, optional
+        The true traversability grid; required by ``ground_truth``.
+    path_oracle : PathChoiceOracle, optional
+        Required by ``convoi``.
+    seed : int
+        Seeds the planner and the controller (deterministic given the inputs).
+
+    Raises
+    ------
+    InputError
+        A method's required collaborator is missing, or a transform is not rigid.
+    """
+
+    def __init__(
+        self,
+        config: Any,
+        oracle: Any = None,
+        camera: Any = None,
+        T_base_optical: ArrayLike | None = None,
+        T_base_lidar: ArrayLike | None = None,
+        *,
+        method: str | MethodSpec = "zest",
+        goal_xy: ArrayLike | None = None,
+        segmenter: Any = None,
+        ground_truth_grid: GridMap | None = None,
+        path_oracle: PathChoiceOracle | None = None,
+        seed: int = 0,
+    ) -> None:
+        from zestnav.control import MPPI
+        from zestnav.mapping import VoxelMap
+
+        self.config = config
+        self.nav: NavigatorConfig = config.navigation
+        self.clock: str = config.oracle.queries.clock
+        self.max_in_flight: int = config.oracle.queries.max_in_flight
+        self.method = get_method(method)
+        self.seed = int(seed)
+        self.camera = camera
+        self.T_base_optical = None if T_base_optical is None else as_transform(T_base_optical, "T_base_optical")
+        self.T_base_lidar = np.eye(4) if T_base_lidar is None else as_transform(T_base_lidar, "T_base_lidar")
+        m = self.method
+        if m.grid == "ground_truth" and ground_truth_grid is None:
+            raise InputError("ground_truth_grid: the 'ground_truth' method needs the true traversability grid")
+        if m.grid == "convoi" and path_oracle is None:
+            raise InputError("path_oracle: the 'convoi' method needs a path-choice oracle")
+        if m.uses_oracle and (camera is None or self.T_base_optical is None):
+            raise InputError(f"camera / T_base_optical: method {m.name!r} queries images and needs both")
+        if m.fusion != "none" and oracle is None:
+            raise InputError(f"oracle: method {m.name!r} fuses oracle answers and needs an oracle")
+        self.ground_truth_grid = ground_truth_grid
+        self.path_oracle = path_oracle
+        self.voxels = VoxelMap(config.mapping)
+        self.last_values = LastValueLayer(config.mapping.resolution_m) if m.fusion == "last_value" else None
+        self._async = None
+        if m.fusion != "none":
+            self._async = self._wrap_oracle(oracle)
+        self.segmenter = segmenter
+        if m.fusion != "none" and segmenter is None:
+            from zestnav.perception.segmentation import make_segmenter
+
+            self.segmenter = make_segmenter(config.segmentation)
+        self.policy = make_query_policy(self.nav.query_policy)
+        self.planner_config = self._planner_config()
+        self.mppi = MPPI(self._mppi_config(), config.robot, self.planner_config, seed=self.seed)
+        self._footprint = None
+        self.goal_xy: NDArray[np.float64] | None = None
+        if goal_xy is not None:
+            self.set_goal(goal_xy)
+        # state of the loop
+        self.stats = NavigatorStats()
+        self.grid: GridMap | None = None
+        self.path: NDArray[np.float64] | None = None
+        self.plan_status: str = "none"
+        self._dirty = True
+        self._next_grid_s = -np.inf
+        self._next_replan_s = -np.inf
+        self._next_control_s = -np.inf
+        self._last_query_s: float | None = None
+        self._command = np.zeros(2)
+        self._rollout: NDArray[np.float64] | None = None
+        self._pending_paths: list[tuple[float, Any, ImageContext, PathChoiceRequest]] = []
+        self.last_marked_image: NDArray[np.uint8] | None = None
+        self.last_query_rgb: NDArray[np.uint8] | None = None
+        self.last_answer_values: NDArray[np.float64] | None = None
+        self.last_labels: NDArray[np.int32] | None = None
+
+    # ------------------------------------------------------------------ construction helpers
+    def _wrap_oracle(self, oracle: Any) -> Any:
+        if hasattr(oracle, "submit") and hasattr(oracle, "poll"):
+            return oracle
+        from zestnav.oracle import AsyncOracle
+
+        return AsyncOracle.from_config(oracle, self.config.oracle)
+
+    def _planner_config(self) -> Any:
+        p = self.config.planning
+        changes: dict[str, Any] = {
+            "max_iterations": self.nav.budget.rrt_max_iterations,
+            # in sim-clock mode the budget is iterations only: results must not depend on the machine
+            "time_budget_s": None if self.clock == "sim" else self.nav.budget.rrt_time_budget_s,
+            "goal_tolerance_m": self.nav.goal_tolerance_m,
+        }
+        if not self.method.count_cost:
+            changes["w2"] = 0.0
+        return p.replace(**changes)
+
+    def _mppi_config(self) -> Any:
+        c = self.config.control
+        changes: dict[str, Any] = {"num_samples": self.nav.budget.mppi_num_samples,
+                                   "horizon": self.nav.budget.mppi_horizon}
+        if not self.method.speed_conditioning:
+            # f(n) = clip(1 - exp((n0 - n) W2), 0, 1) == 1 to machine precision: no slow-down
+            changes["n0"] = -1.0e6
+            changes["condition_reference_speed"] = False
+        return c.replace(**changes)
+
+    # ------------------------------------------------------------------ inputs
+    def set_goal(self, goal_xy: ArrayLike) -> None:
+        """Set the goal position (map frame, metres); the next step replans."""
+        g = np.asarray(goal_xy, dtype=np.float64).reshape(-1)
+        if g.shape[0] < 2 or not np.isfinite(g[:2]).all():
+            raise InputError(f"goal_xy: expected finite (x, y), got {goal_xy!r}")
+        self.goal_xy = g[:2].copy()
+        self._next_replan_s = -np.inf
+        self.path = None
+
+    def on_scan(self, time_s: float, points_map: ArrayLike, T_map_base: ArrayLike,
+                T_base_sensor: ArrayLike | None = None) -> None:
+        """Insert a range scan (ray casting from the sensor origin at capture).
+
+        Parameters
+        ----------
+        time_s : float
+            Capture time.
+        points_map : (N, 3) array_like
+            End points in the map frame.
+        T_map_base : (4, 4) array_like
+            Robot pose at capture.
+        T_base_sensor : (4, 4) array_like, optional
+            Sensor frame in base_link (default: ``T_base_lidar``); e.g. the camera's for a depth image.
+        """
+        T_mb = as_transform(T_map_base, "T_map_base")
+        T_bs = self.T_base_lidar if T_base_sensor is None else as_transform(T_base_sensor, "T_base_sensor")
+        origin = (T_mb @ T_bs)[:3, 3]
+        pts = np.asarray(points_map, dtype=np.float64).reshape(-1, 3)
+        if pts.shape[0]:
+            self.voxels.insert_scan(pts, origin)
+        self.stats.n_scans += 1
+        self._dirty = True
+
+    def on_image(self, time_s: float, rgb: ArrayLike, T_map_base: ArrayLike, points_map_with_image: ArrayLike,
+                 class_image: ArrayLike | None = None) -> bool:
+        """Offer a camera image; the query policy decides whether it goes to the oracle.
+
+        Parameters
+        ----------
+        time_s : float
+            Capture time.
+        rgb : (H, W, 3) uint8
+        T_map_base : (4, 4)
+            Robot pose at capture (the answer is fused with this pose, not the pose at arrival).
+        points_map_with_image : (N, 3)
+            Map-frame points captured with the image (LiDAR scan or back-projected depth) that
+            receive the answer's region values.
+        class_image : (H, W) int32, optional
+            Ground-truth classes (only the simulated oracles use them).
+
+        Returns
+        -------
+        bool
+            Whether a query was sent.
+        """
+        self.stats.n_images += 1
+        m = self.method
+        if not m.uses_oracle:
+            return False
+        T_mb = as_transform(T_map_base, "T_map_base")
+        T_mo = T_mb @ self.T_base_optical
+        pts = np.asarray(points_map_with_image, dtype=np.float64).reshape(-1, 3)
+        in_flight = self._in_flight()
+        decision = self.policy.decide(
+            time_s, in_flight=in_flight, max_in_flight=self.max_in_flight,
+            last_query_time_s=self._last_query_s, grid=self.grid, ground_points_map=pts,
+            camera_xy=T_mo[:2, 3])
+        if np.isfinite(decision.uncertain_fraction):
+            self.stats.uncertain_fractions.append(decision.uncertain_fraction)
+        if not decision.query:
+            return False
+        image = np.asarray(rgb)
+        idx = self.stats.n_images
+        if m.grid == "convoi":
+            return self._submit_path_choice(time_s, image, T_mb, T_mo, pts, class_image, idx)
+        from zestnav.oracle import OracleRequest
+        from zestnav.perception.marks import draw_marks
+
+        labels = np.asarray(self.segmenter.segment(image), dtype=np.int32)
+        marked = draw_marks(image, labels)
+        request = OracleRequest(image=marked, labels=labels, n_regions=int(labels.max()),
+                                class_image=None if class_image is None else np.asarray(class_image, np.int32),
+                                request_id=f"seed{self.seed}-img{idx}")
+        ctx = ImageContext(float(time_s), T_mb, T_mo, pts, labels, None, idx)
+        sent = bool(self._async.submit(request, capture_time_s=float(time_s), context=ctx))
+        if sent:
+            self.stats.n_queries += 1
+            self._last_query_s = float(time_s)
+            self.last_marked_image = marked
+            self.last_query_rgb = image
+            self.last_labels = labels
+        return sent
+
+    def _in_flight(self) -> int:
+        if self.method.grid == "convoi":
+            return len(self._pending_paths)
+        return int(self._async.in_flight)
+
+    def _submit_path_choice(self, time_s, image, T_mb, T_mo, pts, class_image, idx) -> bool:
+        state = np.array([T_mb[0, 3], T_mb[1, 3], np.arctan2(T_mb[1, 0], T_mb[0, 0])])
+        if self.goal_xy is None:
+            return False
+        cfg = self.nav.convoi
+        paths = candidate_arcs(state, self.goal_xy, cfg)
+        uv = project_paths(paths, T_mo, self.camera)
+        drawn, masks = draw_candidates(image, uv, cfg.line_width_px)
+        bearing_goal = np.arctan2(self.goal_xy[1] - state[1], self.goal_xy[0] - state[0])
+        end_b = np.arctan2(paths[:, -1, 1] - state[1], paths[:, -1, 0] - state[0])
+        err = (end_b - bearing_goal + np.pi) % (2 * np.pi) - np.pi
+        dist = float(np.hypot(*(self.goal_xy - state[:2])))
+        rel = (bearing_goal - state[2] + np.pi) % (2 * np.pi) - np.pi
+        side = "left" if rel > 0 else "right"
+        goal_text = f"{dist:.1f} m away, {abs(np.degrees(rel)):.0f} degrees to the {side}"
+        req = PathChoiceRequest(drawn, masks, err, None if class_image is None else np.asarray(class_image, np.int32),
+                                goal_text, f"seed{self.seed}-img{idx}")
+        answer = self.path_oracle.choose(req)
+        ctx = ImageContext(float(time_s), T_mb, T_mo, pts, None, paths, idx)
+        self._pending_paths.append((float(time_s) + float(answer.latency_s), answer, ctx, req))
+        self.stats.n_queries += 1
+        self._last_query_s = float(time_s)
+        self.last_marked_image = drawn
+        self.last_query_rgb = image
+        return True
+
+    # ------------------------------------------------------------------ fusion
+    def _fuse(self, time_s: float) -> None:
+        if self.method.grid == "convoi":
+            self._poll_paths(time_s)
+            return
+        if self._async is None:
+            return
+        from zestnav.perception.camera import point_values_from_labels
+
+        for d in self._async.poll(float(time_s)):
+            if d.arrival_time_s > time_s + 1e-9:  # the contract of AsyncOracle(clock="sim"); never fuse early
+                raise RuntimeError(f"oracle delivered an answer due at {d.arrival_time_s} at time {time_s}")
+            ans, ctx = d.answer, d.context
+            self.stats.n_answers += 1
+            pt = ans.prompt_tokens if ans.prompt_tokens is not None else (
+                self.nav.prompt_tokens_per_query if ans.sample_index == 0 else 0)
+            ct = ans.completion_tokens if ans.completion_tokens is not None else (
+                self.nav.completion_tokens_per_query if ans.sample_index == 0 else 0)
+            self.stats.prompt_tokens += int(pt)
+            self.stats.completion_tokens += int(ct)
+            values = np.asarray(ans.values, dtype=np.float64)
+            if ans.n_valid == 0:
+                self.stats.n_failed_answers += 1
+                self.stats.fusions.append(FusionRecord(d.request.request_id, d.capture_time_s, d.arrival_time_s,
+                                                       float(time_s), 0, ans.error or "no values"))
+                continue
+            pv = point_values_from_labels(ctx.points_map, ctx.T_map_optical, self.camera, ctx.labels, values)
+            ok = np.isfinite(pv)
+            n = int(ok.sum())
+            if n:
+                if self.last_values is not None:
+                    self.last_values.insert(ctx.points_map[ok], pv[ok])
+                self.voxels.insert_values(ctx.points_map[ok], pv[ok])
+                self._dirty = True
+            self.last_answer_values = values
+            self.stats.fusions.append(FusionRecord(d.request.request_id, d.capture_time_s, d.arrival_time_s,
+                                                   float(time_s), n, ans.error))
+
+    def _poll_paths(self, time_s: float) -> None:
+        keep = []
+        for item in self._pending_paths:
+            arrival, answer, ctx, req = item
+            if arrival > time_s + 1e-9:
+                keep.append(item)
+                continue
+            self.stats.n_answers += 1
+            self.stats.prompt_tokens += int(answer.prompt_tokens if answer.prompt_tokens is not None
+                                            else self.nav.prompt_tokens_per_query)
+            self.stats.completion_tokens += int(answer.completion_tokens if answer.completion_tokens is not None
+                                                else 8)
+            if answer.choice is None:
+                self.stats.n_failed_answers += 1
+                self.stats.fusions.append(FusionRecord(req.request_id, ctx.capture_time_s, arrival, time_s, 0,
+                                                       answer.error or "no choice"))
+                continue
+            self.path = np.asarray(ctx.paths_map[answer.choice], dtype=np.float64)
+            self.plan_status = "chosen"
+            self.stats.fusions.append(FusionRecord(req.request_id, ctx.capture_time_s, arrival, time_s,
+                                                   int(ctx.paths_map.shape[1]), None))
+        self._pending_paths = keep
+
+    # ------------------------------------------------------------------ grid and plan
+    def _build_grid(self, state: NDArray[np.float64]) -> GridMap:
+        size = self.nav.window_size_m
+        m = self.method
+        if m.grid == "ground_truth":
+            return crop_grid(self.ground_truth_grid, state[:2], size)
+        g = self.voxels.to_grid(self.config.robot, self.config.risk, center_xy=state[:2], size_m=size)
+        if m.grid in ("geometric", "convoi"):
+            return g.with_layers(cvar=np.ones(g.shape), count=np.full(g.shape, SATURATED_COUNT),
+                                 mean=np.ones(g.shape), variance=np.zeros(g.shape))
+        if self.last_values is not None:
+            lv = self.last_values.sample(g)
+            seen = np.isfinite(lv)
+            g = g.with_layers(cvar=np.where(seen, lv, g["cvar"]), mean=np.where(seen, lv, g["mean"]))
+        return g
+
+    def _footprint_model(self, grid: GridMap) -> Any:
+        from zestnav.planning.footprint import FootprintModel
+
+        if self._footprint is None or self._footprint.resolution_m != grid.resolution_m:
+            self._footprint = FootprintModel.from_robot(self.config.robot, self.planner_config.footprint_scale,
+                                                        grid.resolution_m, self.planner_config.n_heading_bins)
+        return self._footprint
+
+    def path_is_valid(self, grid: GridMap, path: NDArray[np.float64], state: NDArray[np.float64]) -> bool:
+        """Whether the part of ``path`` ahead of ``state`` (up to the look-ahead) is free of lethal cells."""
+        from zestnav.planning.footprint import evaluate_footprints
+
+        if path is None or len(path) == 0:
+            return False
+        d = np.hypot(path[:, 0] - state[0], path[:, 1] - state[1])
+        i0 = int(np.argmin(d))
+        seg = path[i0:]
+        # densify to the grid resolution
+        steps = np.hypot(np.diff(seg[:, 0]), np.diff(seg[:, 1]))
+        s = np.concatenate([[0.0], np.cumsum(steps)])
+        s_max = min(float(s[-1]), self.nav.path_check_lookahead_m)
+        q = np.arange(0.0, s_max + 1e-9, grid.resolution_m)
+        if q.size == 0:
+            return True
+        poses = np.column_stack([np.interp(q, s, seg[:, 0]), np.interp(q, s, seg[:, 1]),
+                                 np.interp(q, s, np.unwrap(seg[:, 2]))])
+        # the robot's own cell may be marginal; skip the first footprint length
+        skip = q > 0.5 * self.config.robot.length_m
+        if not skip.any():
+            return True
+        fs = evaluate_footprints(grid, poses[skip], self._footprint_model(grid), self.planner_config.cvar_lethal)
+        inside = np.asarray(fs.inside)
+        lethal = np.asarray(fs.is_lethal) & inside
+        return not bool(lethal.any())
+
+    def _replan(self, time_s: float, state: NDArray[np.float64]) -> bool:
+        from zestnav.planning import plan
+
+        grid = self.grid
+        goal = _clamp_goal_to_grid(grid, self.goal_xy, self.nav.goal_in_window_margin_m)
+        res = plan(grid, state, goal, self.planner_config, seed=self.seed * 100003 + self.stats.n_replans)
+        self.stats.n_replans += 1
+        self._next_replan_s = time_s + self.nav.replan_period_s
+        self.plan_status = res.status
+        if res.status == "ok" and res.path is not None and len(res.path) >= 2:
+            self.path = np.asarray(res.path, dtype=np.float64)
+            return True
+        self.stats.n_plan_failures += 1
+        if self.path is not None and not self.path_is_valid(grid, self.path, state):
+            self.path = None
+        # retry soon: the map changes as the robot looks around
+        self._next_replan_s = time_s + min(self.nav.replan_period_s, 0.5)
+        return False
+
+    def update(self, time_s: float, state: ArrayLike) -> bool:
+        """Fuse arrived answers, rebuild the grid and replan as due. Returns whether it replanned."""
+        s = as_pose2d(state, "state")
+        self._fuse(float(time_s))
+        new_grid = False
+        if time_s >= self._next_grid_s and (self._dirty or self.grid is None or self.method.grid == "ground_truth"):
+            self.grid = self._build_grid(s)
+            self.stats.n_grids += 1
+            self._dirty = False
+            self._next_grid_s = time_s + self.nav.map_period_s
+            new_grid = True
+        if self.method.grid == "convoi" or self.goal_xy is None or self.grid is None:
+            return False
+        need = self.path is None or time_s >= self._next_replan_s
+        if not need and new_grid and not self.path_is_valid(self.grid, self.path, s):
+            self.stats.n_invalid_path_replans += 1
+            need = True
+        if need:
+            return self._replan(float(time_s), s)
+        return False
+
+    def step(self, time_s: float, state: ArrayLike) -> NavStep:
+        """One control tick: :meth:`update`, then MPPI at ``control_period_s`` (the command is held between).
+
+        Parameters
+        ----------
+        time_s : float
+        state : (3,) array_like
+            Current pose (x, y, psi) in the map frame.
+
+        Returns
+        -------
+        NavStep
+        """
+        s = as_pose2d(state, "state")
+        replanned = self.update(time_s, s)
+        if time_s + 1e-9 < self._next_control_s:
+            return NavStep(self._command.copy(), self.path, self._rollout, replanned, "tracking")
+        self._next_control_s = time_s + self.nav.control_period_s
+        if self.goal_xy is not None and np.hypot(*(self.goal_xy - s[:2])) <= self.nav.goal_tolerance_m:
+            self._command = np.zeros(2)
+            return NavStep(self._command.copy(), self.path, None, replanned, "goal")
+        if self.path is None or self.grid is None:
+            if self.method.grid == "convoi":
+                self._command = np.zeros(2)
+                return NavStep(self._command.copy(), None, None, replanned, "waiting")
+            # recovery: turn in place to look around (the camera only sees ahead)
+            self._command = np.array([0.0, 0.5])
+            return NavStep(self._command.copy(), None, None, replanned, "no_path")
+        if self.method.grid == "convoi" and np.hypot(*(self.path[-1, :2] - s[:2])) < 0.3:
+            self._command = np.zeros(2)
+            return NavStep(self._command.copy(), self.path, None, replanned, "waiting")
+        res = self.mppi.step(s, self.grid, self.path)
+        self._command = np.asarray(res.command, dtype=np.float64).reshape(2).copy()
+        self._rollout = None if getattr(res, "rollout", None) is None else np.asarray(res.rollout)
+        return NavStep(self._command.copy(), self.path, self._rollout, replanned, "tracking")
+
+    def close(self) -> None:
+        """Release the asynchronous oracle's resources."""
+        if self._async is not None and hasattr(self._async, "close"):
+            self._async.close()
