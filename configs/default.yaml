@@ -87,12 +87,97 @@ segmentation:
     # Opacity of the region boundaries
     outline_alpha: 0.7
 
-# Backend choice and request parameters.
+# Backend choice, request parameters, parsing policy, cache and async querying.
 oracle:
   # Which oracle backend answers
   backend: sim
   # Model name for the OpenAI-compatible backend (the paper: GPT-4o) [paper]
   model: gpt-4o
+  # OpenAI-compatible endpoint, e.g. http://localhost:11434/v1 for Ollama; None uses $OPENAI_BASE_URL, else the SDK default (api.openai.com)
+  base_url: null
+  # Environment variable holding the API key (the key itself never goes in a file)
+  api_key_env: OPENAI_API_KEY
+  # Timeout of one HTTP request, seconds
+  timeout_s: 30.0
+  # Retries after a 429, a 5xx, a timeout or a connection error
+  max_retries: 3
+  # Wait before the first retry, seconds
+  backoff_s: 1.0
+  # Each further retry waits this factor longer
+  backoff_factor: 2.0
+  # Upper bound of one retry wait (also caps Retry-After)
+  backoff_max_s: 20.0
+  # Sampling temperature
+  temperature: 0.2
+  # Upper bound of the answer length, tokens
+  max_tokens: 600
+  # Answers per image; each answer is one oracle sample fused into the map
+  samples_per_query: 1
+  # How several samples are obtained: 'native' sends n (accepts what comes back), 'repeat' sends one request per sample, 'auto' sends n and repeats for any choices missing
+  n_strategy: auto
+  # Seed passed to the endpoint (best effort; None omits it)
+  seed: null
+  # System message sent before the prompt (None: no system message)
+  system_prompt: You are a terrain analysis assistant for an autonomous ground robot. You answer only
+  with the requested Python list.
+  # Robot profile YAML for the prompt; None uses the packaged TerraSentia profile
+  profile: null
+  # 'lenient': NaN for missing, clip out-of-range, warn; 'strict': a flawed answer counts as failed (all NaN, error set)
+  parse_policy: lenient
+  # Directory of the on-disk answer cache (None: no cache; required for replay)
+  cache_dir: null
+  # How the marked image is encoded for the request (base64 data URL).
+  image:
+    # Image encoding sent to the model
+    format: jpeg
+    # Images larger than this are downscaled (aspect kept) before encoding; never upscaled
+    longest_side_px: 1024
+    # JPEG quality (1..100); ignored for PNG
+    jpeg_quality: 90
+    # PNG compression level (0..9); ignored for JPEG
+    png_compression: 3
+    # OpenAI image 'detail' hint; 'omit' leaves it out for servers that reject it
+    detail: auto
+  # Error and latency model of the simulated oracle (answers from ground-truth classes).
+  sim:
+    # Extra Gaussian noise sigma added to every region value (on top of the class std)
+    noise_std: 0.05
+    # Sigma of one offset shared by all regions of an answer (correlated error)
+    image_noise_std: 0.0
+    # Offset added to every value before clipping to [0, 1]
+    bias: 0.0
+    # Per-class offset added to that class's values (class id -> offset)
+    class_bias: {}
+    # Probability that a region's value is left out of the answer (written as None)
+    missing_prob: 0.02
+    # Probability that a whole answer is malformed (refusal, truncated list, wrong length)
+    malformed_prob: 0.02
+    # Decimals of the values written in the answer text
+    decimals: 2
+    # Median of the lognormal latency body (paper Fig. latency: most answers 1-2.5 s)
+    latency_median_s: 1.6
+    # Log-space sigma of the lognormal latency body
+    latency_sigma: 0.28
+    # Share of answers drawn from the outlier component (paper: occasional outliers)
+    latency_outlier_prob: 0.05
+    # Uniform range of outlier latencies, seconds (paper: outliers up to 5 s)
+    latency_outlier_range_s: [2.5, 5.0]
+    # Latencies are clipped below at this value, seconds
+    latency_min_s: 0.3
+    # Latencies are clipped above at this value (paper: 5 s)
+    latency_max_s: 5.0
+    # A region whose majority class covers less than this share of its labelled pixels gets the pixel-weighted mean of its classes instead of the majority class's value
+    min_region_fraction: 0.5
+  # Asynchronous querying: how many requests run at once and what happens to the rest.
+  queries:
+    # Requests running at the same time
+    max_in_flight: 1
+    # When all slots are busy: 'newest' keeps only the newest waiting image, 'drop' rejects the new one, 'queue' keeps all (FIFO, bounded by max_queue)
+    backlog: newest
+    # Bound of the FIFO for backlog='queue'
+    max_queue: 16
+    # 'sim': an answer is available at capture time + its reported latency (simulator time); 'wall': when it really arrives (and not before its reported latency has elapsed)
+    clock: sim
 
 # Voxel map geometry, insertion limits, priors and pillar-compression band.
 mapping:
@@ -136,10 +221,52 @@ risk:
 
 # Footprint, cost weights and planner budgets.
 planning:
+  # Planner used by zestnav.planning.plan: 'rrt_star' (Algorithm 1) or 'grid_search'
+  algorithm: rrt_star
   # Footprint = scale x robot (length, width); the paper: half [paper]
   footprint_scale: 0.5
+  # Heading bins of the precomputed footprint masks
+  n_heading_bins: 32
+  # w1 of c_CVaR = exp(-w1 CVaR_fp) (paper symbol; value not given there)
+  w1: 2.0
+  # w2 of c_kappa = w2 exp(kappa_b - count_fp) (paper symbol; value not given)
+  w2: 0.5
+  # Bias kappa_b of c_kappa (paper symbol; value not given)
+  kappa_b: 0.0
+  # Cells with CVaR below this are lethal (observed cells only, see next)
+  cvar_lethal: 0.1
+  # If false, never-observed cells (count <= 0) are lethal only via occupancy: valid but costly
+  unknown_cvar_lethal: false
+  # Cells with occupancy >= this are geometric obstacles
+  occupancy_lethal: 0.5
+  # Segment cost integral and validity sampled every this many cells (1 = grid resolution)
+  sample_step_cells: 1.0
+  # Steer step delta of Algorithm 1, metres
+  step_m: 1.0
+  # Rewire radius: 'fixed' = rewire_radius_m, 'shrinking' = min(rewire_radius_m, gamma sqrt(log n / n))
+  rewire: shrinking
+  # Fixed rewire radius r, and the cap of the shrinking one, metres
+  rewire_radius_m: 2.0
+  # gamma of the shrinking radius; null = 2 sqrt(1.5 A / pi) from the map area A (Karaman-Frazzoli)
+  rewire_gamma: null
+  # Probability of sampling the goal instead of a uniform state
+  goal_bias: 0.05
+  # Goal region radius: a node this close to the goal reaches it
+  goal_tolerance_m: 0.2
+  # Iteration budget N of Algorithm 1 (deterministic for a seed)
+  max_iterations: 5000
+  # Wall-clock budget; null = iterations only (deterministic). Whichever ends first stops
+  time_budget_s: null
+  # Return at the first path reaching the goal (Algorithm 1 as printed) instead of anytime
+  stop_at_first_solution: false
+  # Tree capacity; sampling stops adding nodes when full
+  max_nodes: 200000
+  # Random shortcut attempts after planning (each kept only if it lowers the cost); 0 = off
+  smoothing_iterations: 200
+  # Neighbourhood of the grid-search reference (16 adds knight moves: any-angle error ~1-3 %)
+  grid_connectivity: 16
 
-# Sampling, horizon and cost weights.
+# Sampling, horizon, limits and cost weights of the MPPI controller.
 control:
   # K, rollouts per control step
   num_samples: 2000
@@ -147,11 +274,129 @@ control:
   horizon: 50
   # Rollout time step, seconds
   dt_s: 0.05
+  # lambda, softmax temperature of the MPPI weights exp(-(S_k - min S) / lambda)
+  temperature: 0.5
+  # Sigma: std of the forward-speed noise, m/s
+  noise_sigma_v_mps: 0.3
+  # Sigma: std of the yaw-rate noise, rad/s
+  noise_sigma_omega_radps: 0.8
+  # Weight of MPPI's information-theoretic control term gamma * u_nom^T Sigma^-1 eps (as Nav2's gamma); 0 disables it
+  info_gamma: 0.0
+  # Shift the optimal sequence by one step and use it as the next nominal sequence
+  warm_start: true
+  # Score the K samples with numba prange (multi-core); results are identical
+  parallel: false
+  # Lowest forward speed command, m/s (0 = never reverse)
+  v_min_mps: 0.0
+  # Highest forward speed command, m/s; None = robot.max_speed_mps
+  v_max_mps: null
+  # Highest |yaw rate| command, rad/s; None = robot.max_yaw_rate_radps
+  omega_max_radps: null
+  # Rate limit on v: |dv/dt|, m/s^2
+  accel_max_mps2: 1.5
+  # Rate limit on omega: |domega/dt|, rad/s^2
+  alpha_max_radps2: 6.0
+  # Q: diagonal tracking weights on (x, y, psi) errors per step
+  q: [4.0, 4.0, 0.3]
+  # Q_N: diagonal terminal weights on (x, y, psi) errors
+  q_terminal: [20.0, 20.0, 1.0]
+  # R: diagonal weights of the action term J on (v, omega) deviations
+  r: [8.0, 0.2]
+  # J_i = ||u_i - u_i^r f(n_i)||^2_R ('squared', default) or the paper's unsquared sqrt((.)^T R (.)) ('plain')
+  action_norm: squared
+  # W1: weight of the CVaR reward -W1 * sum_i CVaR_fp(x_i)
+  w1: 1.0
+  # W2: rate of the speed factor f(n) = clip(1 - exp((n0 - n) W2), 0, 1)
+  w2: 0.5
+  # n0: count at which f(n) reaches 0; below it the robot is told to stop. The default -1 gives f(0) = 0.39 on unknown ground (slow, not stopped)
+  n0: -1.0
+  # Cost added per predicted state whose footprint touches a lethal cell or leaves the map
+  lethal_penalty: 10000.0
+  # Reference speed along the planner's path, m/s (capped at the speed limit)
+  reference_speed_mps: 0.6
+  # Advance the reference states at reference_speed * f(n) of the path's footprint count, so tracking does not fight the speed conditioning
+  condition_reference_speed: true
+  # Reference heading: the path's direction of travel ('tangent') or its psi column ('path')
+  heading_reference: tangent
 
-# Simulation rates and sensor settings.
+# Simulation rates, sensors, robot model and episode limits.
 sim:
   # Simulation step, seconds
   dt_s: 0.05
+  # An episode that has not reached the goal by then fails
+  episode_timeout_s: 120.0
+  # The simulated RGB-D camera: resolution, field of view, mount pose, rendering.
+  camera:
+    # Image width, pixels
+    width_px: 320
+    # Image height, pixels
+    height_px: 240
+    # Horizontal field of view, degrees
+    hfov_deg: 90.0
+    # Camera link position in base_link (x fwd, y left, z up), metres
+    mount_xyz_m: [0.2, 0.0, 0.45]
+    # Camera link roll, pitch, yaw in base_link (REP-103; positive pitch looks down), radians
+    mount_rpy_rad: [0.0, 0.35, 0.0]
+    # Rays travelling farther than this see sky (no depth)
+    max_range_m: 40.0
+    # Image rate of the simulated camera, Hz
+    rate_hz: 2.0
+    # Distance over which colours fade towards the haze colour
+    fog_distance_m: 60.0
+    # Ambient share of the Lambert shading in [0, 1]
+    ambient: 0.45
+  # A VLP-16-like spinning LiDAR.
+  lidar:
+    # Number of laser rings (VLP-16) [paper]
+    n_rings: 16
+    # Lowest ring elevation, degrees (VLP-16: -15) [paper]
+    fov_lower_deg: -15.0
+    # Highest ring elevation, degrees (VLP-16: +15) [paper]
+    fov_upper_deg: 15.0
+    # Azimuth samples per ring over 360 degrees
+    points_per_ring: 720
+    # Returns beyond this range are dropped, metres
+    max_range_m: 20.0
+    # Returns closer than this are dropped (own body), metres
+    min_range_m: 0.3
+    # Gaussian range noise sigma, metres
+    range_noise_std_m: 0.02
+    # LiDAR position in base_link, metres
+    mount_xyz_m: [0.0, 0.0, 0.5]
+    # LiDAR roll, pitch, yaw in base_link, radians
+    mount_rpy_rad: [0.0, 0.0, 0.0]
+    # Scan rate, Hz
+    rate_hz: 10.0
+  # Odometry noise: each increment is corrupted proportionally to its size (random walk).
+  odometry:
+    # Std of the translation error per metre driven (0.02 = 2 %), dimensionless
+    translation_noise: 0.0
+    # Std of the heading error per radian turned, dimensionless
+    rotation_noise_rad_per_rad: 0.0
+    # Std of the heading error per metre driven, rad/m
+    rotation_noise_rad_per_m: 0.0
+  # The simulated kinematic skid-steer (size and speed limits come from RobotConfig).
+  robot:
+    # Longest straight sub-step when integrating a step (collision checks per sub-step), metres
+    max_substep_m: 0.02
+    # Spacing of the sample points that rasterise the footprint, metres
+    footprint_sample_m: 0.02
+    # Stuck when more than this fraction of the footprint's samples is on a hazard (0 = any)
+    hazard_min_fraction: 0.0
+    # How the footprint's terrain speed factors combine: 'mean' or 'min'
+    speed_factor_mode: mean
+  # Defaults of the procedural worlds.
+  world:
+    # Class-map cell size of generated worlds, metres
+    resolution_m: 0.05
+    # Radius of the goal region, metres
+    goal_radius_m: 0.6
+    # Re-draws allowed before a generator gives up
+    max_attempts: 50
+    # Count the ground-truth traversability grid claims for every cell
+    ground_truth_count: 1000.0
+    # Ground-truth cvar = true mean - this many std (0 = the true mean), clipped to [0, 1]
+    ground_truth_sigmas: 0.0
 
 # Rates of the loop's stages, the query policy, the local window and episode limits.
 navigation:
@@ -173,8 +418,6 @@ navigation:
   path_check_lookahead_m: 4.0
   # Plan to within this of the goal, metres
   goal_tolerance_m: 0.5
-  # Oracle queries in flight at once (the paper: one)
-  max_in_flight: 1
   # When the navigator sends a camera image to the oracle.
   query_policy:
     # 'every_image': as the paper, send each image while no query is in flight; 'information': send only when enough of the visible ground is still uncertain
@@ -213,10 +456,12 @@ navigation:
     mppi_horizon: 30
     # LiDAR azimuth samples per ring inside the loop (a VLP-16 has 1800)
     lidar_points_per_ring: 360
-  # An episode fails as a timeout after this much simulated time
-  episode_timeout_s: 120.0
-  # An episode also ends as a timeout when the robot moved less than 0.5 m in this long
-  stuck_timeout_s: 30.0
+  # Episode runner: a timeout also ends an episode whose robot moved less than 0.5 m in this long (the episode's overall limit is sim.episode_timeout_s)
+  stuck_timeout_s: 40.0
+  # Episode runner: the depth image is back-projected every this many pixels (points captured with the image, inserted as a scan from the camera and given the answer's values)
+  depth_stride_px: 4
+  # Episode runner: depth pixels farther than this are dropped, metres
+  depth_max_range_m: 8.0
   # Token estimate per query when a backend reports none (image ~765 + prompt ~300)
   prompt_tokens_per_query: 1100
   # Completion token estimate per query when a backend reports none

@@ -1,0 +1,199 @@
+"""Numba ray casting against a 2.5-D heightfield (shared by the camera renderer and the LiDAR).
+
+The world is a grid of columns: cell ``[iy, ix]`` is solid from the ground plane z = 0 up to
+``heights[iy, ix]`` (flat cells have height 0, so the ground plane is the top of every flat
+column). A ray is traversed cell by cell with the Amanatides–Woo DDA over its xy projection;
+inside a cell the ray hits the column if its height at the cell's entry is below the column top
+(a side face) or it descends below the top before leaving the cell (the top face).
+
+Conventions: outside the heightfield there is nothing (a miss). The cell that contains the ray
+origin is skipped when the origin lies inside its column (a sensor standing in tall grass is
+not blinded by the grass stalks at its own position).
+
+Faces: 0 = miss, 1 = top (or ground), 2 = side face crossed along x, 3 = side face along y.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["cast_ray", "cast_rays"]
+
+_EPS = 1e-9
+
+
+@nb.njit(cache=True, nogil=True)
+def cast_ray(ox: float, oy: float, oz: float, dx: float, dy: float, dz: float,
+             heights: NDArray[np.float64], x0: float, y0: float, res: float,
+             max_t: float, hmax: float) -> tuple[float, int, int, int]:
+    """Cast one ray ``o + t d`` (``d`` unit) against the heightfield.
+
+    Parameters
+    ----------
+    ox, oy, oz : float
+        Ray origin in the map frame, metres.
+    dx, dy, dz : float
+        Unit direction.
+    heights : (H, W) float64
+        Column heights, metres (>= 0).
+    x0, y0 : float
+        Map-frame outer corner of cell [0, 0]; ``res`` the cell size.
+    max_t : float
+        Largest range considered, metres.
+    hmax : float
+        ``heights.max()`` (passed in so that it is computed once per image/scan).
+
+    Returns
+    -------
+    t, iy, ix, face
+        Range along the ray (``inf`` on a miss), the hit cell and the face code.
+    """
+    H, W = heights.shape
+    x1 = x0 + W * res
+    y1 = y0 + H * res
+    t0 = 0.0
+    t1 = max_t
+    face0 = -1  # -1: origin inside the map's xy extent
+    # slabs in x and y
+    if abs(dx) < _EPS:
+        if ox < x0 or ox >= x1:
+            return math.inf, -1, -1, 0
+    else:
+        ta = (x0 - ox) / dx
+        tb = (x1 - ox) / dx
+        if ta > tb:
+            ta, tb = tb, ta
+        if ta > t0:
+            t0 = ta
+            face0 = 2
+        if tb < t1:
+            t1 = tb
+    if abs(dy) < _EPS:
+        if oy < y0 or oy >= y1:
+            return math.inf, -1, -1, 0
+    else:
+        ta = (y0 - oy) / dy
+        tb = (y1 - oy) / dy
+        if ta > tb:
+            ta, tb = tb, ta
+        if ta > t0:
+            t0 = ta
+            face0 = 3
+        if tb < t1:
+            t1 = tb
+    # vertical band [0, hmax]
+    if dz < -_EPS:
+        tg = -oz / dz  # ground plane
+        if tg < 0.0:
+            return math.inf, -1, -1, 0
+        if tg + 1e-6 < t1:
+            t1 = tg + 1e-6
+        if oz > hmax:
+            ttop = (hmax - oz) / dz
+            if ttop > t0:
+                t0 = ttop
+                face0 = 1
+    elif dz > _EPS:
+        if oz > hmax:
+            return math.inf, -1, -1, 0
+        ttop = (hmax - oz) / dz
+        if ttop < t1:
+            t1 = ttop
+    else:
+        if oz > hmax or oz < 0.0:
+            return math.inf, -1, -1, 0
+    if t0 > t1:
+        return math.inf, -1, -1, 0
+    px = ox + dx * t0
+    py = oy + dy * t0
+    ix = int(math.floor((px - x0) / res))
+    iy = int(math.floor((py - y0) / res))
+    if ix < 0:
+        ix = 0
+    elif ix >= W:
+        ix = W - 1
+    if iy < 0:
+        iy = 0
+    elif iy >= H:
+        iy = H - 1
+    if dx > _EPS:
+        sx = 1
+        tmx = (x0 + (ix + 1) * res - ox) / dx
+        tdx = res / dx
+    elif dx < -_EPS:
+        sx = -1
+        tmx = (x0 + ix * res - ox) / dx
+        tdx = -res / dx
+    else:
+        sx = 0
+        tmx = math.inf
+        tdx = math.inf
+    if dy > _EPS:
+        sy = 1
+        tmy = (y0 + (iy + 1) * res - oy) / dy
+        tdy = res / dy
+    elif dy < -_EPS:
+        sy = -1
+        tmy = (y0 + iy * res - oy) / dy
+        tdy = -res / dy
+    else:
+        sy = 0
+        tmy = math.inf
+        tdy = math.inf
+    t_in = t0
+    face = face0
+    first = True
+    while True:
+        t_out = tmx if tmx < tmy else tmy
+        if t_out > t1:
+            t_out = t1
+        h = heights[iy, ix]
+        z_in = oz + dz * t_in
+        skip = first and face0 == -1 and oz <= h
+        if not skip:
+            if z_in <= h:
+                if face == -1 or face == 1:
+                    return t_in, iy, ix, 1
+                return t_in, iy, ix, face
+            z_out = oz + dz * t_out
+            if z_out <= h and dz < 0.0:
+                t_hit = (h - oz) / dz
+                if t_hit < t_in:
+                    t_hit = t_in
+                return t_hit, iy, ix, 1
+        first = False
+        if t_out >= t1:
+            return math.inf, -1, -1, 0
+        if tmx < tmy:
+            ix += sx
+            t_in = tmx
+            tmx += tdx
+            face = 2
+        else:
+            iy += sy
+            t_in = tmy
+            tmy += tdy
+            face = 3
+        if ix < 0 or ix >= W or iy < 0 or iy >= H:
+            return math.inf, -1, -1, 0
+
+
+@nb.njit(cache=True, nogil=True)
+def cast_rays(origin: NDArray[np.float64], dirs: NDArray[np.float64], heights: NDArray[np.float64],
+              x0: float, y0: float, res: float, max_t: float) -> tuple[NDArray[np.float64], NDArray[np.int64],
+                                                                      NDArray[np.int64], NDArray[np.int64]]:
+    """Cast ``(N, 3)`` unit directions from one origin; returns ``t (N,)``, ``iy, ix, face (N,)``."""
+    n = dirs.shape[0]
+    hmax = heights.max()
+    t = np.empty(n)
+    iy = np.empty(n, np.int64)
+    ix = np.empty(n, np.int64)
+    face = np.empty(n, np.int64)
+    for k in range(n):
+        t[k], iy[k], ix[k], face[k] = cast_ray(origin[0], origin[1], origin[2], dirs[k, 0], dirs[k, 1],
+                                              dirs[k, 2], heights, x0, y0, res, max_t, hmax)
+    return t, iy, ix, face
