@@ -1,0 +1,221 @@
+"""Pillar compression: voxel columns -> 2-D grid layers (DESIGN §4, paper §"Risk Assessment").
+
+The paper compresses the z axis of its traversability octomap by taking "the worst case
+scenario within each pillar". Here, for each ``(x, y)`` column of voxels:
+
+``cvar``, ``count``, ``mean``, ``variance``
+    Among the voxels of the column's *band* (the heights the robot can touch: from
+    ``ground_z - band_below_ground_m`` up to ``ground_z + robot.height_m + band_margin_m``)
+    that are occupied (``alpha / (alpha + beta) > occupancy_threshold``) and hold at least one
+    traversability observation (``kappa - kappa0 > 0``), the voxel with the *minimum* CVaR
+    (the worst case) gives the cell its CVaR, its observation count ``kappa - kappa0``, its
+    mean ``gamma`` and its ``variance`` = ``s^2``, the squared Student-t scale used by the
+    CVaR (``b (kappa + 1) / (a kappa)`` for ``scale="predictive"``, ``b / (a kappa)`` for
+    ``"marginal"``). A column with no such voxel takes the prior: count 0, CVaR, mean and
+    variance of ``NIG(gamma0, kappa0, a0, b0)``.
+``occupancy``
+    The geometric veto: the largest ``P(occ)`` among the voxels of the column that lie in the
+    *obstacle band* (lower face at least ``robot.max_step_m`` above ``ground_z``, lower face
+    below the band top) and are *not covered* by traversability observations (count below
+    ``obstacle_min_observations``). Voxels never observed by a ray are not in the map and do
+    not count, so an unobserved column has occupancy 0 (and ``known`` 0).
+``elevation``
+    Upper face ``(iz + 1) r`` of the highest occupied voxel in the band, NaN if none.
+``known``
+    1 where the band of the column holds at least one observed voxel (a ray passed or ended
+    there, or a value was fused), else 0.
+
+Voxels above the band (overhangs: branches, a table top the robot passes under) never
+influence the cell; voxels below the band (a ditch's bottom) neither.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from zestnav.errors import InputError
+from zestnav.mapping import _kernels as K
+from zestnav.mapping.config import MapConfig
+from zestnav.mapping.grid import GridMap
+from zestnav.mapping.nig import prior as nig_prior
+from zestnav.risk.config import RiskConfig
+from zestnav.robot import RobotConfig
+
+__all__ = ["Band", "band_indices", "compress_pillars", "nig_scale_sq"]
+
+_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class Band:
+    """Voxel-index bounds (inclusive) of a column's band.
+
+    Attributes
+    ----------
+    iz_lo, iz_hi : int
+        Lowest and highest voxel layer of the band (the robot can touch these heights).
+    iz_obstacle : int
+        Lowest voxel layer counted as a geometric obstacle (lower face >= ground + max step).
+    """
+
+    iz_lo: int
+    iz_hi: int
+    iz_obstacle: int
+
+
+def band_indices(resolution_m: float, ground_z: float, robot: RobotConfig, config: MapConfig) -> Band:
+    """Integer voxel-layer bounds of the pillar band (see the module docstring).
+
+    A layer ``iz`` covers ``[iz r, (iz + 1) r)``. The band holds every layer intersecting
+    ``[ground_z - band_below_ground_m, ground_z + height_m + band_margin_m)``; obstacle layers
+    are those of the band whose lower face ``iz r >= ground_z + max_step_m``.
+
+    Raises
+    ------
+    InputError
+        Non-finite ``ground_z``.
+    """
+    g = float(ground_z)
+    if not math.isfinite(g):
+        raise InputError(f"ground_z: must be finite, got {ground_z!r}")
+    r = float(resolution_m)
+    lo = g - config.band_below_ground_m
+    hi = g + robot.height_m + config.band_margin_m
+    iz_lo = math.floor(lo / r + _EPS)
+    iz_hi = math.ceil(hi / r - _EPS) - 1
+    iz_obs = math.ceil((g + robot.max_step_m) / r - _EPS)
+    return Band(int(iz_lo), int(max(iz_hi, iz_lo)), int(iz_obs))
+
+
+def nig_scale_sq(kappa: ArrayLike, a: ArrayLike, b: ArrayLike, scale: str) -> NDArray[np.float64]:
+    """Squared Student-t scale of the NIG (DESIGN §4): predictive ``b (kappa+1)/(a kappa)`` or
+    marginal ``b / (a kappa)``."""
+    k = np.asarray(kappa, dtype=np.float64)
+    if scale == "predictive":
+        return np.asarray(b, dtype=np.float64) * (k + 1.0) / (np.asarray(a, dtype=np.float64) * k)
+    if scale == "marginal":
+        return np.asarray(b, dtype=np.float64) / (np.asarray(a, dtype=np.float64) * k)
+    raise InputError(f"scale: expected 'predictive' or 'marginal', got {scale!r}")
+
+
+def _risk_cvar(gamma, kappa, a, b, risk: RiskConfig) -> NDArray[np.float64]:
+    from zestnav.risk import cvar  # helper B's public API (DESIGN §4)
+
+    return np.asarray(
+        cvar(gamma, kappa, a, b, confidence=risk.confidence, method=risk.method, scale=risk.scale),
+        dtype=np.float64,
+    )
+
+
+def compress_pillars(
+    ixyz: ArrayLike,
+    p_occ: ArrayLike,
+    gamma: ArrayLike,
+    kappa: ArrayLike,
+    a: ArrayLike,
+    b: ArrayLike,
+    *,
+    ix0: int,
+    iy0: int,
+    shape: tuple[int, int],
+    resolution_m: float,
+    robot: RobotConfig | None = None,
+    risk: RiskConfig | None = None,
+    config: MapConfig | None = None,
+    ground_z: float = 0.0,
+) -> GridMap:
+    """Compress voxel columns into a :class:`GridMap` (pure; see the module docstring).
+
+    Parameters
+    ----------
+    ixyz : (M, 3) int array_like
+        Voxel indices of the observed voxels to consider (others are ignored; voxels outside
+        the grid window or outside the band are skipped).
+    p_occ : (M,) array_like
+        Occupancy probability ``alpha / (alpha + beta)`` of each voxel.
+    gamma, kappa, a, b : (M,) array_like
+        NIG parameters per voxel (the prior for voxels without observations).
+    ix0, iy0 : int
+        Voxel column index of grid cell ``[0, 0]``.
+    shape : (H, W)
+        Grid size in cells (one cell per voxel column).
+    resolution_m : float
+        Voxel edge = cell edge, metres.
+    robot, risk, config : optional
+        Robot size (band height, max step), CVaR settings, map priors and band margins.
+    ground_z : float
+        Ground height in the map frame, metres.
+
+    Returns
+    -------
+    GridMap
+        Layers ``cvar, count, mean, variance, occupancy, elevation, known`` of shape ``(H, W)``;
+        ``origin_xy = (ix0 r, iy0 r)``.
+
+    Raises
+    ------
+    InputError
+        Mismatched lengths, a bad shape, invalid NIG parameters (from :func:`zestnav.risk.cvar`).
+    """
+    robot = robot or RobotConfig()
+    risk = risk or RiskConfig()
+    config = config or MapConfig()
+    r = float(resolution_m)
+    if not (math.isfinite(r) and r > 0):
+        raise InputError(f"resolution_m: must be positive, got {resolution_m!r}")
+    h, w = (int(shape[0]), int(shape[1]))
+    if h <= 0 or w <= 0:
+        raise InputError(f"shape: expected positive (H, W), got {shape!r}")
+    idx = np.asarray(ixyz, dtype=np.int64).reshape(-1, 3)
+    arrays = [np.asarray(v, dtype=np.float64).reshape(-1) for v in (p_occ, gamma, kappa, a, b)]
+    m = idx.shape[0]
+    for name, arr in zip(("p_occ", "gamma", "kappa", "a", "b"), arrays):
+        if arr.shape[0] != m:
+            raise InputError(f"{name}: length {arr.shape[0]} differs from {m} voxels")
+    p, g, k, aa, bb = arrays
+    band = band_indices(r, ground_z, robot, config)
+    cx = idx[:, 0] - int(ix0)
+    cy = idx[:, 1] - int(iy0)
+    iz = idx[:, 2]
+    keep = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h) & (iz >= band.iz_lo) & (iz <= band.iz_hi)
+    if not keep.all():
+        cx, cy, iz, p, g, k, aa, bb = (v[keep] for v in (cx, cy, iz, p, g, k, aa, bb))
+    col = cy * w + cx
+    p0 = nig_prior(config)
+    n_obs = np.maximum(k - p0.kappa, 0.0)
+    observed = n_obs > _EPS
+    occupied = p > config.occupancy_threshold
+    cand = occupied & observed
+    cvar_cand = np.full(col.shape[0], np.nan)
+    if cand.any():
+        cvar_cand[cand] = _risk_cvar(g[cand], k[cand], aa[cand], bb[cand], risk)
+    uncovered = (iz >= band.iz_obstacle) & (n_obs < config.obstacle_min_observations)
+    best, occ, top_iz, known = K.reduce_columns(col, h * w, cvar_cand, p, iz, occupied, uncovered)
+
+    prior_cvar = float(_risk_cvar(p0.gamma, p0.kappa, p0.a, p0.b, risk))
+    prior_var = float(nig_scale_sq(p0.kappa, p0.a, p0.b, risk.scale))
+    has = best >= 0
+    bi = best[has]
+    cvar_l = np.full(h * w, prior_cvar)
+    count_l = np.zeros(h * w)
+    mean_l = np.full(h * w, p0.gamma)
+    var_l = np.full(h * w, prior_var)
+    cvar_l[has] = cvar_cand[bi]
+    count_l[has] = n_obs[bi]
+    mean_l[has] = g[bi]
+    var_l[has] = nig_scale_sq(k[bi], aa[bi], bb[bi], risk.scale)
+    elev = np.where(top_iz > K.INDEX_MIN - 1, (top_iz + 1) * r, np.nan)
+    layers = {
+        "cvar": cvar_l.reshape(h, w),
+        "count": count_l.reshape(h, w),
+        "mean": mean_l.reshape(h, w),
+        "variance": var_l.reshape(h, w),
+        "occupancy": occ.reshape(h, w),
+        "elevation": elev.reshape(h, w),
+        "known": known.astype(np.float64).reshape(h, w),
+    }
+    return GridMap(layers=layers, resolution_m=r, origin_xy=np.array([ix0 * r, iy0 * r]))

@@ -1,0 +1,652 @@
+"""Sparse 3-D probabilistic voxel map: occupancy counts + NIG traversability (DESIGN §3).
+
+Per voxel the map stores the counting-sensor-model Beta counts ``(alpha, beta)`` (paper
+§"Environment mapping") and, once a traversability value was fused, the NIG parameters
+``(gamma, kappa, a, b)``. Memory grows with the observed volume: only voxels that a ray has
+passed or ended in (or that received a value) exist. Storage is an open-addressing hash
+(packed int64 voxel keys, see :mod:`zestnav.mapping._kernels`) into growable dense arrays.
+
+Insertion semantics (:meth:`VoxelMap.insert_scan`), chosen to match OctoMap's
+``insertPointCloud`` so the two can be compared voxel by voxel:
+
+* A ray runs from the sensor origin to each point (3-D DDA, Amanatides & Woo). Every voxel
+  it passes gets ``beta += 1``; the end voxel (the point's voxel) gets ``alpha += 1`` and
+  *no* pass (OctoMap's ``computeRayKeys`` excludes it too). A point in the origin's voxel
+  (a zero-length ray) is a hit with no passes.
+* Points farther than ``max_range_m`` are clipped: the ray carves free space up to
+  ``max_range_m`` (excluding the voxel holding the clipped end, as OctoMap) and adds no hit.
+* Within one scan each voxel is counted at most once, and a voxel hit by any ray of the scan
+  is not also counted free ("occupied wins", OctoMap's ``computeUpdate``). So one scan adds
+  at most 1 to ``alpha`` or ``beta`` of a voxel, whatever the number of rays crossing it.
+* Values (per point, NaN = none) update the NIG of the *end* voxels of in-range points: one
+  observation per voxel per call, the mean of the finite values of that voxel's points
+  (DESIGN §3), never one per point.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import zipfile
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from zestnav.errors import InputError, MapFileError
+from zestnav.io import atomic_write
+from zestnav.mapping import _kernels as K
+from zestnav.mapping.config import MapConfig
+from zestnav.mapping.grid import GridMap
+from zestnav.mapping.nig import prior as nig_prior
+from zestnav.mapping.nig import update as nig_update
+from zestnav.mapping.pillar import band_indices, compress_pillars
+from zestnav.risk.config import RiskConfig
+from zestnav.robot import RobotConfig
+from zestnav.validation import as_float_array, as_points, as_transform, check_unit_interval
+
+__all__ = ["VoxelMap", "InsertStats", "MAP_FILE_FORMAT", "MAP_FILE_VERSION"]
+
+MAP_FILE_FORMAT = "zestnav.voxelmap"
+MAP_FILE_VERSION = 1
+
+_RAY_BATCH_STEPS = 1 << 22  # hash-only path: rays per batch bounded by this many DDA steps
+
+
+@dataclass(frozen=True)
+class InsertStats:
+    """What one insertion did.
+
+    Attributes
+    ----------
+    n_points : int
+        Points given.
+    n_hits : int
+        Points within max range (their voxel got a hit).
+    n_clipped : int
+        Points beyond max range (free space carved up to max range, no hit).
+    n_hit_voxels : int
+        Distinct voxels whose ``alpha`` grew by 1.
+    n_free_voxels : int
+        Distinct voxels whose ``beta`` grew by 1.
+    n_new_voxels : int
+        Voxels created by this call.
+    n_value_points : int
+        Points whose finite value was used.
+    n_value_voxels : int
+        Voxels that received one NIG observation (the mean of their points' values).
+    dense_scratch : bool
+        Whether the fast dense per-scan scratch box was used (else the hash-stamp path).
+    """
+
+    n_points: int = 0
+    n_hits: int = 0
+    n_clipped: int = 0
+    n_hit_voxels: int = 0
+    n_free_voxels: int = 0
+    n_new_voxels: int = 0
+    n_value_points: int = 0
+    n_value_voxels: int = 0
+    dense_scratch: bool = False
+
+
+def _next_pow2(n: int) -> int:
+    return 1 << max(4, int(n - 1).bit_length())
+
+
+class VoxelMap:
+    """Sparse voxel map with Beta occupancy counts and NIG traversability per voxel.
+
+    Parameters
+    ----------
+    config : MapConfig, optional
+        Resolution, max range, priors, band margins (defaults: 0.1 m, 10 m).
+
+    Notes
+    -----
+    Voxel ``(ix, iy, iz)`` covers ``[ix r, (ix+1) r) x [iy r, (iy+1) r) x [iz r, (iz+1) r)``
+    in the map frame (``r`` = resolution), the OctoMap convention. Indices must stay within
+    ``±2^20`` (±104 km at 0.1 m).
+
+    Examples
+    --------
+    >>> vm = VoxelMap()
+    >>> stats = vm.insert_scan([[2.0, 0.0, 0.05]], origin_map=[0.0, 0.0, 0.5])
+    >>> stats.n_hits, vm.n_voxels > 1
+    (1, True)
+    """
+
+    def __init__(self, config: MapConfig | None = None) -> None:
+        if config is not None and not isinstance(config, MapConfig):
+            raise InputError(f"config: expected a MapConfig, got {type(config).__name__}")
+        self._config = config or MapConfig()
+        self._prior = nig_prior(self._config)
+        cap = int(self._config.initial_capacity)
+        self._n = np.zeros(1, dtype=np.int64)
+        self._slot_key = np.empty(cap, dtype=np.int64)
+        self._alpha = np.empty(cap, dtype=np.float32)
+        self._beta = np.empty(cap, dtype=np.float32)
+        self._nig_idx = np.empty(cap, dtype=np.int32)
+        self._stamp = np.empty(cap, dtype=np.int32)
+        tcap = _next_pow2(2 * cap)
+        self._table_key = np.full(tcap, K.EMPTY, dtype=np.int64)
+        self._table_slot = np.empty(tcap, dtype=np.int64)
+        self._shift = 64 - (tcap.bit_length() - 1)
+        self._n_nig = 0
+        self._nig = np.empty((4, 1024), dtype=np.float64)  # rows gamma, kappa, a, b
+        self._scan_id = 0
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def config(self) -> MapConfig:
+        """The map's configuration."""
+        return self._config
+
+    @property
+    def resolution_m(self) -> float:
+        """Voxel edge length, metres."""
+        return float(self._config.resolution_m)
+
+    @property
+    def n_voxels(self) -> int:
+        """Number of stored (observed) voxels."""
+        return int(self._n[0])
+
+    @property
+    def n_observed_voxels(self) -> int:
+        """Number of voxels holding NIG traversability observations."""
+        return int(self._n_nig)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the map's arrays (capacity, not just the used part)."""
+        arrs = (self._slot_key, self._alpha, self._beta, self._nig_idx, self._stamp, self._table_key,
+                self._table_slot, self._nig)
+        return int(sum(a.nbytes for a in arrs))
+
+    def __repr__(self) -> str:
+        return (f"VoxelMap({self.n_voxels} voxels @ {self.resolution_m:g} m, "
+                f"{self.n_observed_voxels} with traversability, max_range={self._config.max_range_m:g} m)")
+
+    # ------------------------------------------------------------------ storage
+    def _kargs(self) -> tuple:
+        return (self._table_key, self._table_slot, self._shift, self._slot_key, self._alpha, self._beta,
+                self._nig_idx, self._stamp, self._n, float(self._config.alpha0), float(self._config.beta0))
+
+    def _reserve(self, n_new: int) -> None:
+        """Make room for ``n_new`` more voxels (slot arrays and hash table load <= 1/2)."""
+        need = self.n_voxels + int(n_new)
+        cap = self._slot_key.shape[0]
+        if need > cap:
+            new_cap = max(need, 2 * cap)
+            n = self.n_voxels
+            for name in ("_slot_key", "_alpha", "_beta", "_nig_idx", "_stamp"):
+                old = getattr(self, name)
+                arr = np.empty(new_cap, dtype=old.dtype)
+                arr[:n] = old[:n]
+                setattr(self, name, arr)
+        if 2 * need > self._table_key.shape[0]:
+            tcap = _next_pow2(2 * need)
+            self._table_key = np.full(tcap, K.EMPTY, dtype=np.int64)
+            self._table_slot = np.empty(tcap, dtype=np.int64)
+            self._shift = 64 - (tcap.bit_length() - 1)
+            K.rehash(self._slot_key, self.n_voxels, self._table_key, self._table_slot, self._shift)
+
+    def _reserve_nig(self, n_new: int) -> None:
+        need = self._n_nig + int(n_new)
+        cap = self._nig.shape[1]
+        if need > cap:
+            arr = np.empty((4, max(need, 2 * cap)), dtype=np.float64)
+            arr[:, : self._n_nig] = self._nig[:, : self._n_nig]
+            self._nig = arr
+
+    # ------------------------------------------------------------------ validation
+    def _check_points(self, points: ArrayLike, name: str) -> NDArray[np.float64]:
+        arr = np.asarray(points) if not isinstance(points, np.ndarray) else points
+        if isinstance(arr, np.ndarray) and arr.dtype == np.bool_:
+            raise InputError(f"{name}: expected float coordinates, got dtype bool")
+        pts = as_points(points, name)
+        self._check_extent(pts, name)
+        return pts
+
+    def _check_extent(self, pts: NDArray[np.float64], name: str) -> None:
+        if pts.size:
+            lim = (K.INDEX_MAX - 1) * self.resolution_m
+            if np.abs(pts).max() >= lim:
+                raise InputError(f"{name}: coordinates beyond the map's index range (|x| < {lim:g} m)")
+
+    def _check_values(self, values: ArrayLike | None, n: int) -> NDArray[np.float64] | None:
+        if values is None:
+            return None
+        v = np.asarray(values) if not isinstance(values, np.ndarray) else values
+        if isinstance(v, np.ndarray) and v.dtype == np.bool_:
+            raise InputError("values: expected float values in [0, 1], got dtype bool")
+        v = as_float_array(values, "values", shape=(n,), allow_nan=True)
+        check_unit_interval(v, "values", allow_nan=True)
+        return v
+
+    # ------------------------------------------------------------------ insertion
+    def insert_scan(
+        self,
+        points_map: ArrayLike,
+        origin_map: ArrayLike,
+        values: ArrayLike | None = None,
+    ) -> InsertStats:
+        """Insert one point cloud by ray casting from the sensor origin (module docstring).
+
+        Parameters
+        ----------
+        points_map : (N, 3) array_like
+            End points in the map frame, metres (N may be 0).
+        origin_map : (3,) array_like
+            Sensor origin in the map frame, metres.
+        values : (N,) array_like, optional
+            Traversability per point in [0, 1], NaN = none. Points beyond max range are
+            skipped; each end voxel gets one NIG observation = the mean of its points' values.
+
+        Returns
+        -------
+        InsertStats
+
+        Raises
+        ------
+        InputError
+            Wrong shapes or dtypes, NaN/inf coordinates or origin, values outside [0, 1] or
+            inf, coordinates beyond the index range. Validation is complete before the map is
+            touched, so a rejected call changes nothing.
+        """
+        pts = self._check_points(points_map, "points_map")
+        origin = as_float_array(origin_map, "origin_map", shape=(3,))
+        self._check_extent(origin[None, :], "origin_map")
+        vals = self._check_values(values, pts.shape[0])
+        n = pts.shape[0]
+        if n == 0:
+            return InsertStats()
+        r = self.resolution_m
+        R = float(self._config.max_range_m)
+        d = pts - origin
+        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+        hit = dist <= R
+        ends = pts.copy()
+        far = ~hit
+        if far.any():
+            ends[far] = origin + d[far] * (R / dist[far])[:, None]
+        o_v = origin / r
+        e_v = ends / r
+        st = self._insert_rays(o_v, e_v, hit)
+        n_vp = n_vv = 0
+        if vals is not None:
+            use = hit & np.isfinite(vals)
+            if use.any():
+                n_vp, n_vv, n_new_v = self._fuse_values(pts[use], vals[use])
+                st["n_new_voxels"] += n_new_v
+        return InsertStats(n_points=n, n_hits=int(hit.sum()), n_clipped=int(far.sum()),
+                           n_value_points=n_vp, n_value_voxels=n_vv, **st)
+
+    def insert_scan_from_sensor(
+        self,
+        points_sensor: ArrayLike,
+        T_map_sensor: ArrayLike,
+        values: ArrayLike | None = None,
+    ) -> InsertStats:
+        """:meth:`insert_scan` for points in the sensor frame with the sensor pose ``T_map_sensor``.
+
+        Parameters
+        ----------
+        points_sensor : (N, 3) array_like
+            Points in the sensor frame, metres.
+        T_map_sensor : (4, 4) array_like
+            Rigid pose of the sensor in the map frame; its translation is the ray origin.
+        values : (N,) array_like, optional
+            As :meth:`insert_scan`.
+
+        Raises
+        ------
+        InputError
+            As :meth:`insert_scan`, and a pose that is not a rigid transform.
+        """
+        T = as_transform(T_map_sensor, "T_map_sensor")
+        pts = self._check_points(points_sensor, "points_sensor")
+        pts_map = pts @ T[:3, :3].T + T[:3, 3]
+        return self.insert_scan(pts_map, T[:3, 3], values)
+
+    def _insert_rays(self, o_v: NDArray, e_v: NDArray, hit: NDArray[np.bool_]) -> dict[str, Any]:
+        self._scan_id += 1
+        max_steps, tot_steps = K.max_ray_steps(o_v, e_v)
+        lo = np.floor(np.minimum(e_v.min(axis=0), o_v)).astype(np.int64)
+        hi = np.floor(np.maximum(e_v.max(axis=0), o_v)).astype(np.int64)
+        dims = hi - lo + 1
+        cells = int(np.prod(dims.astype(np.float64)))
+        if cells <= int(self._config.scratch_max_cells):
+            cap = int(min(cells, tot_steps + 1))
+            hit_cells, free_cells = K.collect_scan_dense(o_v, e_v, hit, lo, dims, int(max_steps), cap)
+            self._reserve(hit_cells.shape[0] + free_cells.shape[0])
+            kargs = self._kargs()
+            n_new = K.apply_cells(hit_cells, lo, dims, True, *kargs)
+            n_new += K.apply_cells(free_cells, lo, dims, False, *kargs)
+            return dict(n_hit_voxels=int(hit_cells.shape[0]), n_free_voxels=int(free_cells.shape[0]),
+                        n_new_voxels=int(n_new), dense_scratch=True)
+        # hash-only path: per-voxel scan stamps; hits first so occupied wins over free
+        self._reserve(int(hit.sum()))
+        nh, n_new = K.apply_hits_stamped(e_v, hit, np.int32(self._scan_id), *self._kargs())
+        steps = np.abs(np.floor(e_v).astype(np.int64) - np.floor(o_v).astype(np.int64)).sum(axis=1)
+        csum = np.cumsum(steps)
+        nf = 0
+        first = 0
+        n = e_v.shape[0]
+        while first < n:
+            base = csum[first - 1] if first > 0 else 0
+            last = int(np.searchsorted(csum, base + _RAY_BATCH_STEPS, side="right"))
+            last = min(max(last, first + 1), n)
+            self._reserve(int(csum[last - 1] - base))
+            f, nn = K.apply_free_stamped(o_v, e_v, first, last, np.int32(self._scan_id), int(max_steps),
+                                         *self._kargs())
+            nf += f
+            n_new += nn
+            first = last
+        return dict(n_hit_voxels=int(nh), n_free_voxels=int(nf), n_new_voxels=int(n_new),
+                    dense_scratch=False)
+
+    def insert_values(self, points_map: ArrayLike, values: ArrayLike) -> InsertStats:
+        """Fuse traversability values into the voxels holding ``points_map`` (no ray casting).
+
+        Used when an oracle answer arrives for points captured earlier with its image: each
+        voxel holding at least one point with a finite value gets ONE NIG observation, the
+        mean of those values (DESIGN §3). Voxels are created if absent (prior occupancy).
+
+        Parameters
+        ----------
+        points_map : (N, 3) array_like
+            Points in the map frame, metres.
+        values : (N,) array_like
+            Values in [0, 1]; NaN = none.
+
+        Returns
+        -------
+        InsertStats
+            ``n_points``, ``n_value_points``, ``n_value_voxels``, ``n_new_voxels`` are set.
+
+        Raises
+        ------
+        InputError
+            As :meth:`insert_scan`; nothing is fused when any input is invalid.
+        """
+        pts = self._check_points(points_map, "points_map")
+        if values is None:
+            raise InputError("values: required (one value per point, NaN = none)")
+        vals = self._check_values(values, pts.shape[0])
+        use = np.isfinite(vals)
+        if not use.any():
+            return InsertStats(n_points=pts.shape[0])
+        n_vp, n_vv, n_new = self._fuse_values(pts[use], vals[use])
+        return InsertStats(n_points=pts.shape[0], n_value_points=n_vp, n_value_voxels=n_vv, n_new_voxels=n_new)
+
+    def _fuse_values(self, pts: NDArray[np.float64], vals: NDArray[np.float64]) -> tuple[int, int, int]:
+        idx = np.floor(pts / self.resolution_m).astype(np.int64)
+        keys = K.pack_keys(idx)
+        ukeys, inv = np.unique(keys, return_inverse=True)
+        inv = inv.reshape(-1)
+        sums = np.bincount(inv, weights=vals, minlength=ukeys.shape[0])
+        cnts = np.bincount(inv, minlength=ukeys.shape[0])
+        means = np.clip(sums / cnts, 0.0, 1.0)
+        self._reserve(ukeys.shape[0])
+        slots, n_new = K.slots_for_keys(ukeys, *self._kargs())
+        nig_i = self._nig_idx[slots].astype(np.int64)
+        fresh = nig_i < 0
+        n_fresh = int(fresh.sum())
+        if n_fresh:
+            self._reserve_nig(n_fresh)
+            new_i = np.arange(self._n_nig, self._n_nig + n_fresh, dtype=np.int64)
+            p0 = self._prior
+            self._nig[0, new_i] = p0.gamma
+            self._nig[1, new_i] = p0.kappa
+            self._nig[2, new_i] = p0.a
+            self._nig[3, new_i] = p0.b
+            self._nig_idx[slots[fresh]] = new_i.astype(np.int32)
+            nig_i[fresh] = new_i
+            self._n_nig += n_fresh
+        cur = self._nig[:, nig_i]
+        upd = nig_update(cur[0], cur[1], cur[2], cur[3], means)
+        self._nig[0, nig_i] = upd.gamma
+        self._nig[1, nig_i] = upd.kappa
+        self._nig[2, nig_i] = upd.a
+        self._nig[3, nig_i] = upd.b
+        return int(pts.shape[0]), int(ukeys.shape[0]), int(n_new)
+
+    # ------------------------------------------------------------------ queries
+    def voxel_keys(self) -> NDArray[np.int64]:
+        """Integer indices ``(n_voxels, 3)`` of every stored voxel (``floor(p / r)``), insertion order."""
+        return K.unpack_keys(self._slot_key[: self.n_voxels])
+
+    def voxel_centers(self) -> NDArray[np.float64]:
+        """Map-frame centres ``(n_voxels, 3)`` of every stored voxel, metres."""
+        return (self.voxel_keys() + 0.5) * self.resolution_m
+
+    def occupancy_probability(self) -> NDArray[np.float64]:
+        """Posterior mean ``alpha / (alpha + beta)`` of every stored voxel (order of :meth:`voxel_keys`)."""
+        n = self.n_voxels
+        a = self._alpha[:n].astype(np.float64)
+        return a / (a + self._beta[:n])
+
+    def occupied_mask(self) -> NDArray[np.bool_]:
+        """Whether each stored voxel is occupied (``P(occ) > occupancy_threshold``)."""
+        return self.occupancy_probability() > self._config.occupancy_threshold
+
+    def occupied_keys(self) -> NDArray[np.int64]:
+        """Indices ``(M, 3)`` of the occupied voxels."""
+        return self.voxel_keys()[self.occupied_mask()]
+
+    def occupied_centers(self) -> NDArray[np.float64]:
+        """Map-frame centres ``(M, 3)`` of the occupied voxels, metres."""
+        return (self.occupied_keys() + 0.5) * self.resolution_m
+
+    def counts(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(alpha, beta)`` of every stored voxel, including the prior."""
+        n = self.n_voxels
+        return self._alpha[:n].astype(np.float64), self._beta[:n].astype(np.float64)
+
+    def nig_params(self) -> tuple[NDArray[np.float64], ...]:
+        """``(gamma, kappa, a, b)`` of every stored voxel (the prior where nothing was fused)."""
+        return self._nig_of_slots(np.arange(self.n_voxels, dtype=np.int64))
+
+    def _nig_of_slots(self, slots: NDArray[np.int64]) -> tuple[NDArray[np.float64], ...]:
+        ni = self._nig_idx[slots]
+        has = ni >= 0
+        out = []
+        for row, p in enumerate(self._prior):
+            arr = np.full(slots.shape[0], float(p))
+            arr[has] = self._nig[row, ni[has]]
+            out.append(arr)
+        return tuple(out)
+
+    def query(self, points_map: ArrayLike) -> dict[str, NDArray[np.float64]]:
+        """Per-point voxel statistics: ``known`` (0/1), ``p_occ``, ``alpha``, ``beta``, ``gamma``,
+        ``kappa``, ``a``, ``b``, ``count`` (prior values where the voxel is not stored).
+
+        Raises
+        ------
+        InputError
+            Bad points.
+        """
+        pts = self._check_points(points_map, "points_map")
+        keys = K.pack_keys(np.floor(pts / self.resolution_m).astype(np.int64))
+        slots = K.lookup_keys(keys, self._table_key, self._table_slot, self._shift)
+        found = slots >= 0
+        s = np.where(found, slots, 0)
+        c = self._config
+        alpha = np.where(found, self._alpha[s] if self.n_voxels else 0.0, c.alpha0)
+        beta = np.where(found, self._beta[s] if self.n_voxels else 0.0, c.beta0)
+        g, k, a, b = (np.full(pts.shape[0], float(p)) for p in self._prior)
+        if found.any():
+            ng, nk, na, nb = self._nig_of_slots(slots[found])
+            g[found], k[found], a[found], b[found] = ng, nk, na, nb
+        return {"known": found.astype(np.float64), "p_occ": alpha / (alpha + beta), "alpha": alpha,
+                "beta": beta, "gamma": g, "kappa": k, "a": a, "b": b,
+                "count": np.maximum(k - self._prior.kappa, 0.0)}
+
+    # ------------------------------------------------------------------ 2-D grid
+    def to_grid(
+        self,
+        robot: RobotConfig | None = None,
+        risk: RiskConfig | None = None,
+        *,
+        center_xy: ArrayLike | None = None,
+        size_m: float | ArrayLike | None = None,
+        ground_z: float = 0.0,
+    ) -> GridMap:
+        """Pillar-compress the map into a :class:`GridMap` (DESIGN §4, :mod:`zestnav.mapping.pillar`).
+
+        Parameters
+        ----------
+        robot : RobotConfig, optional
+            Robot height (band top) and max step (obstacle band).
+        risk : RiskConfig, optional
+            CVaR confidence, method and scale.
+        center_xy : (2,) array_like, optional
+            Window centre in the map frame; with ``size_m`` gives a window around the robot.
+            Omit both for the whole map (the bounding box of all stored voxels).
+        size_m : float or (2,) array_like, optional
+            Window size (x, y), metres (a float = square).
+        ground_z : float
+            Ground height in the map frame, metres.
+
+        Returns
+        -------
+        GridMap
+            Cells of the map's resolution aligned with the voxel columns; all standard layers.
+
+        Raises
+        ------
+        InputError
+            Only one of ``center_xy``/``size_m``, non-positive size, non-finite values, or an
+            empty map without a window.
+        """
+        robot = robot or RobotConfig()
+        risk = risk or RiskConfig()
+        r = self.resolution_m
+        if (center_xy is None) != (size_m is None):
+            raise InputError("center_xy, size_m: give both (a window) or neither (the whole map)")
+        if center_xy is None:
+            if self.n_voxels == 0:
+                raise InputError("to_grid: the map is empty; give center_xy and size_m for a window")
+            ix_min, ix_max, iy_min, iy_max = K.column_extent(self._slot_key, self.n_voxels)
+            ix0, iy0 = int(ix_min), int(iy_min)
+            w, h = int(ix_max - ix_min + 1), int(iy_max - iy_min + 1)
+        else:
+            c = as_float_array(center_xy, "center_xy", shape=(2,))
+            s = as_float_array(np.broadcast_to(np.asarray(size_m, dtype=float), (2,)) if np.ndim(size_m) == 0
+                               else size_m, "size_m", shape=(2,))
+            if (s <= 0).any():
+                raise InputError(f"size_m: must be positive, got {s.tolist()}")
+            lo = c - s / 2.0
+            ix0 = math.floor(lo[0] / r + 1e-9)
+            iy0 = math.floor(lo[1] / r + 1e-9)
+            w = max(1, math.ceil(s[0] / r - 1e-9))
+            h = max(1, math.ceil(s[1] / r - 1e-9))
+        band = band_indices(r, ground_z, robot, self._config)
+        slots = K.select_window(self._slot_key, self.n_voxels, ix0, iy0, w, h, band.iz_lo, band.iz_hi)
+        ixyz = K.unpack_keys(self._slot_key[slots])
+        a_ = self._alpha[slots].astype(np.float64)
+        p_occ = a_ / (a_ + self._beta[slots])
+        g, k, a, b = self._nig_of_slots(slots)
+        return compress_pillars(ixyz, p_occ, g, k, a, b, ix0=ix0, iy0=iy0, shape=(h, w), resolution_m=r,
+                                robot=robot, risk=risk, config=self._config, ground_z=ground_z)
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: str | os.PathLike[str], *, compress: bool = True) -> None:
+        """Write the map to ``path`` as ``.npz``, atomically (temporary file + rename).
+
+        The file holds a format tag and version, the map's configuration (JSON), the voxel
+        keys and counts and the NIG parameters of observed voxels.
+        """
+        n = self.n_voxels
+        ni = self._nig_idx[:n]
+        obs_slots = np.flatnonzero(ni >= 0)
+        nig = self._nig[:, ni[obs_slots]]
+        payload = {
+            "format": np.array(MAP_FILE_FORMAT),
+            "version": np.array(MAP_FILE_VERSION, dtype=np.int64),
+            "config_json": np.array(self._config.model_dump_json()),
+            "n_voxels": np.array(n, dtype=np.int64),
+            "keys": self._slot_key[:n].copy(),
+            "alpha": self._alpha[:n].copy(),
+            "beta": self._beta[:n].copy(),
+            "obs_slots": obs_slots.astype(np.int64),
+            "nig": nig,
+        }
+        saver = np.savez_compressed if compress else np.savez
+        with atomic_write(path, "wb") as fh:
+            saver(fh, **payload)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> VoxelMap:
+        """Read a map written by :meth:`save`.
+
+        Raises
+        ------
+        MapFileError
+            Missing, truncated or corrupted file, a foreign format, an incompatible version, or
+            inconsistent contents. Nothing is returned unless the whole map checks out.
+        """
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except FileNotFoundError:
+            raise MapFileError(f"{path}: no such map file") from None
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+            raise MapFileError(f"{path}: not a readable map file (truncated or corrupted: {exc})") from None
+        except Exception as exc:  # zlib.error and other decoder errors
+            raise MapFileError(f"{path}: corrupted map file ({type(exc).__name__}: {exc})") from None
+        need = ("format", "version", "config_json", "n_voxels", "keys", "alpha", "beta", "obs_slots", "nig")
+        missing = [k for k in need if k not in data]
+        if missing:
+            raise MapFileError(f"{path}: not a ZeST-Nav voxel map (missing {', '.join(missing)})")
+        try:
+            fmt = str(data["format"][()])
+            version = int(data["version"][()])
+        except (TypeError, ValueError) as exc:
+            raise MapFileError(f"{path}: bad header ({exc})") from None
+        if fmt != MAP_FILE_FORMAT:
+            raise MapFileError(f"{path}: format {fmt!r} is not {MAP_FILE_FORMAT!r}")
+        if version != MAP_FILE_VERSION:
+            raise MapFileError(f"{path}: format version {version} is not supported (expected {MAP_FILE_VERSION})")
+        try:
+            config = MapConfig.model_validate(json.loads(str(data["config_json"][()])))
+        except Exception as exc:
+            raise MapFileError(f"{path}: invalid map configuration ({exc})") from None
+        keys, alpha, beta = data["keys"], data["alpha"], data["beta"]
+        obs, nig = data["obs_slots"], data["nig"]
+        n = int(data["n_voxels"][()])
+        if (keys.dtype != np.int64 or keys.shape != (n,) or alpha.shape != (n,) or beta.shape != (n,)
+                or obs.ndim != 1 or obs.dtype != np.int64 or nig.shape != (4, obs.shape[0])
+                or not np.issubdtype(alpha.dtype, np.floating) or not np.issubdtype(beta.dtype, np.floating)
+                or not np.issubdtype(nig.dtype, np.floating)):
+            raise MapFileError(f"{path}: inconsistent array shapes or dtypes")
+        if n and (keys.min() < 0 or keys.max() >= (1 << 63) - 1):
+            raise MapFileError(f"{path}: invalid voxel keys")
+        if np.unique(keys).shape[0] != n:
+            raise MapFileError(f"{path}: duplicate voxel keys")
+        if not (np.isfinite(alpha).all() and np.isfinite(beta).all() and (alpha > 0).all() and (beta > 0).all()):
+            raise MapFileError(f"{path}: occupancy counts must be finite and > 0")
+        if obs.size and (obs.min() < 0 or obs.max() >= n or np.unique(obs).shape[0] != obs.shape[0]):
+            raise MapFileError(f"{path}: invalid observed-voxel indices")
+        if nig.size and not (np.isfinite(nig).all() and (nig[1] > 0).all() and (nig[2] > 0.5).all()
+                             and (nig[3] >= 0).all()):
+            raise MapFileError(f"{path}: invalid NIG parameters (need kappa > 0, a > 0.5, b >= 0)")
+        vm = cls(config)
+        vm._reserve(n)
+        vm._slot_key[:n] = keys
+        vm._alpha[:n] = alpha
+        vm._beta[:n] = beta
+        vm._nig_idx[:n] = -1
+        vm._stamp[:n] = 0
+        vm._n[0] = n
+        K.rehash(vm._slot_key, n, vm._table_key, vm._table_slot, vm._shift)
+        m = obs.shape[0]
+        vm._reserve_nig(m)
+        vm._nig[:, :m] = nig
+        vm._nig_idx[obs] = np.arange(m, dtype=np.int32)
+        vm._n_nig = m
+        return vm

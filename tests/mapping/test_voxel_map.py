@@ -1,0 +1,211 @@
+"""VoxelMap insertion: counting sensor model with OctoMap once-per-scan semantics (DESIGN §3)."""
+
+import numpy as np
+import pytest
+
+from zestnav.errors import InputError
+from zestnav.mapping import VoxelMap
+from zestnav.mapping.config import MapConfig
+from zestnav.mapping.nig import posterior, prior, update
+
+from .raycast_reference import ref_scan_counts
+
+
+def counts_by_key(vm):
+    keys = [tuple(k) for k in vm.voxel_keys().tolist()]
+    alpha, beta = vm.counts()
+    return dict(zip(keys, zip(alpha.tolist(), beta.tolist())))
+
+
+def random_scan(rng, n, origin, spread=3.0):
+    pts = origin + rng.normal(size=(n, 3)) * spread
+    return pts
+
+
+@pytest.mark.parametrize("scratch", [1 << 26, 0], ids=["dense", "hash"])
+def test_scan_matches_brute_force_counts(scratch):
+    cfg = MapConfig(resolution_m=0.25, max_range_m=4.0, scratch_max_cells=scratch)
+    rng = np.random.default_rng(3)
+    origin = np.array([0.13, -0.07, 0.41])
+    expect = {}
+    vm = VoxelMap(cfg)
+    for _ in range(3):
+        pts = random_scan(rng, 60, origin)
+        hits, free = ref_scan_counts(pts, origin, cfg.resolution_m, cfg.max_range_m)
+        st = vm.insert_scan(pts, origin)
+        assert st.dense_scratch == (scratch > 0)
+        assert st.n_hit_voxels == len(hits) and st.n_free_voxels == len(free)
+        for k in hits:
+            a, b = expect.get(k, (cfg.alpha0, cfg.beta0))
+            expect[k] = (a + 1, b)
+        for k in free:
+            a, b = expect.get(k, (cfg.alpha0, cfg.beta0))
+            expect[k] = (a, b + 1)
+        origin = origin + rng.normal(size=3) * 0.3
+    got = counts_by_key(vm)
+    assert got == expect
+
+
+def test_dense_and_hash_paths_agree():
+    rng = np.random.default_rng(11)
+    pts = rng.uniform(-8, 8, size=(500, 3))
+    a = VoxelMap(MapConfig(resolution_m=0.2))
+    b = VoxelMap(MapConfig(resolution_m=0.2, scratch_max_cells=0))
+    for vm in (a, b):
+        vm.insert_scan(pts, [0.5, 0.5, 0.5])
+        vm.insert_scan(pts[::-1] * 0.5, [1.0, -0.3, 0.2])
+    assert counts_by_key(a) == counts_by_key(b)
+
+
+def test_many_rays_through_one_voxel_count_once_and_hit_wins():
+    vm = VoxelMap(MapConfig(resolution_m=0.1))
+    origin = np.array([0.05, 0.05, 0.05])
+    # 50 rays along +x through voxels 0..19; one of them ends at voxel 10, which others pass
+    pts = np.array([[2.05, 0.05, 0.05]] * 49 + [[1.05, 0.05, 0.05]])
+    st = vm.insert_scan(pts, origin)
+    c = counts_by_key(vm)
+    assert c[(10, 0, 0)] == (2.0, 1.0)       # one hit, no pass although 49 rays crossed it
+    assert c[(20, 0, 0)] == (2.0, 1.0)
+    assert c[(5, 0, 0)] == (1.0, 2.0)        # one pass, not 50
+    assert c[(0, 0, 0)] == (1.0, 2.0)        # the sensor's own voxel is passed
+    assert st.n_hit_voxels == 2 and st.n_free_voxels == 19
+
+
+def test_zero_length_ray_is_a_hit_without_pass():
+    vm = VoxelMap()
+    st = vm.insert_scan([[0.01, 0.02, 0.03]], [0.04, 0.05, 0.06])
+    assert vm.n_voxels == 1 and st.n_free_voxels == 0
+    assert counts_by_key(vm) == {(0, 0, 0): (2.0, 1.0)}
+
+
+def test_max_range_clipping_carves_free_space_only():
+    vm = VoxelMap(MapConfig(resolution_m=0.1, max_range_m=10.0))
+    st = vm.insert_scan([[15.05, 0.05, 0.05]], [0.05, 0.05, 0.05])
+    assert st.n_hits == 0 and st.n_clipped == 1 and st.n_hit_voxels == 0
+    c = counts_by_key(vm)
+    # clipped end at x = 10.05 lies in voxel 100, which is excluded (as OctoMap)
+    assert set(c) == {(i, 0, 0) for i in range(100)}
+    assert all(v == (1.0, 2.0) for v in c.values())
+    # exactly at max range: a hit
+    vm2 = VoxelMap(MapConfig(resolution_m=0.1, max_range_m=10.0))
+    assert vm2.insert_scan([[10.0, 0.0, 0.0]], [0.0, 0.0, 0.0]).n_hits == 1
+
+
+def test_values_one_observation_per_voxel_per_call():
+    cfg = MapConfig()
+    vm = VoxelMap(cfg)
+    origin = [0.05, 0.05, 1.05]
+    pts = np.array([[3.01, 0.01, 0.01], [3.05, 0.05, 0.05], [3.09, 0.02, 0.08],  # one voxel
+                    [4.05, 0.05, 0.05],                                           # another
+                    [5.05, 0.05, 0.05],                                           # NaN only
+                    [30.0, 0.0, 0.0]])                                            # beyond range
+    vals = np.array([0.2, 0.4, 0.9, 0.7, np.nan, 0.1])
+    st = vm.insert_scan(pts, origin, values=vals)
+    assert st.n_value_points == 4 and st.n_value_voxels == 2
+    q = vm.query(pts)
+    p0 = prior(cfg)
+    exp = update(*p0, 0.5)  # mean of 0.2, 0.4, 0.9
+    np.testing.assert_allclose([q["gamma"][0], q["kappa"][0], q["a"][0], q["b"][0]], exp)
+    np.testing.assert_allclose(q["count"], [1, 1, 1, 1, 0, 0])
+    assert vm.n_observed_voxels == 2
+    # a second call is a second observation; sequential = batch posterior of the per-call means
+    vm.insert_values(pts[:3], [0.6, 0.6, np.nan])
+    q = vm.query(pts[:1])
+    np.testing.assert_allclose([q["gamma"][0], q["kappa"][0], q["a"][0], q["b"][0]],
+                               posterior(np.array([0.5, 0.6]), prior=p0))
+
+
+def test_insert_values_creates_voxels_without_occupancy_change():
+    vm = VoxelMap()
+    st = vm.insert_values([[1.0, 1.0, 0.0]], [0.8])
+    assert st.n_value_voxels == 1 and st.n_new_voxels == 1 and vm.n_voxels == 1
+    alpha, beta = vm.counts()
+    assert (alpha[0], beta[0]) == (1.0, 1.0)
+    assert vm.insert_values([[1.0, 1.0, 0.0]], [np.nan]).n_value_voxels == 0
+
+
+def test_insert_scan_from_sensor_pose():
+    vm = VoxelMap()
+    T = np.eye(4)
+    c, s = np.cos(0.3), np.sin(0.3)
+    T[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+    T[:3, 3] = [1.0, 2.0, 0.5]
+    pts_s = np.array([[3.0, 0.0, -0.5], [2.0, 1.0, 0.0]])
+    vm.insert_scan_from_sensor(pts_s, T)
+    ref = VoxelMap()
+    ref.insert_scan(pts_s @ T[:3, :3].T + T[:3, 3], T[:3, 3])
+    assert counts_by_key(vm) == counts_by_key(ref)
+
+
+BAD_SCANS = [
+    ({"points_map": [[0, 0, np.nan]]}, "points_map"),
+    ({"points_map": [[0, 0, np.inf]]}, "points_map"),
+    ({"points_map": np.zeros((3, 2))}, "points_map"),
+    ({"points_map": np.zeros((3,))}, "points_map"),
+    ({"points_map": np.array([["a", "b", "c"]])}, "points_map"),
+    ({"points_map": np.ones((2, 3), dtype=bool)}, "points_map"),
+    ({"points_map": [[1e9, 0, 0]]}, "points_map"),
+    ({"origin_map": [0, 0]}, "origin_map"),
+    ({"origin_map": [0, np.nan, 0]}, "origin_map"),
+    ({"values": [0.5, 1.5]}, "values"),
+    ({"values": [0.5, -0.1]}, "values"),
+    ({"values": [0.5, np.inf]}, "values"),
+    ({"values": [0.5]}, "values"),
+    ({"values": [True, False]}, "values"),
+]
+
+
+@pytest.mark.parametrize("bad,name", BAD_SCANS)
+def test_bad_inputs_raise_and_change_nothing(bad, name):
+    vm = VoxelMap()
+    vm.insert_scan([[2.0, 0.0, 0.0]], [0.0, 0.0, 0.5], values=[0.5])
+    before = (counts_by_key(vm), vm.nig_params())
+    args = {"points_map": [[1.0, 1.0, 0.0], [2.0, 1.0, 0.0]], "origin_map": [0.0, 0.0, 0.5], "values": None}
+    args.update(bad)
+    with pytest.raises(InputError, match=name):
+        vm.insert_scan(**args)
+    if "values" in bad:
+        with pytest.raises(InputError, match=name):
+            vm.insert_values(args["points_map"], args["values"])
+    after = (counts_by_key(vm), vm.nig_params())
+    assert before[0] == after[0]
+    for x, y in zip(before[1], after[1]):
+        np.testing.assert_array_equal(x, y)
+    assert isinstance(InputError("x"), ValueError)
+
+
+def test_non_rigid_pose_rejected():
+    vm = VoxelMap()
+    T = np.eye(4)
+    T[0, 0] = 2.0
+    with pytest.raises(InputError, match="T_map_sensor"):
+        vm.insert_scan_from_sensor([[1.0, 0.0, 0.0]], T)
+    assert vm.n_voxels == 0
+
+
+def test_empty_cloud_is_a_no_op():
+    vm = VoxelMap()
+    assert vm.insert_scan(np.zeros((0, 3)), [0, 0, 0]).n_points == 0
+    assert vm.insert_scan([], [0, 0, 0]).n_points == 0
+    assert vm.insert_values(np.zeros((0, 3)), np.zeros(0)).n_value_voxels == 0
+    assert vm.n_voxels == 0
+
+
+def test_growth_keeps_every_voxel():
+    vm = VoxelMap(MapConfig(resolution_m=0.1, initial_capacity=16))
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-3, 3, size=(400, 3))
+    vm.insert_scan(pts, [0, 0, 0])
+    ref = VoxelMap(MapConfig(resolution_m=0.1))
+    ref.insert_scan(pts, [0, 0, 0])
+    assert counts_by_key(vm) == counts_by_key(ref)
+    q = vm.query(pts)
+    assert (q["known"] == 1).all() and (q["p_occ"] > 0.5).all()
+
+
+def test_occupied_centers_and_memory_sparsity():
+    vm = VoxelMap()
+    vm.insert_scan([[100.05, 100.05, 0.05]], [100.05, 100.05, 0.55])
+    occ = vm.occupied_centers()
+    np.testing.assert_allclose(occ, [[100.05, 100.05, 0.05]])
+    assert vm.n_voxels == 6  # 5 passed + 1 hit, regardless of how far from the origin

@@ -1,0 +1,132 @@
+"""VoxelMap save/load: round trip and damaged files (DESIGN §3)."""
+
+import os
+
+import numpy as np
+import pytest
+
+from zestnav.errors import MapFileError
+from zestnav.mapping import VoxelMap
+from zestnav.mapping.config import MapConfig
+
+
+def _map():
+    vm = VoxelMap(MapConfig(resolution_m=0.2, max_range_m=6.0, kappa0=0.7))
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(-5, 5, size=(300, 3))
+    vals = np.where(rng.random(300) < 0.5, rng.random(300), np.nan)
+    vm.insert_scan(pts, [0.1, 0.2, 0.3], values=vals)
+    vm.insert_scan(pts * 0.7, [1.0, 0.0, 0.5], values=vals[::-1])
+    return vm
+
+
+def _same(a, b):
+    assert a.config == b.config and a.n_voxels == b.n_voxels
+    ka, kb = a.voxel_keys(), b.voxel_keys()
+    oa, ob = np.lexsort(ka.T), np.lexsort(kb.T)
+    np.testing.assert_array_equal(ka[oa], kb[ob])
+    for x, y in zip(a.counts(), b.counts()):
+        np.testing.assert_array_equal(x[oa], y[ob])
+    for x, y in zip(a.nig_params(), b.nig_params()):
+        np.testing.assert_array_equal(x[oa], y[ob])
+
+
+@pytest.mark.parametrize("compress", [True, False])
+def test_round_trip(tmp_path, compress):
+    vm = _map()
+    path = tmp_path / "m.npz"
+    vm.save(path, compress=compress)
+    back = VoxelMap.load(path)
+    _same(vm, back)
+    assert back.n_observed_voxels == vm.n_observed_voxels > 0
+    # the loaded map keeps working (hash rebuilt): inserting into both stays identical
+    pts = np.array([[1.0, 1.0, 0.0], [-2.0, 0.5, 0.3]])
+    vm.insert_scan(pts, [0, 0, 0], values=[0.4, 0.6])
+    back.insert_scan(pts, [0, 0, 0], values=[0.4, 0.6])
+    _same(vm, back)
+    q1, q2 = vm.query(pts), back.query(pts)
+    for k in q1:
+        np.testing.assert_array_equal(q1[k], q2[k])
+
+
+def test_save_is_atomic_and_leaves_no_temp(tmp_path):
+    vm = _map()
+    path = tmp_path / "sub" / "m.npz"
+    vm.save(path)
+    vm.save(path)
+    assert sorted(os.listdir(path.parent)) == ["m.npz"]
+
+
+def test_empty_map_round_trip(tmp_path):
+    vm = VoxelMap()
+    vm.save(tmp_path / "e.npz")
+    back = VoxelMap.load(tmp_path / "e.npz")
+    assert back.n_voxels == 0
+
+
+def test_truncated_file(tmp_path):
+    path = tmp_path / "m.npz"
+    _map().save(path)
+    data = path.read_bytes()
+    for cut in (10, len(data) // 2, len(data) - 30):
+        bad = tmp_path / f"t{cut}.npz"
+        bad.write_bytes(data[:cut])
+        with pytest.raises(MapFileError):
+            VoxelMap.load(bad)
+
+
+def test_corrupted_bytes(tmp_path):
+    path = tmp_path / "m.npz"
+    _map().save(path, compress=False)
+    data = bytearray(path.read_bytes())
+    rng = np.random.default_rng(0)
+    for trial in range(5):
+        bad = bytearray(data)
+        pos = rng.integers(200, len(bad) - 200, size=8)
+        for p in pos:
+            bad[p] ^= 0xFF
+        f = tmp_path / f"c{trial}.npz"
+        f.write_bytes(bytes(bad))
+        with pytest.raises(MapFileError):
+            VoxelMap.load(f)
+
+
+def test_garbage_missing_and_foreign_files(tmp_path):
+    g = tmp_path / "g.npz"
+    g.write_bytes(b"not a zip file at all" * 10)
+    with pytest.raises(MapFileError):
+        VoxelMap.load(g)
+    with pytest.raises(MapFileError, match="no such"):
+        VoxelMap.load(tmp_path / "missing.npz")
+    f = tmp_path / "foreign.npz"
+    np.savez(f, a=np.arange(3))
+    with pytest.raises(MapFileError, match="missing"):
+        VoxelMap.load(f)
+
+
+def _rewrite(src, dst, **changes):
+    with np.load(src) as z:
+        d = {k: z[k] for k in z.files}
+    d.update(changes)
+    np.savez(dst, **d)
+
+
+def test_incompatible_or_inconsistent_contents(tmp_path):
+    path = tmp_path / "m.npz"
+    vm = _map()
+    vm.save(path)
+    n = vm.n_voxels
+    cases = {
+        "version": dict(version=np.array(99)),
+        "format": dict(format=np.array("octomap")),
+        "configuration": dict(config_json=np.array('{"resolution_m": -1}')),
+        "shapes": dict(alpha=np.ones(n - 1, np.float32)),
+        "counts": dict(beta=np.full(n, np.nan, np.float32)),
+        "duplicate": dict(keys=np.zeros(n, np.int64)),
+        "NIG": dict(nig=np.zeros((4, vm.n_observed_voxels))),
+    }
+    for name, change in cases.items():
+        bad = tmp_path / f"{name}.npz"
+        _rewrite(path, bad, **change)
+        with pytest.raises(MapFileError, match=name):
+            VoxelMap.load(bad)
