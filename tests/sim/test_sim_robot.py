@@ -31,7 +31,7 @@ def test_stuck_in_mud():
     w = strip_world(band_class=6)
     robot = Robot()
     state, events, r = drive(robot, w, w.start, (1.0, 0.0), 200)
-    assert events[-1] == "hazard"
+    assert events[-1] == "hazard" and r.contact_class == 6
     front = state[0] + robot.robot.length_m / 2
     assert 3.0 <= front <= 3.0 + 0.05  # stopped as soon as the footprint entered the mud
     r2 = robot.step(state, (1.0, 0.0), 0.05, w)
@@ -42,7 +42,7 @@ def test_blocked_by_wall():
     w = strip_world(band_class=10)
     robot = Robot()
     state, events, r = drive(robot, w, w.start, (1.0, 0.0), 200)
-    assert events[-1] == "collision"
+    assert events[-1] == "collision" and r.contact_class == 10
     front = state[0] + robot.robot.length_m / 2
     assert 3.0 - 0.03 <= front < 3.0  # last collision-free sub-step, just short of the wall
     r2 = robot.step(state, (-0.5, 0.0), 0.1, w)  # backing off is allowed
@@ -52,7 +52,7 @@ def test_blocked_by_wall():
 def test_leaving_the_world_is_a_collision():
     w = strip_world()
     r = Robot().step((0.4, 1.5, 0.0), (-1.0, 0.0), 0.2, w)
-    assert r.event == "collision"
+    assert r.event == "collision" and r.contact_class == 0
 
 
 def test_speed_factor_in_tall_grass():

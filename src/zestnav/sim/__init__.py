@@ -7,6 +7,7 @@ cached on disk) on first use.
 from zestnav.sim.config import LidarConfig, OdometryConfig, SimCameraConfig, SimConfig, SimRobotConfig, WorldGenConfig
 from zestnav.sim.generators import DEFAULT_SIZES_M, WORLD_KINDS, make_world
 from zestnav.sim.lidar import Lidar, LidarScan, Odometry, planar_to_transform, pose_from_xyz_rpy
+from zestnav.sim.render import CameraRenderer, Frame, T_base_optical_from_config, camera_from_config
 from zestnav.sim.robot import Event, Robot, StepResult, reached_goal
 from zestnav.sim.terrain import TerrainClass, TerrainSet, default_terrains, load_terrains, parse_terrains
 from zestnav.sim.world import World, passable_mask, reachable
@@ -16,6 +17,7 @@ __all__ = [
     "SimConfig", "SimCameraConfig", "LidarConfig", "OdometryConfig", "SimRobotConfig", "WorldGenConfig",
     "make_world", "WORLD_KINDS", "DEFAULT_SIZES_M",
     "Lidar", "LidarScan", "Odometry", "planar_to_transform", "pose_from_xyz_rpy",
+    "CameraRenderer", "Frame", "camera_from_config", "T_base_optical_from_config",
     "Robot", "StepResult", "Event", "reached_goal",
     "TerrainClass", "TerrainSet", "default_terrains", "load_terrains", "parse_terrains",
     "World", "passable_mask", "reachable",

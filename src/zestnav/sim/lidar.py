@@ -136,7 +136,7 @@ class Lidar:
         d_map = np.ascontiguousarray(self.directions @ T[:3, :3].T)
         origin = np.ascontiguousarray(T[:3, 3])
         heights = np.ascontiguousarray(world.height_map, dtype=np.float64)
-        t, iy, ix, _face = cast_rays(origin, d_map, heights, float(world.origin_xy[0]),
+        t, iy, ix, _face = cast_rays(origin, d_map, heights, world.height_blocks, float(world.origin_xy[0]),
                                      float(world.origin_xy[1]), float(world.resolution_m), float(cfg.max_range_m))
         hit = np.isfinite(t)
         ranges = t.copy()

@@ -47,6 +47,9 @@ class StepResult:
         Distance actually driven in this step.
     command : (2,) ndarray
         The command after clipping to the limits, before the speed factor.
+    contact_class : int
+        On ``"collision"``/``"hazard"``: the terrain class that caused it (0 = outside the
+        world); 0 otherwise.
     """
 
     state: NDArray[np.float64]
@@ -54,6 +57,7 @@ class StepResult:
     speed_factor: float
     distance_m: float
     command: NDArray[np.float64]
+    contact_class: int = 0
 
 
 def unicycle_step(state: NDArray[np.float64], v: float, omega: float, dt_s: float) -> NDArray[np.float64]:
@@ -117,15 +121,25 @@ class Robot:
         hazard share of the samples exceeds ``hazard_min_fraction``. ``speed_factor``: mean or
         min (config) of the samples' class speed factors.
         """
-        ids = footprint_classes(world, as_pose2d(state, "state"), self.samples)
+        collides, in_hazard, sf, _ = self._status(as_pose2d(state, "state"), world)
+        return collides, in_hazard, sf
+
+    def _status(self, pose: NDArray[np.float64], world: World) -> tuple[bool, bool, float, int]:
+        ids = footprint_classes(world, pose, self.samples)
         T = world.terrains
         outside = ids == 0
-        collides = bool(outside.any() or np.asarray(T.lut("solid"))[ids].any())
-        hz = float(np.asarray(T.lut("hazard"))[ids].mean())
-        in_hazard = hz > self.config.hazard_min_fraction
+        solid = np.asarray(T.lut("solid"))[ids]
+        hazard = np.asarray(T.lut("hazard"))[ids]
+        collides = bool(outside.any() or solid.any())
+        in_hazard = float(hazard.mean()) > self.config.hazard_min_fraction
+        contact = 0
+        if collides:
+            contact = 0 if outside.any() else int(ids[solid][0])
+        elif in_hazard:
+            contact = int(ids[hazard][0])
         sf_all = np.asarray(T.lut("speed"))[ids]
         sf = float(sf_all.min() if self.config.speed_factor_mode == "min" else sf_all.mean())
-        return collides, in_hazard, sf
+        return collides, in_hazard, sf, contact
 
     def speed_factor(self, state: ArrayLike, world: World) -> float:
         """Terrain speed factor under the footprint at ``state``."""
@@ -166,9 +180,9 @@ class Robot:
         v = float(np.clip(cmd[0], -self.robot.max_speed_mps, self.robot.max_speed_mps))
         w = float(np.clip(cmd[1], -self.robot.max_yaw_rate_radps, self.robot.max_yaw_rate_radps))
         clipped = np.array([v, w])
-        _, in_hazard, sf = self.footprint_status(s, world)
+        _, in_hazard, sf, contact = self._status(s, world)
         if in_hazard:
-            return StepResult(s.copy(), "hazard", sf, 0.0, clipped)
+            return StepResult(s.copy(), "hazard", sf, 0.0, clipped, contact)
         v_eff = v * sf
         sweep = max(abs(v_eff) * dt_s, abs(w) * dt_s * self.circumradius_m())
         n = max(1, int(np.ceil(sweep / self.config.max_substep_m)))
@@ -177,11 +191,11 @@ class Robot:
         dist = 0.0
         for _ in range(n):
             nxt = unicycle_step(pose, v_eff, w, h)
-            c, hz, _ = self.footprint_status(nxt, world)
+            c, hz, _, contact = self._status(nxt, world)
             if c:
-                return StepResult(pose, "collision", sf, dist, clipped)
+                return StepResult(pose, "collision", sf, dist, clipped, contact)
             dist += abs(v_eff) * h
             pose = nxt
             if hz:
-                return StepResult(pose, "hazard", sf, dist, clipped)
+                return StepResult(pose, "hazard", sf, dist, clipped, contact)
         return StepResult(pose, "none", sf, dist, clipped)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from types import MappingProxyType
 from typing import Any
 
@@ -135,6 +136,16 @@ class World:
     def height_map(self) -> NDArray[np.float64]:
         """``(H, W)`` column height of every cell (from its class), metres; read-only."""
         return self._height_map  # type: ignore[attr-defined,no-any-return]
+
+    @cached_property
+    def height_blocks(self) -> NDArray[np.float64]:
+        """Max column height per block of :data:`zestnav.sim.raycast.BLOCK` cells (ray casting's
+        empty-space skipping); computed once, read-only."""
+        from zestnav.sim.raycast import block_max
+
+        b = block_max(np.ascontiguousarray(self.height_map, dtype=np.float64))
+        b.setflags(write=False)
+        return b
 
     @property
     def terrain_classes(self) -> TerrainSet:
