@@ -239,8 +239,6 @@ planning:
   unknown_cvar_lethal: false
   # Cells with occupancy >= this are geometric obstacles
   occupancy_lethal: 0.5
-  # Segment cost integral and validity sampled every this many cells (1 = grid resolution)
-  sample_step_cells: 1.0
   # Steer step delta of Algorithm 1, metres
   step_m: 1.0
   # Rewire radius: 'fixed' = rewire_radius_m, 'shrinking' = min(rewire_radius_m, gamma sqrt(log n / n))

@@ -1,0 +1,235 @@
+"""Optimal reference planner: A* on the (x, y) grid with the same cost as RRT* (DESIGN §5).
+
+Graph: the centres of the grid cells; an edge joins a cell to each neighbour of the chosen
+connectivity (4, 8, or 16 = 8 plus the knight moves (±1, ±2), (±2, ±1)). The edge cost is the
+same segment integral RRT* uses (:func:`~zestnav.planning.cost.CostField.segment_cost`:
+footprint aligned with the edge, validity along it), and every cell on the path must hold the
+footprint at every heading (node validity: the heading-independent *swept* footprint, so the
+robot can turn in place at each waypoint). The start pose connects to its own cell centre and
+that cell's neighbours by a rotation in place plus a segment, exactly like an RRT* root edge;
+the goal cell's centre connects to the exact goal.
+
+Every grid path is therefore a feasible RRT* path with the same cost, and A* (heuristic
+``c_min * euclidean distance``, consistent because every density is >= ``c_min``) returns the
+cheapest one: the optimum over paths through cell centres. Continuous (any-angle) paths can be
+cheaper: with 16-connectivity straight-line lengths are overstated by at most ~2.7 %
+(8-connectivity: up to ~8 %), so RRT* / optimum ratios slightly below 1 are possible.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike
+
+from zestnav.mapping.grid import GridMap
+from zestnav.planning import _kernels as K
+from zestnav.planning.config import PlannerConfig
+from zestnav.planning.cost import CostField
+from zestnav.planning.result import PlanResult
+from zestnav.planning.rrt import _fail, _with_headings, check_endpoints, parse_query
+from zestnav.robot import RobotConfig
+
+__all__ = ["grid_search", "MOVES"]
+
+_M4 = [(0, 1), (1, 0), (0, -1), (-1, 0)]
+_M8 = _M4 + [(1, 1), (1, -1), (-1, 1), (-1, -1)]
+_M16 = _M8 + [(1, 2), (2, 1), (-1, 2), (-2, 1), (1, -2), (2, -1), (-1, -2), (-2, -1)]
+#: Neighbour offsets ``(d_iy, d_ix)`` per connectivity.
+MOVES = {4: np.array(_M4, dtype=np.int64), 8: np.array(_M8, dtype=np.int64), 16: np.array(_M16, dtype=np.int64)}
+
+
+@numba.njit(cache=True)
+def _heap_push(hk, hv, size, key, val):
+    if size >= hk.shape[0]:
+        nk = np.empty(hk.shape[0] * 2)
+        nv = np.empty(hv.shape[0] * 2, dtype=np.int64)
+        nk[: hk.shape[0]] = hk
+        nv[: hv.shape[0]] = hv
+        hk, hv = nk, nv
+    i = size
+    hk[i] = key
+    hv[i] = val
+    while i > 0:
+        p = (i - 1) // 2
+        if hk[p] <= hk[i]:
+            break
+        hk[p], hk[i] = hk[i], hk[p]
+        hv[p], hv[i] = hv[i], hv[p]
+        i = p
+    return hk, hv, size + 1
+
+
+@numba.njit(cache=True)
+def _heap_pop(hk, hv, size):
+    key = hk[0]
+    val = hv[0]
+    size -= 1
+    hk[0] = hk[size]
+    hv[0] = hv[size]
+    i = 0
+    while True:
+        a = 2 * i + 1
+        if a >= size:
+            break
+        b = a + 1
+        c = a if (b >= size or hk[a] <= hk[b]) else b
+        if hk[i] <= hk[c]:
+            break
+        hk[c], hk[i] = hk[i], hk[c]
+        hv[c], hv[i] = hv[i], hv[c]
+        i = c
+    return key, val, size
+
+
+@numba.njit(cache=True)
+def _astar(ctx, prm, moves, sx, sy, spsi, giy, gix, gx, gy, c_min):
+    h, w = ctx[0].shape
+    ox, oy, res = prm[0], prm[1], prm[2]
+    n = h * w
+    dist = np.full(n, np.inf)
+    prev = np.full(n, -1, dtype=np.int64)
+    closed = np.zeros(n, dtype=np.uint8)
+    hk = np.empty(1024)
+    hv = np.empty(1024, dtype=np.int64)
+    size = 0
+    siy, six = K.cell_of(prm, sx, sy)
+    for t in range(-1, moves.shape[0]):
+        if t < 0:
+            iy, ix = siy, six
+        else:
+            iy, ix = siy + moves[t, 0], six + moves[t, 1]
+        if not K.node_valid_cell(ctx, iy, ix):
+            continue
+        cx = ox + (ix + 0.5) * res
+        cy = oy + (iy + 0.5) * res
+        c = K.root_edge_cost(ctx, prm, sx, sy, spsi, cx, cy)
+        if c < 0.0:
+            continue
+        v = iy * w + ix
+        if c < dist[v]:
+            dist[v] = c
+            prev[v] = -2  # from the start pose
+            hx = gx - cx
+            hy = gy - cy
+            hk, hv, size = _heap_push(hk, hv, size, c + c_min * math.sqrt(hx * hx + hy * hy), v)
+    goal = giy * w + gix
+    expanded = 0
+    while size > 0:
+        key, v, size = _heap_pop(hk, hv, size)
+        if closed[v] != 0:
+            continue
+        closed[v] = 1
+        expanded += 1
+        if v == goal:
+            break
+        iy = v // w
+        ix = v - iy * w
+        cx = ox + (ix + 0.5) * res
+        cy = oy + (iy + 0.5) * res
+        dv = dist[v]
+        for t in range(moves.shape[0]):
+            jy = iy + moves[t, 0]
+            jx = ix + moves[t, 1]
+            if jy < 0 or jy >= h or jx < 0 or jx >= w:
+                continue
+            u = jy * w + jx
+            if closed[u] != 0 or not K.node_valid_cell(ctx, jy, jx):
+                continue
+            ux = ox + (jx + 0.5) * res
+            uy = oy + (jy + 0.5) * res
+            c = K.segment_cost(ctx, prm, cx, cy, ux, uy)
+            if c < 0.0:
+                continue
+            nd = dv + c
+            if nd < dist[u]:
+                dist[u] = nd
+                prev[u] = v
+                hx = gx - ux
+                hy = gy - uy
+                hk, hv, size = _heap_push(hk, hv, size, nd + c_min * math.sqrt(hx * hx + hy * hy), u)
+    return dist, prev, expanded
+
+
+def grid_search(
+    grid: GridMap,
+    start: ArrayLike,
+    goal: ArrayLike,
+    config: PlannerConfig | None = None,
+    *,
+    robot: RobotConfig | None = None,
+    field: CostField | None = None,
+) -> PlanResult:
+    """Cheapest path through cell centres (A*), the optimal reference of :func:`plan`.
+
+    Parameters
+    ----------
+    grid : GridMap
+        Layers ``cvar`` and ``count`` (required), ``occupancy`` (optional, missing = free).
+    start : (3,) array_like
+        Start pose ``(x, y, psi)``, map frame.
+    goal : (2,) array_like
+        Goal position ``(x, y)``; the path ends exactly there.
+    config : PlannerConfig, optional
+        Cost weights, footprint and ``grid_connectivity`` (4, 8 or 16; default 16).
+    robot : RobotConfig, optional
+        Robot size for the footprint.
+    field : CostField, optional
+        A prepared cost field of ``grid`` to reuse.
+
+    Returns
+    -------
+    PlanResult
+        ``algorithm="grid_search"``, ``iterations`` = cells expanded, ``n_nodes`` = cells
+        reached. ``"unreachable"`` means no path exists at all under these rules.
+
+    Raises
+    ------
+    InputError
+        Bad start/goal, missing layers, NaN in a used layer.
+    """
+    t0 = time.perf_counter()
+    s, g = parse_query(start, goal)
+    cf = CostField.from_grid(grid, config, robot) if field is None else field
+    bad = check_endpoints(cf, s, g, t0, "grid_search")
+    if bad is not None:
+        return bad
+    conn = int(cf.config.grid_connectivity)
+    giy, gix = (int(v) for v in grid.world_to_cell(g))
+    dist, prev, expanded = _astar(cf.ctx, cf.prm, MOVES[conn], float(s[0]), float(s[1]), float(s[2]),
+                                  giy, gix, float(g[0]), float(g[1]), cf.c_min)
+    h, w = grid.shape
+    goal_v = giy * w + gix
+    reached = int(np.isfinite(dist).sum())
+    if not np.isfinite(dist[goal_v]):
+        return _fail("unreachable", f"no path through cell centres ({conn}-connected) joins start and goal; "
+                     f"{reached} cells reachable", t0, "grid_search", expanded, reached)
+    cells = []
+    v = goal_v
+    while v >= 0:
+        cells.append(v)
+        v = int(prev[v])
+    cells.reverse()
+    cells_a = np.asarray(cells)
+    centers = grid.cell_center(cells_a // w, cells_a % w)
+    pts = [s[:2].copy()]
+    for c in centers:
+        if not np.array_equal(c, pts[-1]):
+            pts.append(c)
+    if not np.array_equal(g, pts[-1]):
+        pts.append(g.copy())
+    xy = np.asarray(pts)
+    total = cf.path_cost(xy, start_psi=float(s[2]))
+    if not math.isfinite(total):  # defensive: the last sub-cell hop is inside a node-valid cell
+        return _fail("unreachable", "the final hop from the goal cell centre to the goal is invalid",
+                     t0, "grid_search", expanded, reached)
+    path = _with_headings(xy, float(s[2]))
+    return PlanResult(status="ok", path=path, cost=total, iterations=int(expanded),
+                      time_s=time.perf_counter() - t0,
+                      message=f"optimal {conn}-connected grid path of {len(path)} waypoints, cost {total:.4g}, "
+                              f"{expanded} cells expanded",
+                      algorithm="grid_search", n_nodes=reached, first_solution_iteration=int(expanded),
+                      first_solution_time_s=time.perf_counter() - t0, cost_before_smoothing=total)

@@ -1,0 +1,545 @@
+"""RRT* over (x, y, psi) with the footprint cost (paper Algorithm 1; DESIGN §5).
+
+How psi enters: a tree edge is a straight segment and the robot's heading along it is the
+segment's heading, so psi of a node is the heading of the edge that reaches it; between edges
+the robot rotates in place (the paper's footprint choice "allows the robot to rotate in place").
+Rotation costs nothing (no distance travelled), but must be safe: every tree node must hold the
+footprint at every heading (see :mod:`zestnav.planning.cost`); the start pose only needs its own
+heading plus the rotation to its first edge. Nearest/near queries use the Euclidean (x, y)
+distance, which with this convention is the metric of the state space.
+
+Algorithm 1 steps, all inside one numba kernel run in batches of iterations:
+
+- Sample: the goal with probability ``goal_bias``, else uniform over the map extent.
+- Nearest / Near: spatial hashing (grid buckets over the map); no O(n) Python loop.
+- Steer: at most ``step_m`` towards the sample; the new node must be node-valid.
+- Choose parent: minimum ``J(start, x) + J(x, x_new)`` over the near set (the nearest node is
+  always a candidate), edges checked by footprint along the segment.
+- Rewire: near nodes whose cost drops through ``x_new`` are re-parented and the change is
+  propagated to their subtrees.
+- Radius: fixed ``rewire_radius_m`` or ``min(rewire_radius_m, gamma sqrt(log n / n))``.
+- Goal region: a node within ``goal_tolerance_m`` of the goal; the best such node is kept
+  (anytime). ``stop_at_first_solution`` returns at the first one as printed in Algorithm 1.
+- Branch and bound: with ``c_min`` the smallest possible density, candidates that cannot
+  improve (``J + c_min * distance >= best``) are skipped; this changes no result, only speed.
+
+Determinism: random numbers come from ``numpy.random.default_rng(seed)`` in fixed-size
+batches, so a given seed and iteration budget always give the same tree; a time budget (only
+when set) may stop earlier.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from zestnav.errors import InputError
+from zestnav.mapping.grid import GridMap
+from zestnav.planning import _kernels as K
+from zestnav.planning.config import PlannerConfig
+from zestnav.planning.cost import CostField
+from zestnav.planning.result import PlanResult
+from zestnav.robot import RobotConfig
+from zestnav.validation import as_float_array, as_pose2d
+
+__all__ = ["rrt_star", "smooth_path", "parse_query"]
+
+_MAX_NEAR = 1024
+# istate layout
+_N, _BEST, _ITERS, _FIRST, _NBX, _NBY, _CAP, _STOP = range(8)
+
+
+@numba.njit(cache=True)
+def _bucket_of(x, y, geo, nbx, nby):
+    bs = geo[4]
+    bx = int((x - geo[0]) / bs)
+    by = int((y - geo[2]) / bs)
+    bx = min(max(bx, 0), nbx - 1)
+    by = min(max(by, 0), nby - 1)
+    return bx, by
+
+
+@numba.njit(cache=True)
+def _nearest(nx, ny, bhead, bnext, geo, nbx, nby, qx, qy):
+    cx, cy = _bucket_of(qx, qy, geo, nbx, nby)
+    best = -1
+    bd = np.inf
+    bs = geo[4]
+    max_ring = max(nbx, nby)
+    for ring in range(max_ring + 1):
+        for by in range(cy - ring, cy + ring + 1):
+            if by < 0 or by >= nby:
+                continue
+            full = by == cy - ring or by == cy + ring
+            bx = cx - ring
+            while bx <= cx + ring:
+                if 0 <= bx < nbx:
+                    j = bhead[by * nbx + bx]
+                    while j >= 0:
+                        dx = nx[j] - qx
+                        dy = ny[j] - qy
+                        d = dx * dx + dy * dy
+                        if d < bd:
+                            bd = d
+                            best = j
+                        j = bnext[j]
+                if full or ring == 0:
+                    bx += 1
+                else:
+                    bx += 2 * ring
+        if best >= 0 and math.sqrt(bd) <= ring * bs:
+            break
+    return best
+
+
+@numba.njit(cache=True)
+def _near(nx, ny, bhead, bnext, geo, nbx, nby, qx, qy, r, out):
+    cx, cy = _bucket_of(qx, qy, geo, nbx, nby)
+    rings = int(math.ceil(r / geo[4]))
+    r2 = r * r
+    m = 0
+    for by in range(max(cy - rings, 0), min(cy + rings + 1, nby)):
+        for bx in range(max(cx - rings, 0), min(cx + rings + 1, nbx)):
+            j = bhead[by * nbx + bx]
+            while j >= 0:
+                dx = nx[j] - qx
+                dy = ny[j] - qy
+                if dx * dx + dy * dy <= r2 and m < out.shape[0]:
+                    out[m] = j
+                    m += 1
+                j = bnext[j]
+    return m
+
+
+@numba.njit(cache=True)
+def _edge(ctx, prm, geo, nx, ny, p, x, y):
+    if p == 0:
+        return K.root_edge_cost(ctx, prm, geo[7], geo[8], geo[9], x, y)
+    return K.segment_cost(ctx, prm, nx[p], ny[p], x, y)
+
+
+@numba.njit(cache=True)
+def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead, isgoal,
+               geo, opts, istate, fstate, rand, near_i, near_c, stack):
+    """Run ``rand.shape[0]`` RRT* iterations on the tree arrays (in place)."""
+    step, goal_bias, tol = opts[0], opts[1], opts[2]
+    fixed, rmax, gamma = opts[3] > 0.5, opts[4], opts[5]
+    stop_first, c_min = opts[6] > 0.5, opts[7]
+    gx, gy = geo[5], geo[6]
+    nbx, nby, cap = istate[_NBX], istate[_NBY], istate[_CAP]
+    for it in range(rand.shape[0]):
+        n = istate[_N]
+        if n >= cap or istate[_STOP] != 0:
+            break
+        istate[_ITERS] += 1
+        # Sample
+        if rand[it, 2] < goal_bias:
+            qx, qy = gx, gy
+        else:
+            qx = geo[0] + rand[it, 0] * (geo[1] - geo[0])
+            qy = geo[2] + rand[it, 1] * (geo[3] - geo[2])
+        # Nearest, Steer
+        inear = _nearest(nx, ny, bhead, bnext, geo, nbx, nby, qx, qy)
+        dx = qx - nx[inear]
+        dy = qy - ny[inear]
+        d = math.sqrt(dx * dx + dy * dy)
+        if d < 1e-9:
+            continue
+        if d > step:
+            newx = nx[inear] + dx / d * step
+            newy = ny[inear] + dy / d * step
+        else:
+            newx, newy = qx, qy
+        if not K.node_valid(ctx, prm, newx, newy):
+            continue
+        # Near
+        if fixed:
+            r = rmax
+        else:
+            r = min(rmax, gamma * math.sqrt(math.log(n + 1.0) / (n + 1.0)))
+        m = _near(nx, ny, bhead, bnext, geo, nbx, nby, newx, newy, r, near_i)
+        has = False
+        for j in range(m):
+            if near_i[j] == inear:
+                has = True
+                break
+        if not has:
+            if m < near_i.shape[0]:
+                near_i[m] = inear
+                m += 1
+            else:
+                near_i[m - 1] = inear
+        # Choose parent
+        best_par = -1
+        best_c = np.inf
+        best_e = 0.0
+        for j in range(m):
+            p = near_i[j]
+            ddx = nx[p] - newx
+            ddy = ny[p] - newy
+            dd = math.sqrt(ddx * ddx + ddy * ddy)
+            if cost[p] + c_min * dd >= best_c:
+                near_c[j] = np.nan
+                continue
+            c = _edge(ctx, prm, geo, nx, ny, p, newx, newy)
+            near_c[j] = c
+            if c >= 0.0 and cost[p] + c < best_c:
+                best_c = cost[p] + c
+                best_par = p
+                best_e = c
+        if best_par < 0:
+            continue
+        hx = gx - newx
+        hy = gy - newy
+        to_goal = max(0.0, math.sqrt(hx * hx + hy * hy) - tol)
+        if best_c + c_min * to_goal >= fstate[0]:
+            continue  # branch and bound: cannot improve the best solution
+        # Add x_new
+        k = n
+        nx[k] = newx
+        ny[k] = newy
+        parent[k] = best_par
+        cost[k] = best_c
+        ecost[k] = best_e
+        fchild[k] = -1
+        nsib[k] = fchild[best_par]
+        fchild[best_par] = k
+        bx, by = _bucket_of(newx, newy, geo, nbx, nby)
+        b = by * nbx + bx
+        bnext[k] = bhead[b]
+        bhead[b] = k
+        istate[_N] = n + 1
+        at_goal = math.sqrt(hx * hx + hy * hy) <= tol
+        isgoal[k] = 1 if at_goal else 0
+        if at_goal and best_c < fstate[0]:
+            fstate[0] = best_c
+            istate[_BEST] = k
+            if istate[_FIRST] < 0:
+                istate[_FIRST] = istate[_ITERS]
+        # Rewire
+        for j in range(m):
+            p = near_i[j]
+            if p == best_par or p == 0:
+                continue
+            ddx = nx[p] - newx
+            ddy = ny[p] - newy
+            dd = math.sqrt(ddx * ddx + ddy * ddy)
+            if best_c + c_min * dd >= cost[p]:
+                continue
+            c = near_c[j]
+            if np.isnan(c):
+                c = K.segment_cost(ctx, prm, newx, newy, nx[p], ny[p])
+            if c < 0.0:
+                continue
+            nc = best_c + c
+            if nc >= cost[p]:
+                continue
+            # detach p from its parent's child list
+            op = parent[p]
+            q = fchild[op]
+            if q == p:
+                fchild[op] = nsib[p]
+            else:
+                while q >= 0:
+                    if nsib[q] == p:
+                        nsib[q] = nsib[p]
+                        break
+                    q = nsib[q]
+            parent[p] = k
+            ecost[p] = c
+            nsib[p] = fchild[k]
+            fchild[k] = p
+            delta = nc - cost[p]
+            top = 0
+            stack[top] = p
+            top += 1
+            while top > 0:
+                top -= 1
+                q = stack[top]
+                cost[q] += delta
+                if isgoal[q] != 0 and cost[q] < fstate[0]:
+                    fstate[0] = cost[q]
+                    istate[_BEST] = q
+                ch = fchild[q]
+                while ch >= 0:
+                    stack[top] = ch
+                    top += 1
+                    ch = nsib[ch]
+        if stop_first and istate[_BEST] >= 0:
+            istate[_STOP] = 1
+            break
+
+
+@numba.njit(cache=True)
+def _smooth(ctx, prm, px, py, spsi, rand):
+    """Shortcut smoothing: replace a sub-path by a straight segment whenever that is valid and
+    strictly cheaper. A greedy pass (farthest cheaper shortcut from each waypoint) then random
+    pairs drawn from ``rand (K, 2)``. The cost never increases."""
+    m = px.shape[0]
+    x = px.copy()
+    y = py.copy()
+    e = np.empty(max(m - 1, 1))
+    for i in range(m - 1):
+        if i == 0:
+            e[i] = K.root_edge_cost(ctx, prm, x[0], y[0], spsi, x[1], y[1])
+        else:
+            e[i] = K.segment_cost(ctx, prm, x[i], y[i], x[i + 1], y[i + 1])
+    i = 0
+    while i < m - 2:
+        acc = 0.0
+        for t in range(i, m - 1):
+            acc += e[t]
+        j = m - 1
+        while j >= i + 2:
+            if i == 0:
+                c = K.root_edge_cost(ctx, prm, x[0], y[0], spsi, x[j], y[j])
+            else:
+                c = K.segment_cost(ctx, prm, x[i], y[i], x[j], y[j])
+            if c >= 0.0 and c < acc - 1e-12:
+                # remove waypoints i+1 .. j-1
+                shift = j - i - 1
+                for t in range(i + 1, m - shift):
+                    x[t] = x[t + shift]
+                    y[t] = y[t + shift]
+                e[i] = c
+                for t in range(i + 1, m - 1 - shift):
+                    e[t] = e[t + shift]
+                m -= shift
+                break
+            acc -= e[j - 1]
+            j -= 1
+        i += 1
+    for r in range(rand.shape[0]):
+        if m < 3:
+            break
+        a = int(rand[r, 0] * m)
+        b = int(rand[r, 1] * m)
+        if a > b:
+            a, b = b, a
+        if b - a < 2 or b >= m:
+            continue
+        acc = 0.0
+        for t in range(a, b):
+            acc += e[t]
+        if a == 0:
+            c = K.root_edge_cost(ctx, prm, x[0], y[0], spsi, x[b], y[b])
+        else:
+            c = K.segment_cost(ctx, prm, x[a], y[a], x[b], y[b])
+        if c >= 0.0 and c < acc - 1e-12:
+            shift = b - a - 1
+            for t in range(a + 1, m - shift):
+                x[t] = x[t + shift]
+                y[t] = y[t + shift]
+            e[a] = c
+            for t in range(a + 1, m - 1 - shift):
+                e[t] = e[t + shift]
+            m -= shift
+    tot = 0.0
+    for t in range(m - 1):
+        tot += e[t]
+    return x[:m].copy(), y[:m].copy(), tot
+
+
+def _with_headings(xy: NDArray[np.float64], start_psi: float) -> NDArray[np.float64]:
+    """(M, 2) waypoints -> (M, 3) with psi = heading of the segment leaving each waypoint."""
+    m = xy.shape[0]
+    out = np.empty((m, 3))
+    out[:, :2] = xy
+    if m == 1:
+        out[0, 2] = start_psi
+        return out
+    d = np.diff(xy, axis=0)
+    out[:-1, 2] = np.arctan2(d[:, 1], d[:, 0])
+    out[-1, 2] = out[-2, 2]
+    return out
+
+
+def parse_query(start: ArrayLike, goal: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Validate ``start (x, y, psi)`` and ``goal (x, y)`` (a goal heading, if given, is ignored).
+
+    Raises
+    ------
+    InputError
+        Wrong length or non-finite entries.
+    """
+    s = as_pose2d(start, "start")
+    g = as_float_array(goal, "goal").reshape(-1)
+    if g.shape[0] not in (2, 3):
+        raise InputError(f"goal: expected (x, y) or (x, y, psi), got {g.shape[0]} values")
+    return s, g[:2].copy()
+
+
+def smooth_path(
+    field: CostField, path: ArrayLike, start_psi: float, iterations: int, seed: int = 0
+) -> tuple[NDArray[np.float64], float]:
+    """Shortcut-smooth a valid waypoint path on ``field``; returns ``(path (M, 3), cost)``.
+
+    The cost never increases: a shortcut is applied only if its segment is valid and strictly
+    cheaper than the sub-path it replaces.
+
+    Raises
+    ------
+    InputError
+        ``path`` is not an ``(M, 2|3)`` finite array.
+    """
+    p = as_float_array(path, "path")
+    if p.ndim != 2 or p.shape[0] < 1 or p.shape[1] < 2:
+        raise InputError(f"path: expected an (M, 2) or (M, 3) array, got shape {p.shape}")
+    rng = np.random.default_rng(seed)
+    rand = rng.random((int(iterations), 2))
+    x, y, tot = _smooth(field.ctx, field.prm, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
+                        float(start_psi), rand)
+    return _with_headings(np.stack([x, y], axis=1), float(start_psi)), float(tot)
+
+
+def _fail(status: str, message: str, t0: float, algorithm: str, iterations: int = 0, n_nodes: int = 0) -> PlanResult:
+    return PlanResult(status=status, path=np.zeros((0, 3)), cost=float("inf"), iterations=iterations,
+                      time_s=time.perf_counter() - t0, message=message, algorithm=algorithm, n_nodes=n_nodes)
+
+
+def check_endpoints(field: CostField, s: NDArray[np.float64], g: NDArray[np.float64], t0: float,
+                    algorithm: str) -> PlanResult | None:
+    """The failure result for an invalid start or goal, or None when both are valid."""
+    grid = field.grid
+    if not grid.contains_xy(s[:2]):
+        return _fail("start_invalid", f"start ({s[0]:g}, {s[1]:g}) lies outside the map {grid.extent_xy}",
+                     t0, algorithm)
+    if not field.pose_valid(*s):
+        return _fail("start_invalid", f"start footprint at ({s[0]:g}, {s[1]:g}, {s[2]:g}) leaves the map "
+                     "or covers a lethal cell", t0, algorithm)
+    if not grid.contains_xy(g):
+        return _fail("goal_invalid", f"goal ({g[0]:g}, {g[1]:g}) lies outside the map {grid.extent_xy}",
+                     t0, algorithm)
+    if not field.node_valid(*g):
+        return _fail("goal_invalid", f"goal ({g[0]:g}, {g[1]:g}): the footprint leaves the map or covers a "
+                     "lethal cell at some heading", t0, algorithm)
+    return None
+
+
+def rrt_star(
+    grid: GridMap,
+    start: ArrayLike,
+    goal: ArrayLike,
+    config: PlannerConfig | None = None,
+    seed: int = 0,
+    *,
+    robot: RobotConfig | None = None,
+    field: CostField | None = None,
+) -> PlanResult:
+    """RRT* (Algorithm 1) from ``start (x, y, psi)`` to the goal region around ``goal (x, y)``.
+
+    Parameters
+    ----------
+    grid : GridMap
+        Layers ``cvar`` and ``count`` (required), ``occupancy`` (optional, missing = free).
+    start : (3,) array_like
+        Start pose in the map frame.
+    goal : (2,) array_like
+        Goal position in the map frame (a third entry, a heading, is ignored).
+    config : PlannerConfig, optional
+        Weights, budgets, radii (defaults: ``PlannerConfig()``).
+    seed : int
+        Seed of the sampler; same seed + iteration budget = same result.
+    robot : RobotConfig, optional
+        Robot size for the footprint (defaults: ``RobotConfig()``).
+    field : CostField, optional
+        A prepared cost field of ``grid`` to reuse (its memo survives between queries).
+
+    Returns
+    -------
+    PlanResult
+        Never None; see :class:`PlanResult` for statuses.
+
+    Raises
+    ------
+    InputError
+        Bad start/goal, missing layers, NaN in a used layer, wrong config type.
+    """
+    t0 = time.perf_counter()
+    s, g = parse_query(start, goal)
+    cf = CostField.from_grid(grid, config, robot) if field is None else field
+    cfg = cf.config
+    bad = check_endpoints(cf, s, g, t0, "rrt_star")
+    if bad is not None:
+        return bad
+    if math.hypot(g[0] - s[0], g[1] - s[1]) <= cfg.goal_tolerance_m:
+        return PlanResult(status="ok", path=s.reshape(1, 3).copy(), cost=0.0, iterations=0,
+                          time_s=time.perf_counter() - t0, message="start lies in the goal region",
+                          n_nodes=1, first_solution_iteration=0, first_solution_time_s=0.0,
+                          cost_before_smoothing=0.0)
+    x0, x1, y0, y1 = grid.extent_xy
+    rmax = cfg.rewire_radius_m
+    bs = max(2.0 * grid.resolution_m, min(cfg.step_m, rmax) / 2.0)
+    nbx = max(1, int(math.ceil((x1 - x0) / bs)))
+    nby = max(1, int(math.ceil((y1 - y0) / bs)))
+    area = (x1 - x0) * (y1 - y0)
+    gamma = cfg.rewire_gamma if cfg.rewire_gamma is not None else 2.0 * math.sqrt(1.5 * area / math.pi)
+    cap = int(min(cfg.max_nodes, cfg.max_iterations + 1))
+    nx = np.empty(cap)
+    ny = np.empty(cap)
+    parent = np.full(cap, -1, dtype=np.int64)
+    cost = np.empty(cap)
+    ecost = np.zeros(cap)
+    fchild = np.full(cap, -1, dtype=np.int64)
+    nsib = np.full(cap, -1, dtype=np.int64)
+    bnext = np.full(cap, -1, dtype=np.int64)
+    bhead = np.full(nbx * nby, -1, dtype=np.int64)
+    isgoal = np.zeros(cap, dtype=np.uint8)
+    stack = np.empty(cap, dtype=np.int64)
+    near_i = np.empty(_MAX_NEAR, dtype=np.int64)
+    near_c = np.empty(_MAX_NEAR)
+    geo = np.array([x0, x1, y0, y1, bs, g[0], g[1], s[0], s[1], s[2]], dtype=np.float64)
+    opts = np.array([cfg.step_m, cfg.goal_bias, cfg.goal_tolerance_m, 1.0 if cfg.rewire == "fixed" else 0.0,
+                     rmax, gamma, 1.0 if cfg.stop_at_first_solution else 0.0, cf.c_min], dtype=np.float64)
+    istate = np.array([1, -1, 0, -1, nbx, nby, cap, 0], dtype=np.int64)
+    fstate = np.array([np.inf])
+    nx[0], ny[0], cost[0] = s[0], s[1], 0.0
+    bx = min(max(int((s[0] - x0) / bs), 0), nbx - 1)
+    by = min(max(int((s[1] - y0) / bs), 0), nby - 1)
+    bhead[by * nbx + bx] = 0
+
+    rng = np.random.default_rng(seed)
+    budget_t = cfg.time_budget_s
+    chunk = 16
+    first_time = float("nan")
+    while istate[_ITERS] < cfg.max_iterations and istate[_STOP] == 0 and istate[_N] < cap:
+        n_it = int(min(chunk, cfg.max_iterations - istate[_ITERS]))
+        rand = rng.random((n_it, 3))
+        _rrt_chunk(cf.ctx, cf.prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead, isgoal,
+                   geo, opts, istate, fstate, rand, near_i, near_c, stack)
+        now = time.perf_counter() - t0
+        if istate[_FIRST] >= 0 and math.isnan(first_time):
+            first_time = now
+        if budget_t is not None and now >= budget_t:
+            break
+        chunk = min(chunk * 2, 512)
+    iters = int(istate[_ITERS])
+    n_nodes = int(istate[_N])
+    best = int(istate[_BEST])
+    if best < 0:
+        why = "tree full (max_nodes)" if n_nodes >= cap else "budget exhausted"
+        return _fail("unreachable", f"no path reaches the goal region ({why} after {iters} iterations, "
+                     f"{n_nodes} nodes); the goal may be walled in", t0, "rrt_star", iters, n_nodes)
+    chain = []
+    j = best
+    while j >= 0:
+        chain.append(j)
+        j = int(parent[j])
+    chain.reverse()
+    raw_xy = np.stack([nx[chain], ny[chain]], axis=1)
+    raw_cost = float(cost[best])
+    if cfg.smoothing_iterations > 0:
+        path, total = smooth_path(cf, raw_xy, float(s[2]), cfg.smoothing_iterations, seed)
+    else:
+        path, total = _with_headings(raw_xy, float(s[2])), raw_cost
+    if total > raw_cost:  # cannot happen (shortcuts only lower the cost); keep the raw path if it did
+        path, total = _with_headings(raw_xy, float(s[2])), raw_cost
+    return PlanResult(status="ok", path=path, cost=total, iterations=iters, time_s=time.perf_counter() - t0,
+                      message=f"path of {len(path)} waypoints, cost {total:.4g} (raw {raw_cost:.4g}) after "
+                              f"{iters} iterations, {n_nodes} nodes",
+                      algorithm="rrt_star", n_nodes=n_nodes, first_solution_iteration=int(istate[_FIRST]),
+                      first_solution_time_s=first_time, cost_before_smoothing=raw_cost)

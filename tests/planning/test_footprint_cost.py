@@ -1,0 +1,138 @@
+"""Footprint rasterization, statistics, lethal cells and the cost density (DESIGN §5)."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+import pytest
+
+from zestnav.errors import InputError
+from zestnav.mapping.grid import GridMap
+from zestnav.planning import CostField, PlannerConfig, cost_density, evaluate_footprints, footprint_stats, lethal_mask
+from zestnav.planning.footprint import FootprintModel
+from zestnav.robot import RobotConfig
+
+
+def cells(model, k):
+    return {tuple(o) for o in model.offsets[k, : model.n_cells[k]].tolist()}
+
+
+def test_rectangle_rotations_0_45_90():
+    m = FootprintModel.from_size(0.5, 0.1, 0.1, n_heading_bins=8)   # 5 x 1 cells
+    assert cells(m, 0) == {(0, d) for d in range(-2, 3)}             # along x
+    assert cells(m, 2) == {(d, 0) for d in range(-2, 3)}             # 90 deg: along y
+    # 45 deg: cell centres within 0.25 m along the diagonal and 0.05 m across it
+    assert cells(m, 1) == {(0, 0), (1, 1), (-1, -1)}
+    assert cells(m, 4) == cells(m, 0)                                # psi + pi: same cells
+    assert m.swept_offsets.shape[1] == 2 and len(m.swept_offsets) >= 9
+
+
+def test_from_robot_scales_size():
+    robot = RobotConfig(length_m=1.0, width_m=0.6)
+    m = FootprintModel.from_robot(robot, 0.5, 0.1, n_heading_bins=4)
+    assert m.length_m == pytest.approx(0.5) and m.width_m == pytest.approx(0.3)
+    assert cells(m, 0) == {(dy, dx) for dy in (-1, 0, 1) for dx in range(-2, 3)}
+
+
+def test_bad_model_arguments():
+    with pytest.raises(InputError, match="resolution_m"):
+        FootprintModel.from_size(0.5, 0.2, 0.0)
+    with pytest.raises(InputError, match="n_heading_bins"):
+        FootprintModel.from_size(0.5, 0.2, 0.1, n_heading_bins=0)
+
+
+def test_means_edges_and_lethal_corner():
+    h, w = 20, 30
+    cvar = np.tile(np.linspace(0.2, 0.9, w), (h, 1))       # varies with x
+    count = np.tile(np.arange(h, dtype=float)[:, None], (1, w))  # count = row index
+    g = GridMap.from_arrays(0.1, cvar=cvar, count=count)
+    m = FootprintModel.from_size(0.5, 0.3, 0.1, n_heading_bins=4)  # 5 x 3 cells
+    # pose in cell [10, 15]
+    st = evaluate_footprints(g, [[1.55, 1.05, 0.0], [1.55, 1.05, math.pi / 2]], m, cvar_lethal=0.0)
+    assert st.cvar[0] == pytest.approx(cvar[10, 13:18].mean())
+    assert st.count[0] == pytest.approx(10.0)
+    assert st.cvar[1] == pytest.approx(cvar[10, 14:17].mean())
+    assert st.count[1] == pytest.approx(10.0)
+    assert st.inside.all() and not st.lethal.any()
+    # map edge: centred in cell [0, 15], heading along x -> rows -1..1 needed -> outside
+    st = evaluate_footprints(g, [[1.55, 0.05, 0.0], [1.55, 0.15, 0.0], [0.05, 1.05, 0.0], [0.25, 1.05, 0.0]],
+                             m, cvar_lethal=0.0)
+    assert st.inside.tolist() == [False, True, False, True]
+    assert not st.valid[0] and st.valid[1]
+    # a lethal cell under one corner of the 0-degree footprint (row +1, column +2)
+    occ = np.zeros((h, w))
+    occ[11, 17] = 1.0
+    g2 = g.with_layers(occupancy=occ)
+    st = evaluate_footprints(g2, [[1.55, 1.05, 0.0], [1.55, 1.05, math.pi / 2], [1.55, 1.05, math.pi]], m, 0.0)
+    assert st.lethal.tolist() == [True, False, True]
+
+
+def test_footprint_stats_callable_from_njit(maps):
+    g = maps.make_grid(10, 10, cvar=0.7, count=2.0)
+    m = FootprintModel.from_size(0.3, 0.1, 0.1, n_heading_bins=4)
+    lethal = lethal_mask(g, 0.1).astype(np.uint8)
+
+    @numba.njit
+    def mean_cvar(cvar, count, lethal, offsets, n_cells):
+        c, n, le, ins = footprint_stats(cvar, count, lethal, 0.0, 0.0, 0.1, offsets, n_cells, 0.55, 0.55, 0.0)
+        return c + n + (10.0 if le else 0.0) + (100.0 if ins else 0.0)
+
+    assert mean_cvar(g["cvar"], g["count"], lethal, m.offsets, m.n_cells) == pytest.approx(102.7)
+
+
+def test_lethal_mask_rules():
+    cvar = np.array([[0.05, 0.05, 0.5, 0.5]])
+    count = np.array([[3.0, 0.0, 3.0, 3.0]])
+    occ = np.array([[0.0, 0.0, 0.49, 0.5]])
+    g = GridMap.from_arrays(0.1, cvar=cvar, count=count, occupancy=occ)
+    assert lethal_mask(g, 0.1).tolist() == [[True, False, False, True]]      # unknown: not by CVaR
+    assert lethal_mask(g, 0.1, unknown_cvar_lethal=True).tolist() == [[True, True, False, True]]
+    no_occ = GridMap.from_arrays(0.1, cvar=cvar, count=count)                 # occupancy defaults to 0
+    assert lethal_mask(no_occ, 0.1).tolist() == [[True, False, False, False]]
+
+
+def test_cost_density_monotone():
+    cv = np.linspace(-1.0, 1.0, 41)
+    n = np.linspace(0.0, 10.0, 41)
+    c_cv = cost_density(cv, 3.0, 2.0, 0.5, 0.0)
+    c_n = cost_density(0.5, n, 2.0, 0.5, 0.0)
+    assert np.all(np.diff(c_cv) < 0) and np.all(np.diff(c_n) < 0)
+    assert cost_density(0.5, 2.0, 2.0, 0.5, 1.0) == pytest.approx(math.exp(-1.0) + 0.5 * math.exp(-1.0))
+
+
+def test_segment_cost_monotone_in_grid_values(maps):
+    base = maps.make_grid(20, 40, cvar=0.5, count=2.0)
+    better_cvar = maps.make_grid(20, 40, cvar=0.7, count=2.0)
+    more_count = maps.make_grid(20, 40, cvar=0.5, count=4.0)
+    a, b = (0.5, 1.0), (3.5, 1.0)
+    c0 = CostField.from_grid(base).segment_cost(a, b)
+    assert CostField.from_grid(better_cvar).segment_cost(a, b) < c0
+    assert CostField.from_grid(more_count).segment_cost(a, b) < c0
+    cfg = PlannerConfig()
+    expected = 3.0 * (math.exp(-cfg.w1 * 0.5) + cfg.w2 * math.exp(cfg.kappa_b - 2.0))
+    assert c0 == pytest.approx(expected, rel=1e-9)          # integral = density x length
+    f = CostField.from_grid(base)
+    assert f.segment_cost(a, b) == f.segment_cost(b, a)      # symmetric
+
+
+def test_unknown_cells_valid_but_costly(maps):
+    g = maps.make_grid(20, 40, cvar=0.05, count=0.0)              # never observed, pessimistic prior
+    f = CostField.from_grid(g)
+    assert f.pose_valid(2.0, 1.0, 0.0)
+    known = CostField.from_grid(maps.make_grid(20, 40, cvar=0.8, count=5.0))
+    assert f.segment_cost((0.5, 1.0), (3.5, 1.0)) > 3 * known.segment_cost((0.5, 1.0), (3.5, 1.0))
+
+
+def test_bad_layers_raise(maps):
+    g = maps.make_grid(10, 10)
+    bad = g.with_layers(cvar=np.where(np.eye(10) > 0, np.nan, 0.5))
+    with pytest.raises(ValueError, match="cvar"):
+        evaluate_footprints(bad, [[0.5, 0.5, 0.0]], FootprintModel.from_size(0.2, 0.1, 0.1), 0.1)
+    with pytest.raises(InputError, match="count"):
+        CostField.from_grid(GridMap.from_arrays(0.1, cvar=np.zeros((5, 5))))
+    with pytest.raises(InputError, match="resolution"):
+        evaluate_footprints(g, [[0.5, 0.5, 0.0]], FootprintModel.from_size(0.2, 0.1, 0.2), 0.1)
+    with pytest.raises(InputError, match="poses"):
+        evaluate_footprints(g, [[0.5, np.nan, 0.0]], FootprintModel.from_size(0.2, 0.1, 0.1), 0.1)

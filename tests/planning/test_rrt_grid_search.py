@@ -1,0 +1,204 @@
+"""RRT* (Algorithm 1), shortcut smoothing and the grid-search reference."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+
+from zestnav.errors import InputError
+from zestnav.planning import CostField, PlannerConfig, grid_search, plan, smooth_path
+from zestnav.planning.footprint import lethal_mask
+
+FAST = PlannerConfig(max_iterations=3000)
+
+
+def dense_samples(path, step):
+    pts = [path[0, :2]]
+    heads = []
+    for a, b in zip(path[:-1, :2], path[1:, :2]):
+        n = max(1, int(math.ceil(np.linalg.norm(b - a) / step)))
+        t = (np.arange(n) + 0.5) / n
+        seg = a + t[:, None] * (b - a)
+        pts.extend(seg)
+        heads.extend([math.atan2(b[1] - a[1], b[0] - a[0])] * n)
+    return np.asarray(pts[1:]), np.asarray(heads)
+
+
+def assert_path_safe(grid, res, cfg=PlannerConfig()):
+    """Every densely sampled point of the path: its cell is not lethal and the footprint
+    along the segment heading is valid."""
+    assert res.status == "ok"
+    pts, heads = dense_samples(res.path, grid.resolution_m / 4)
+    lethal = lethal_mask(grid, cfg.cvar_lethal)
+    iy, ix = grid.world_to_cell(pts)
+    assert grid.contains_xy(pts).all()
+    assert not lethal[iy, ix].any()
+    f = CostField.from_grid(grid, cfg)
+    assert all(f.pose_valid(x, y, p) for (x, y), p in zip(pts, heads))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_maze_single_corridor(maps, seed):
+    g = maps.maze_grid()
+    res = plan(g, (0.5, 0.5, 0.0), (5.5, 5.5), FAST, seed=seed)
+    assert res.status == "ok", res.message
+    assert_path_safe(g, res)
+    # the path crosses wall 1 (y ~ 1.95) inside gap 1 and wall 2 (y ~ 4.05) inside gap 2
+    pts, _ = dense_samples(res.path, 0.02)
+    at1 = pts[np.abs(pts[:, 1] - 1.95) < 0.02, 0]
+    at2 = pts[np.abs(pts[:, 1] - 4.05) < 0.02, 0]
+    assert len(at1) and np.all((at1 > 4.8) & (at1 < 5.6))
+    assert len(at2) and np.all((at2 > 0.4) & (at2 < 1.2))
+    assert np.allclose(res.path[0, :2], (0.5, 0.5))
+    assert np.hypot(*(res.path[-1, :2] - (5.5, 5.5))) <= FAST.goal_tolerance_m + 1e-9
+    assert res.cost == pytest.approx(CostField.from_grid(g).path_cost(res.path, start_psi=0.0))
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5, 6])
+def test_close_to_grid_optimum(maps, seed):
+    g = maps.clutter_grid(seed)
+    start, goal = (0.5, 0.5, 0.3), (5.5, 5.5)
+    ref = grid_search(g, start, goal)
+    assert ref.status == "ok", ref.message
+    res = plan(g, start, goal, PlannerConfig(max_iterations=6000), seed=seed)
+    assert res.status == "ok", res.message
+    assert_path_safe(g, res)
+    assert res.cost <= 1.2 * ref.cost
+    assert res.cost <= res.cost_before_smoothing + 1e-12
+
+
+def test_deterministic_for_seed(maps):
+    g = maps.clutter_grid(7)
+    a = plan(g, (0.5, 0.5, 0.0), (5.5, 5.5), FAST, seed=11)
+    b = plan(g, (0.5, 0.5, 0.0), (5.5, 5.5), FAST, seed=11)
+    assert a.status == b.status == "ok"
+    assert np.array_equal(a.path, b.path) and a.cost == b.cost and a.iterations == b.iterations
+
+
+def test_goal_walled_in_is_unreachable(maps):
+    occ = np.zeros((60, 60))
+    occ[40:56, 40] = occ[40:56, 55] = 1.0
+    occ[40, 40:56] = occ[55, 40:56] = 1.0
+    g = maps.make_grid(60, 60, occupancy=occ)
+    res = plan(g, (0.5, 0.5, 0.0), (4.75, 4.75), PlannerConfig(max_iterations=1500))
+    assert res.status == "unreachable" and res.path.shape == (0, 3) and math.isinf(res.cost)
+    assert "goal" in res.message
+    assert grid_search(g, (0.5, 0.5, 0.0), (4.75, 4.75)).status == "unreachable"
+
+
+def test_invalid_start_and_goal(maps):
+    occ = np.zeros((40, 40))
+    occ[5, 5] = 1.0
+    occ[30, 30] = 1.0
+    g = maps.make_grid(40, 40, occupancy=occ)
+    for fn in (plan, grid_search):
+        r = fn(g, (0.55, 0.55, 0.0), (3.5, 3.5))
+        assert r.status == "start_invalid" and "start" in r.message
+        r = fn(g, (-1.0, 0.5, 0.0), (3.5, 3.5))
+        assert r.status == "start_invalid"
+        r = fn(g, (1.5, 1.5, 0.0), (3.05, 3.05))
+        assert r.status == "goal_invalid" and "goal" in r.message
+        r = fn(g, (1.5, 1.5, 0.0), (9.0, 1.0))
+        assert r.status == "goal_invalid"
+
+
+def test_nan_layer_and_bad_arguments(maps):
+    g = maps.make_grid(20, 20)
+    bad = g.with_layers(count=np.full((20, 20), np.nan))
+    with pytest.raises(ValueError, match="count"):
+        plan(bad, (0.5, 0.5, 0.0), (1.5, 1.5))
+    with pytest.raises(ValueError, match="count"):
+        grid_search(bad, (0.5, 0.5, 0.0), (1.5, 1.5))
+    with pytest.raises(InputError, match="start"):
+        plan(g, (0.5, 0.5), (1.5, 1.5))
+    with pytest.raises(InputError, match="goal"):
+        plan(g, (0.5, 0.5, 0.0), (np.nan, 1.5))
+    with pytest.raises(InputError, match="config"):
+        plan(g, (0.5, 0.5, 0.0), (1.5, 1.5), config={"step_m": 1.0})
+
+
+def test_start_in_goal_region(maps):
+    g = maps.make_grid(20, 20)
+    r = plan(g, (1.0, 1.0, 0.7), (1.05, 1.0))
+    assert r.status == "ok" and r.path.shape == (1, 3) and r.cost == 0.0 and r.path[0, 2] == 0.7
+
+
+def test_time_budget_stops_early(maps):
+    g = maps.clutter_grid(8)
+    cfg = PlannerConfig(max_iterations=10_000_000, max_nodes=50_000, time_budget_s=0.05)
+    r = plan(g, (0.5, 0.5, 0.0), (5.5, 5.5), cfg)
+    assert r.iterations < 10_000_000 and r.status in ("ok", "unreachable")
+
+
+def test_stop_at_first_solution(maps):
+    g = maps.clutter_grid(9)
+    cfg = PlannerConfig(max_iterations=20000, stop_at_first_solution=True, smoothing_iterations=0)
+    r = plan(g, (0.5, 0.5, 0.0), (5.5, 5.5), cfg)
+    assert r.status == "ok" and r.iterations == r.first_solution_iteration < 20000
+    assert r.cost == r.cost_before_smoothing
+
+
+def test_smoothing_never_increases_cost(maps):
+    g = maps.clutter_grid(10)
+    ref = grid_search(g, (0.5, 0.5, 0.0), (5.5, 5.5))
+    f = CostField.from_grid(g)
+    for seed in range(3):
+        path, cost = smooth_path(f, ref.path, 0.0, iterations=50, seed=seed)
+        assert cost <= ref.cost + 1e-9
+        assert cost == pytest.approx(f.path_cost(path, start_psi=0.0))
+        assert np.allclose(path[0, :2], ref.path[0, :2]) and np.allclose(path[-1, :2], ref.path[-1, :2])
+    # a zigzag in open space is straightened
+    zig = np.array([[0.5, 0.5], [1.0, 1.5], [1.5, 0.5], [2.0, 1.5], [2.5, 0.5]])
+    path, cost = smooth_path(CostField.from_grid(maps.make_grid(20, 30)), zig, 0.0, 10)
+    assert len(path) == 2 and cost < CostField.from_grid(maps.make_grid(20, 30)).path_cost(zig)
+
+
+def test_headings_follow_segments(maps):
+    r = plan(maps.clutter_grid(3), (0.5, 0.5, 0.0), (5.5, 5.5), FAST)
+    d = np.diff(r.path[:, :2], axis=0)
+    assert np.allclose(r.path[:-1, 2], np.arctan2(d[:, 1], d[:, 0]))
+
+
+@pytest.mark.parametrize("conn", [8, 16])
+def test_grid_search_matches_scipy_dijkstra(maps, conn):
+    """A* result equals a brute-force Dijkstra over the same graph (scipy.sparse.csgraph)."""
+    g = maps.clutter_grid(12, h=18, w=18, n_blocks=4)
+    cfg = PlannerConfig(grid_connectivity=conn)
+    f = CostField.from_grid(g, cfg)
+    from zestnav.planning.grid_search import MOVES
+    h, w = g.shape
+    rows, cols, vals = [], [], []
+    for iy in range(h):
+        for ix in range(w):
+            if not f.node_valid(*g.cell_center(iy, ix)):
+                continue
+            for dy, dx in MOVES[conn]:
+                jy, jx = iy + dy, ix + dx
+                if 0 <= jy < h and 0 <= jx < w and f.node_valid(*g.cell_center(jy, jx)):
+                    c = f.segment_cost(g.cell_center(iy, ix), g.cell_center(jy, jx))
+                    if np.isfinite(c):
+                        rows.append(iy * w + ix)
+                        cols.append(jy * w + jx)
+                        vals.append(c)
+    m = sp.csr_matrix((vals, (rows, cols)), shape=(h * w, h * w))
+    start, goal = (0.15, 0.15, 0.0), (1.65, 1.65)      # both at cell centres
+    d = dijkstra(m, indices=1 * w + 1)
+    r = grid_search(g, start, goal, cfg)
+    assert r.status == "ok"
+    assert r.cost == pytest.approx(d[16 * w + 16], rel=1e-9)
+
+
+def test_grid_search_uniform_map_near_straight_line(maps):
+    g = maps.make_grid(40, 40, cvar=0.6, count=4.0)
+    cfg = PlannerConfig()
+    dens = math.exp(-cfg.w1 * 0.6) + cfg.w2 * math.exp(cfg.kappa_b - 4.0)
+    r = grid_search(g, (0.25, 0.25, math.atan2(2, 1)), (3.45, 1.85))
+    straight = dens * math.hypot(3.2, 1.6)
+    assert straight - 1e-9 <= r.cost <= 1.03 * straight      # 16-connected: knight move is exact here
+    r8 = grid_search(g, (0.25, 0.25, 0.0), (3.45, 1.85), PlannerConfig(grid_connectivity=8))
+    assert r8.cost >= r.cost - 1e-12
+    assert plan(g, (0.25, 0.25, 0.0), (3.45, 1.85), PlannerConfig(algorithm="grid_search")).algorithm == "grid_search"
