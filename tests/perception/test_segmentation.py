@@ -253,3 +253,27 @@ def test_sam_checkpoint_errors(tmp_path) -> None:
         # with them installed: the garbage file fails to load, also SamUnavailableError
         with pytest.raises(SamUnavailableError):
             make_segmenter(cfg).segment(img)
+
+
+@pytest.mark.parametrize("shape", [(2, 3, 480, 640), (173, 231, 480, 640), (239, 319, 479, 641), (1, 1, 4, 6)])
+def test_upsample_matches_definition(shape) -> None:
+    from zestnav.perception.segmentation._regions import upsample_labels_reference
+
+    h, w, H, W = shape
+    small = np.arange(1, h * w + 1, dtype=np.int32).reshape(h, w)
+    big = upsample_labels(small, H, W)
+    np.testing.assert_array_equal(big, upsample_labels_reference(small, H, W))
+    np.testing.assert_array_equal(np.unique(big), np.arange(1, h * w + 1))
+
+
+def test_finalize_dense_and_sparse_adjacency_agree(monkeypatch) -> None:
+    from zestnav.perception.segmentation import _regions
+
+    rng = np.random.default_rng(5)
+    raw = rng.integers(0, 6, size=(40, 50))
+    img = rng.integers(0, 256, size=(40, 50, 3), dtype=np.uint8)
+    dense = finalize_labels(raw, min_size=3, max_regions=20, image=img)
+    monkeypatch.setattr(_regions, "_DENSE_ADJACENCY_MAX", 0)
+    sparse = finalize_labels(raw, min_size=3, max_regions=20, image=img)
+    np.testing.assert_array_equal(dense, sparse)
+    assert_contract(dense, raw.shape, 20)

@@ -84,24 +84,43 @@ def _argmax_per_label(labels: np.ndarray, dist: np.ndarray, n: int) -> np.ndarra
     return out[1:]
 
 
+@numba.njit(cache=True)
+def _inside_mask(labels: np.ndarray) -> np.ndarray:  # pragma: no cover - jitted
+    """uint8 (H, W): 1 where all 4 neighbours exist and carry the same label, else 0."""
+    h, w = labels.shape
+    out = np.zeros((h, w), dtype=np.uint8)
+    for y in range(1, h - 1):
+        for x in range(1, w - 1):
+            v = labels[y, x]
+            if labels[y - 1, x] == v and labels[y + 1, x] == v and labels[y, x - 1] == v and labels[y, x + 1] == v:
+                out[y, x] = 1
+    return out
+
+
+@numba.njit(cache=True)
+def _blend_boundaries(img: np.ndarray, labels: np.ndarray, color: np.ndarray, alpha: float) -> None:  # pragma: no cover
+    """In place: blend ``color`` into the pixels of ``img`` whose right/lower neighbour differs."""
+    h, w = labels.shape
+    for y in range(h):
+        for x in range(w):
+            v = labels[y, x]
+            if (x + 1 < w and labels[y, x + 1] != v) or (y + 1 < h and labels[y + 1, x] != v):
+                for c in range(3):
+                    img[y, x, c] = np.uint8(min(255.0, (1.0 - alpha) * img[y, x, c] + alpha * color[c] + 0.5))
+
+
 def _inner_distance(labels: NDArray[np.int32]) -> NDArray[np.float32]:
-    """Euclidean distance (pixels) of every pixel to the nearest pixel outside its region
-    (image border counted as outside)."""
-    padded = np.pad(labels, 1, mode="constant", constant_values=-1)
-    inside = np.ones(padded.shape, dtype=np.uint8)
-    inside[:, 1:] &= (padded[:, 1:] == padded[:, :-1]).astype(np.uint8)
-    inside[:, :-1] &= (padded[:, :-1] == padded[:, 1:]).astype(np.uint8)
-    inside[1:, :] &= (padded[1:, :] == padded[:-1, :]).astype(np.uint8)
-    inside[:-1, :] &= (padded[:-1, :] == padded[1:, :]).astype(np.uint8)
-    dist = cv2.distanceTransform(inside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    return dist[1:-1, 1:-1]
+    """Distance (pixels, 5x5 chamfer approximation of L2) of every pixel to the nearest pixel
+    whose 4-neighbourhood leaves its region or the image."""
+    return cv2.distanceTransform(_inside_mask(labels), cv2.DIST_L2, cv2.DIST_MASK_5)
 
 
 def region_anchor_points(labels: ArrayLike) -> NDArray[np.int64]:
     """A point deep inside each region: the maximum of its distance transform.
 
     Each pixel's distance to the nearest pixel where the label changes (or to the image
-    border) is computed once for the whole image (``cv2.distanceTransform``); region ``i``'s
+    border) is computed once for the whole image (``cv2.distanceTransform``, 5x5 chamfer
+    mask); region ``i``'s
     anchor is its pixel of largest distance, i.e. the centre of its largest inscribed disc,
     which lies inside the region even when the region is concave (C/U shapes).
 
@@ -175,10 +194,7 @@ def draw_marks(
     out = rgb.copy()
 
     if cfg.draw_outlines and cfg.outline_alpha > 0:
-        edge = region_boundaries(lab)
-        color = np.asarray(cfg.outline_color, dtype=np.float32)
-        a = np.float32(cfg.outline_alpha)
-        out[edge] = np.clip((1 - a) * out[edge].astype(np.float32) + a * color, 0, 255).astype(np.uint8)
+        _blend_boundaries(out, lab, np.asarray(cfg.outline_color, dtype=np.float64), float(cfg.outline_alpha))
 
     text_h = max(float(cfg.min_font_height_px), cfg.font_height_fraction * min(h, w))
     thickness = max(1, int(round(text_h / 8.0)))
@@ -194,13 +210,11 @@ def draw_marks(
         y0 = min(max(r - bh // 2, 0), max(h - bh, 0))
         boxes.append((txt, x0, y0, bw, bh, th))
     if cfg.box_alpha > 0:
-        overlay = out.copy()
+        box = np.asarray(cfg.box_color, dtype=np.float32) * np.float32(cfg.box_alpha)
+        keep = np.float32(1.0 - cfg.box_alpha)
         for _, x0, y0, bw, bh, _ in boxes:
-            cv2.rectangle(overlay, (x0, y0), (x0 + bw - 1, y0 + bh - 1), tuple(int(v) for v in cfg.box_color), -1)
-        if cfg.box_alpha >= 1:
-            out = overlay
-        else:
-            out = cv2.addWeighted(overlay, cfg.box_alpha, out, 1 - cfg.box_alpha, 0.0)
+            roi = out[y0 : y0 + bh, x0 : x0 + bw]
+            roi[...] = np.clip(roi.astype(np.float32) * keep + box + 0.5, 0, 255).astype(np.uint8)
     color = tuple(int(v) for v in cfg.text_color)
     for txt, x0, y0, bw, bh, th in boxes:
         cv2.putText(out, txt, (x0 + pad, y0 + pad + th), _FONT, scale, color, thickness, cv2.LINE_AA)

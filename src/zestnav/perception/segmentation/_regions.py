@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import heapq
 
+import cv2
 import numba
 import numpy as np
 from numpy.typing import NDArray
@@ -127,6 +128,44 @@ def connected_components(raw: NDArray[np.integer], min_size: int = 1) -> tuple[N
     return _connected_components(np.ascontiguousarray(raw), int(min_size))
 
 
+@numba.njit(cache=True)
+def _dense_adjacency(labels: np.ndarray, n: int) -> np.ndarray:  # pragma: no cover - jitted
+    """(n+1, n+1) int64 shared 4-neighbour boundary lengths (symmetric), one pass."""
+    h, w = labels.shape
+    adj = np.zeros((n + 1, n + 1), dtype=np.int64)
+    for y in range(h):
+        for x in range(w):
+            r = labels[y, x]
+            if x + 1 < w:
+                q = labels[y, x + 1]
+                if q != r:
+                    adj[r, q] += 1
+                    adj[q, r] += 1
+            if y + 1 < h:
+                q = labels[y + 1, x]
+                if q != r:
+                    adj[r, q] += 1
+                    adj[q, r] += 1
+    return adj
+
+
+@numba.njit(cache=True)
+def _sizes_and_colour_sums(labels: np.ndarray, n: int, img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    h, w = labels.shape
+    sizes = np.zeros(n + 1, dtype=np.int64)
+    csum = np.zeros((n + 1, 3), dtype=np.float64)
+    for y in range(h):
+        for x in range(w):
+            r = labels[y, x]
+            sizes[r] += 1
+            for c in range(3):
+                csum[r, c] += img[y, x, c]
+    return sizes, csum
+
+
+_DENSE_ADJACENCY_MAX = 1024
+
+
 def _adjacency(labels: NDArray[np.int32], n: int) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """Undirected 4-neighbour region adjacency: arrays (a, b, shared boundary length), a < b."""
     left, right = labels[:, :-1].ravel(), labels[:, 1:].ravel()
@@ -170,15 +209,16 @@ def finalize_labels(
     comp, n = connected_components(raw, min_size)
     if n <= 1:
         return comp
-    sizes = np.bincount(comp.ravel(), minlength=n + 1).astype(np.int64)
     if image is not None:
-        flat = image.reshape(-1, 3).astype(np.float64)
-        csum = np.stack(
-            [np.bincount(comp.ravel(), weights=flat[:, c], minlength=n + 1) for c in range(3)], axis=1
-        )
+        sizes, csum = _sizes_and_colour_sums(comp, n, np.ascontiguousarray(image))
     else:
-        csum = None
-    a, b, length = _adjacency(comp, n)
+        sizes, csum = np.bincount(comp.ravel(), minlength=n + 1).astype(np.int64), None
+    if n <= _DENSE_ADJACENCY_MAX:
+        dense = _dense_adjacency(comp, n)
+        a, b = np.nonzero(np.triu(dense, 1))
+        length = dense[a, b]
+    else:
+        a, b, length = _adjacency(comp, n)
     nbrs: list[dict[int, int]] = [dict() for _ in range(n + 1)]
     for ai, bi, li in zip(a.tolist(), b.tolist(), length.tolist()):
         nbrs[ai][bi] = li
@@ -233,12 +273,22 @@ def finalize_labels(
 def upsample_labels(labels: NDArray[np.int32], height: int, width: int) -> NDArray[np.int32]:
     """Nearest-neighbour upsampling of a label image to (height, width) >= its shape.
 
-    Every source pixel maps to a non-empty rectangle of output pixels, so ids stay
-    contiguous and regions stay connected.
+    Output pixel (i, j) takes source pixel (floor(i h / height), floor(j w / width)); when
+    enlarging, every source pixel maps to a non-empty rectangle of output pixels, so ids stay
+    contiguous and regions stay connected. (``cv2.resize`` with ``INTER_NEAREST`` computes
+    exactly this mapping, 3x faster than numpy indexing; a test checks the equality.)
     """
     h, w = labels.shape
     if (h, w) == (height, width):
         return labels
+    if height < h or width < w:
+        raise ValueError(f"upsample_labels: target {(height, width)} is smaller than {(h, w)}")
+    return cv2.resize(np.ascontiguousarray(labels, dtype=np.int32), (width, height), interpolation=cv2.INTER_NEAREST)
+
+
+def upsample_labels_reference(labels: NDArray[np.int32], height: int, width: int) -> NDArray[np.int32]:
+    """Numpy version of :func:`upsample_labels` (the definition; used by the tests)."""
+    h, w = labels.shape
     rows = (np.arange(height, dtype=np.int64) * h) // height
     cols = (np.arange(width, dtype=np.int64) * w) // width
     return np.ascontiguousarray(labels[rows[:, None], cols[None, :]])
