@@ -316,6 +316,8 @@ control:
   condition_reference_speed: true
   # Reference heading: the path's direction of travel ('tangent') or its psi column ('path')
   heading_reference: tangent
+  # Within this distance of the path's end the command brakes to (0, 0) at the rate limits (MPPI's clamped noise would otherwise creep on); 0 disables
+  goal_tolerance_m: 0.1
 
 # Simulation rates, sensors, robot model and episode limits.
 sim:
