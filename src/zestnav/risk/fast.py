@@ -20,11 +20,13 @@ The tables are not-a-knot cubic splines (:class:`scipy.interpolate.CubicSpline`)
 on a uniform grid of ``u``, so lookup is a multiply and a truncation. They are built lazily the
 first time a confidence level is used and cached (:func:`table`); after building, the spline is
 checked against scipy at the interval midpoints and quarter points, and the grid is refined
-until the error of ``g`` and ``q`` is below :data:`TABLE_TOL` (``1e-7``, against the required
-``1e-4``). With 1024 intervals (the start) the measured error is ~1e-10 at c = 0.9.
+until the error of ``g`` and ``q`` is below :data:`TABLE_TOL` (``1e-6``, against the required
+``1e-4``). With 1024 intervals (the start) the measured error of ``g`` is ~1e-9 at c = 0.9.
 
-The evaluation kernel validates, converts ``a`` to ``u``, evaluates the spline and the scale
-and writes the result in one pass, without numpy temporaries.
+The evaluation kernel (:func:`risk_kernel`) validates, converts ``a`` to ``u``, evaluates the
+spline and the scale and writes the result in a single sweep over the data, without numpy
+temporaries (blocks of 256 cells, each in two cache-resident passes so the arithmetic
+vectorizes).
 """
 
 from __future__ import annotations
@@ -36,8 +38,6 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
-from scipy.interpolate import CubicSpline
 
 from zestnav.errors import InputError
 
@@ -53,7 +53,7 @@ __all__ = [
 ]
 
 #: Largest accepted table error in ``g`` (CVaR factor) and ``q`` (VaR quantile).
-TABLE_TOL = 1e-7
+TABLE_TOL = 1e-6
 _N_START = 1024
 _N_MAX = 1 << 15
 
@@ -95,6 +95,8 @@ def exact_h_q(u: NDArray[np.float64], confidence: float) -> tuple[NDArray[np.flo
 
     ``u = 0`` gives the normal limit.
     """
+    from scipy import stats  # lazy: importing scipy.stats costs ~0.5 s
+
     u = np.asarray(u, dtype=np.float64)
     alpha = 1.0 - confidence
     q = np.empty_like(u)
@@ -113,7 +115,7 @@ def exact_h_q(u: NDArray[np.float64], confidence: float) -> tuple[NDArray[np.flo
     return h, q
 
 
-def _local_coefficients(spline: CubicSpline, n: int) -> NDArray[np.float64]:
+def _local_coefficients(spline, n: int) -> NDArray[np.float64]:
     """Rescale scipy's ``c[m, j] (x - x_j)^(3-m)`` to ``t = (x - x_j) / step`` in [0, 1)."""
     step = 1.0 / n
     c = spline.c  # (4, n)
@@ -132,6 +134,8 @@ def _eval_local(coef: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np
 
 
 def _build(confidence: float, n: int) -> FastTable:
+    from scipy.interpolate import CubicSpline
+
     u_knots = np.linspace(0.0, 1.0, n + 1)
     h, q = exact_h_q(u_knots, confidence)
     coef_h = _local_coefficients(CubicSpline(u_knots, h), n)

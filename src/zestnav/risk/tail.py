@@ -27,7 +27,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats
 
 from zestnav.errors import InputError
 from zestnav.risk import fast as _fast
@@ -124,6 +123,8 @@ def scale(kappa: ArrayLike, a: ArrayLike, b: ArrayLike, scale: Scale = "predicti
 
 
 def _exact(g, k, aa, bb, shape, c: float, kind: int, scale_name: str) -> NDArray[np.float64]:
+    from scipy import stats  # lazy: importing scipy.stats costs ~0.5 s
+
     _validate(g, k, aa, bb)
     g, k, aa, bb = np.broadcast_arrays(g, k, aa, bb)
     nu = 2.0 * aa
@@ -200,7 +201,7 @@ def cvar(
     method : {"exact", "fast"}, default "exact"
         ``"exact"``: scipy's t quantile and density per cell. ``"fast"``: cached spline table
         over ``1/nu`` evaluated in a fused numba kernel (see :mod:`zestnav.risk.fast`); max
-        error below ``1e-7 s``, over 100x faster on large arrays.
+        error below ``1e-6 s`` (table-checked; ~1e-9 s at c = 0.9), about 100x faster on large arrays.
     scale : {"predictive", "marginal"}, default "predictive"
         ``s = sqrt(b (kappa+1) / (a kappa))`` (paper) or ``sqrt(b / (a kappa))``.
 
