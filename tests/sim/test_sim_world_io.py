@@ -6,7 +6,8 @@ import yaml
 from PIL import Image
 
 from zestnav.sim.generators import make_world
-from zestnav.sim.world_io import WorldFileError, load_world, save_world
+from zestnav.sim.world import reachable
+from zestnav.sim.world_io import WorldFileError, example_world, load_world, save_world
 
 
 def write(tmp_path, doc, png=None, name="w.yaml"):
@@ -95,3 +96,12 @@ def test_bad_files_syntax_missing_and_corrupt(tmp_path):
         load_world(write(tmp_path, DOC))
     with pytest.raises(WorldFileError, match="top level"):
         load_world(write(tmp_path, "- 1\n- 2\n"))
+
+
+def test_shipped_example_world():
+    w = example_world("courtyard")
+    assert w.name == "courtyard" and w.size_m == pytest.approx((12.0, 8.0))
+    assert w.terrains.by_name("tall_grass").speed_factor == 0.45  # the file's override
+    assert reachable(w, 0.33)
+    with pytest.raises(WorldFileError, match="available"):
+        example_world("atlantis")

@@ -11,7 +11,7 @@ from zestnav.sim.render import CameraRenderer, Frame, T_base_optical_from_config
 from zestnav.sim.robot import Event, Robot, StepResult, reached_goal
 from zestnav.sim.terrain import TerrainClass, TerrainSet, default_terrains, load_terrains, parse_terrains
 from zestnav.sim.world import World, passable_mask, reachable
-from zestnav.sim.world_io import WorldFileError, load_world, save_world
+from zestnav.sim.world_io import WorldFileError, example_world, example_world_path, load_world, save_world
 
 __all__ = [
     "SimConfig", "SimCameraConfig", "LidarConfig", "OdometryConfig", "SimRobotConfig", "WorldGenConfig",
@@ -21,5 +21,5 @@ __all__ = [
     "Robot", "StepResult", "Event", "reached_goal",
     "TerrainClass", "TerrainSet", "default_terrains", "load_terrains", "parse_terrains",
     "World", "passable_mask", "reachable",
-    "WorldFileError", "load_world", "save_world",
+    "WorldFileError", "load_world", "save_world", "example_world", "example_world_path",
 ]

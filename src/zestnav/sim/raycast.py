@@ -29,7 +29,7 @@ BLOCK = 8
 _EPS = 1e-9
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def cast_ray_simple(ox: float, oy: float, oz: float, dx: float, dy: float, dz: float,
              heights: NDArray[np.float64], x0: float, y0: float, res: float,
              max_t: float, hmax: float) -> tuple[float, int, int, int]:
@@ -187,7 +187,7 @@ def cast_ray_simple(ox: float, oy: float, oz: float, dx: float, dy: float, dz: f
             return math.inf, -1, -1, 0
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def cast_rays(origin: NDArray[np.float64], dirs: NDArray[np.float64], heights: NDArray[np.float64],
               coarse: NDArray[np.float64], x0: float, y0: float, res: float, max_t: float) -> tuple[NDArray[np.float64], NDArray[np.int64],
                                                                       NDArray[np.int64], NDArray[np.int64]]:
@@ -213,7 +213,7 @@ def block_max(heights: NDArray[np.float64], block: int = BLOCK) -> NDArray[np.fl
     return np.ascontiguousarray(padded.reshape(hc, block, wc, block).max(axis=(1, 3)))
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def _cell_setup(o: float, d: float, lo: float, i: int, res: float) -> tuple[int, float, float]:
     """DDA step, first boundary t and t per cell along one axis."""
     if d > _EPS:
@@ -223,7 +223,7 @@ def _cell_setup(o: float, d: float, lo: float, i: int, res: float) -> tuple[int,
     return 0, math.inf, math.inf
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def _fine(ox: float, oy: float, oz: float, dx: float, dy: float, dz: float, heights: NDArray[np.float64],
           x0: float, y0: float, res: float, t_a: float, t_b: float, face_in: int, skip_origin: bool,
           iy_lo: int, iy_hi: int, ix_lo: int, ix_hi: int) -> tuple[float, int, int, int]:
@@ -269,7 +269,7 @@ def _fine(ox: float, oy: float, oz: float, dx: float, dy: float, dz: float, heig
             return math.inf, -1, -1, 0
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def cast_ray(ox: float, oy: float, oz: float, dx: float, dy: float, dz: float,
              heights: NDArray[np.float64], coarse: NDArray[np.float64], x0: float, y0: float, res: float,
              max_t: float, hmax: float) -> tuple[float, int, int, int]:

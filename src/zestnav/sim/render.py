@@ -68,7 +68,7 @@ class Frame:
     class_ids: NDArray[np.int32]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def _hash01(ix: int, iy: int, seed: int) -> float:
     h = (ix * 374761393 + iy * 668265263 + seed * 1442695041) & 0xFFFFFFFF
     h = ((h ^ (h >> 13)) * 1274126177) & 0xFFFFFFFF
@@ -76,7 +76,7 @@ def _hash01(ix: int, iy: int, seed: int) -> float:
     return h / 4294967295.0
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def _value_noise(u: float, v: float, seed: int) -> float:
     """Smooth value noise in [-1, 1] with unit lattice spacing."""
     fu = math.floor(u)
@@ -95,14 +95,14 @@ def _value_noise(u: float, v: float, seed: int) -> float:
     return 2.0 * n - 1.0
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def texture_noise(u: float, v: float, scale: float, seed: int) -> float:
     """Two-octave value noise in about [-1, 1] at feature size ``scale`` (metres)."""
     s = 1.0 / scale
     return 0.65 * _value_noise(u * s, v * s, seed) + 0.35 * _value_noise(u * s * 2.7 + 17.3, v * s * 2.7 - 5.1, seed + 101)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def _render_kernel(rays: NDArray[np.float64], R: NDArray[np.float64], o: NDArray[np.float64],
                    heights: NDArray[np.float64], coarse: NDArray[np.float64], class_map: NDArray[np.int32], x0: float, y0: float, res: float,
                    max_t: float, color_lut: NDArray[np.float64], amp_lut: NDArray[np.float64],

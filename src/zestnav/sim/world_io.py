@@ -41,7 +41,7 @@ from zestnav.io import atomic_write_bytes, atomic_write_text
 from zestnav.sim.terrain import TerrainSet, default_terrains, load_terrains, parse_terrains
 from zestnav.sim.world import World
 
-__all__ = ["WorldFileError", "load_world", "save_world"]
+__all__ = ["WorldFileError", "load_world", "save_world", "example_world", "example_world_path"]
 
 _KEYS_REQUIRED = ("resolution_m", "start", "goal", "class_map")
 _KEYS_ALLOWED = set(_KEYS_REQUIRED) | {"version", "name", "origin_xy", "legend", "terrains",
@@ -252,6 +252,29 @@ def load_world(path: str | os.PathLike[str]) -> World:
                      terrains=terrains, name=name, meta=dict(meta))
     except InputError as exc:
         raise WorldFileError(f"{where}: {exc}") from None
+
+
+def example_world_path(name: str = "courtyard") -> Path:
+    """Path of a world file shipped in ``zestnav/data/worlds`` (e.g. ``"courtyard"``).
+
+    Raises
+    ------
+    WorldFileError
+        No such example (the message lists the available ones).
+    """
+    from importlib import resources
+
+    base = Path(str(resources.files("zestnav").joinpath("data/worlds")))
+    p = base / f"{name}.yaml"
+    if not p.is_file():
+        avail = sorted(q.stem for q in base.glob("*.yaml")) if base.is_dir() else []
+        raise WorldFileError(f"example world {name!r} not found; available: {avail}")
+    return p
+
+
+def example_world(name: str = "courtyard") -> World:
+    """Load a shipped example world (see :func:`example_world_path`)."""
+    return load_world(example_world_path(name))
 
 
 def save_world(world: World, path: str | os.PathLike[str], *, png_name: str | None = None) -> Path:
