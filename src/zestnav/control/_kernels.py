@@ -56,6 +56,8 @@ P_SIZE = 25
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
+# fast-math without nnan/ninf (the NaN test of the fallback footprint must survive)
+_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 @numba.njit(cache=True, inline="always")
@@ -190,15 +192,19 @@ def build_window(cvar, count, lethal, iy_c, ix_c, radius, reach, offsets, n_cell
     win[4] = reach
 
 
-@numba.njit(cache=True)
-def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, cvar, count, lethal,
-                 offsets, n_cells, prm, fp0, ki, wi, fi, u_out):
+@numba.njit(cache=True, fastmath=_FASTMATH)
+def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, memo, mflag, use_memo,
+                 cvar, count, lethal, offsets, n_cells, prm, fp0, ki, wi, fi, u_out):
     """Sample ``k``: noise, clamped controls (written to ``u_out[k]``), rollout cost.
 
     The whole step (clamp, cost, midpoint unicycle, footprint look-up) is written out in the
     loop body on purpose: numba calls to helpers returning tuples cost ~40 ns each here, which
     more than doubled the kernel's time. :func:`simulate` evaluates the same cost with the
     helpers (a test checks the two agree).
+
+    With ``use_memo`` (serial kernel only) the footprint statistics and ``f(n)`` of each
+    (window cell, heading bin) are computed once per control step and memoized in ``memo``
+    (``mflag`` = computed); the K x N rollouts revisit the same few thousand pairs.
 
     Returns ``(S_k, number of lethal/outside predicted states)``.
     """
@@ -244,28 +250,17 @@ def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, cvar,
     cv = fp0[0]
     n = fp0[1]
     bad = fp0[2] != 0.0
+    f = min(max(1.0 - math.exp((n0 - n) * w2), 0.0), 1.0)
     cost = 0.0
     nbad = 0
     for i in range(n_steps):
         # ---- sampled, clamped control
         v = u_nom[i, 0] + sig_v * u_out[k, i, 0]
         w = u_nom[i, 1] + sig_w * u_out[k, i, 1]
-        if v < vp - dvm:
-            v = vp - dvm
-        elif v > vp + dvm:
-            v = vp + dvm
-        if v < vmin:
-            v = vmin
-        elif v > vmax:
-            v = vmax
-        if w < wp - dwm:
-            w = wp - dwm
-        elif w > wp + dwm:
-            w = wp + dwm
-        if w < -wmax:
-            w = -wmax
-        elif w > wmax:
-            w = wmax
+        # rate limit first, then the limits (branch-free min/max: the noise makes branches
+        # unpredictable)
+        v = min(max(min(max(v, vp - dvm), vp + dvm), vmin), vmax)
+        w = min(max(min(max(w, wp - dwm), wp + dwm), -wmax), wmax)
         u_out[k, i, 0] = v
         u_out[k, i, 1] = w
         # ---- stage cost at x_i (same formula as _stage_cost)
@@ -278,11 +273,6 @@ def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, cvar,
             ep -= _TWO_PI
         while ep < -_PI:
             ep += _TWO_PI
-        f = 1.0 - math.exp((n0 - n) * w2)
-        if f < 0.0:
-            f = 0.0
-        elif f > 1.0:
-            f = 1.0
         dv = v - ref_u[i, 0] * f
         dw = w - ref_u[i, 1] * f
         a = rv * dv * dv + rw * dw * dw
@@ -322,19 +312,34 @@ def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, cvar,
         ly = iy0 - wy0
         lx = ix0 - wx0
         if ly >= reach and ly < wh - reach and lx >= reach and lx < ww - reach:
-            base = (ly * ww + lx) * 4
-            sc = 0.0
-            sn = 0.0
-            sl = 0.0
-            m = n_cells[kb]
-            for j in range(m):
-                q = base + lin4[kb, j]
-                sc += tab[q]
-                sn += tab[q + 1]
-                sl += tab[q + 2]
-            cv = sc / m
-            n = sn / m
-            bad = sl > 0.0
+            mi = (ly * ww + lx) * n_bins + kb
+            if not use_memo or mflag[mi] == 0:
+                base = (ly * ww + lx) * 4
+                sc = 0.0
+                sn = 0.0
+                sl = 0.0
+                m = n_cells[kb]
+                for j in range(m):
+                    q = base + lin4[kb, j]
+                    sc += tab[q]
+                    sn += tab[q + 1]
+                    sl += tab[q + 2]
+                cv = sc / m
+                n = sn / m
+                bad = sl > 0.0
+                f = 1.0 - math.exp((n0 - n) * w2)
+                f = min(max(f, 0.0), 1.0)
+                if use_memo:
+                    memo[mi, 0] = cv
+                    memo[mi, 1] = n
+                    memo[mi, 2] = f
+                    memo[mi, 3] = 1.0 if bad else 0.0
+                    mflag[mi] = 1
+            else:
+                cv = memo[mi, 0]
+                n = memo[mi, 1]
+                f = memo[mi, 2]
+                bad = memo[mi, 3] != 0.0
         else:
             cv, n, le, inside = footprint_stats(cvar, count, lethal, ox, oy, res, offsets, n_cells,
                                                 x, y, psi)
@@ -342,6 +347,8 @@ def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, cvar,
                 cv = 0.0
                 n = 0.0
             bad = le or not inside
+            f = 1.0 - math.exp((n0 - n) * w2)
+            f = min(max(f, 0.0), 1.0)
         vp = v
         wp = w
     # ---- terminal cost at x_N
@@ -403,10 +410,13 @@ def mppi_iteration(seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, cvar, 
 
     Returns ``(min S, mean S, ESS)``.
     """
+    n_memo = win[2] * win[3] * lin4.shape[0]
+    memo = np.empty((n_memo, 4))
+    mflag = np.zeros(n_memo, dtype=np.uint8)
     for k in range(n_samples):
         costs[k], nbad[k] = score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
-                                         cvar, count, lethal, offsets, n_cells, prm, fp0, ki, wi,
-                                         fi, u_samples)
+                                         memo, mflag, True, cvar, count, lethal, offsets, n_cells,
+                                         prm, fp0, ki, wi, fi, u_samples)
     return _softmax_average(u_samples, costs, lam, u_new)
 
 
@@ -414,11 +424,14 @@ def mppi_iteration(seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, cvar, 
 def mppi_iteration_parallel(seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, cvar, count,
                             lethal, offsets, n_cells, prm, fp0, ki, wi, fi, n_samples, lam,
                             u_samples, costs, nbad, u_new):
-    """As :func:`mppi_iteration` with the samples spread over threads (identical results)."""
+    """As :func:`mppi_iteration` with the samples spread over threads (identical results;
+    no memo, which the threads would race on)."""
+    memo = np.empty((1, 4))
+    mflag = np.zeros(1, dtype=np.uint8)
     for k in prange(n_samples):
         costs[k], nbad[k] = score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
-                                         cvar, count, lethal, offsets, n_cells, prm, fp0, ki, wi,
-                                         fi, u_samples)
+                                         memo, mflag, False, cvar, count, lethal, offsets, n_cells,
+                                         prm, fp0, ki, wi, fi, u_samples)
     return _softmax_average(u_samples, costs, lam, u_new)
 
 
