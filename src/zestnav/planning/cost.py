@@ -31,7 +31,7 @@ from zestnav.errors import InputError
 from zestnav.mapping.grid import GridMap
 from zestnav.planning import _kernels as K
 from zestnav.planning.config import PlannerConfig
-from zestnav.planning.footprint import FootprintModel, grid_layers, lethal_mask
+from zestnav.planning.footprint import FootprintModel, grid_layers, lethal_from_layers
 from zestnav.robot import RobotConfig
 
 __all__ = ["CostField"]
@@ -69,9 +69,9 @@ class CostField:
         rob = RobotConfig() if robot is None else robot
         if not isinstance(rob, RobotConfig):
             raise InputError(f"robot: expected a RobotConfig, got {type(rob).__name__}")
-        cvar, count, _ = grid_layers(grid)
-        lethal = lethal_mask(grid, cfg.cvar_lethal, occupancy_lethal=cfg.occupancy_lethal,
-                             unknown_cvar_lethal=cfg.unknown_cvar_lethal).astype(np.uint8)
+        cvar, count, occ = grid_layers(grid)
+        lethal = lethal_from_layers(cvar, count, occ, cfg.cvar_lethal, cfg.occupancy_lethal,
+                                    cfg.unknown_cvar_lethal).view(np.uint8)
         model = FootprintModel.from_robot(rob, cfg.footprint_scale, grid.resolution_m, cfg.n_heading_bins)
         h, w = grid.shape
         n_fold = model.n_bins // 2 if model.n_bins % 2 == 0 else model.n_bins

@@ -25,6 +25,7 @@ i.e. no geometric obstacle). NaN in a used layer raises :class:`~zestnav.errors.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -117,48 +118,55 @@ class FootprintModel:
     ) -> FootprintModel:
         """Footprint of an explicit rectangle ``length_m x width_m`` (already scaled).
 
+        Models are immutable and memoized per (size, resolution, bins).
+
         Raises
         ------
         InputError
             Non-positive or non-finite sizes, or fewer than one bin.
         """
         for name, v in (("length_m", length_m), ("width_m", width_m), ("resolution_m", resolution_m)):
-            if not np.isfinite(v) or v <= 0:
+            if not isinstance(v, (int, float, np.floating, np.integer)) or not np.isfinite(v) or v <= 0:
                 raise InputError(f"{name}: must be a positive finite number, got {v!r}")
-        n = int(n_heading_bins)
-        if n < 1 or n != n_heading_bins:
+        if isinstance(n_heading_bins, bool) or int(n_heading_bins) != n_heading_bins or n_heading_bins < 1:
             raise InputError(f"n_heading_bins: must be an integer >= 1, got {n_heading_bins!r}")
-        res = float(resolution_m)
-        hl, hw = 0.5 * float(length_m), 0.5 * float(width_m)
-        reach = int(math.ceil(math.hypot(hl, hw) / res)) + 1
-        d = np.arange(-reach, reach + 1)
-        diy, dix = np.meshgrid(d, d, indexing="ij")
-        diy, dix = diy.ravel(), dix.ravel()
-        dx, dy = dix * res, diy * res
-        eps = 1e-9 * res
-        per_bin: list[NDArray[np.int32]] = []
-        for k in range(n):
-            if n % 2 == 0 and k >= n // 2:
-                per_bin.append(-per_bin[k - n // 2])
-                continue
-            th = _TWO_PI * k / n
-            c, s = math.cos(th), math.sin(th)
-            along = dx * c + dy * s
-            lateral = -dx * s + dy * c
-            inside = (np.abs(along) <= hl + eps) & (np.abs(lateral) <= hw + eps)
-            inside |= (diy == 0) & (dix == 0)
-            per_bin.append(np.stack([diy[inside], dix[inside]], axis=1).astype(np.int32))
-        max_cells = max(len(o) for o in per_bin)
-        offsets = np.zeros((n, max_cells, 2), dtype=np.int32)
-        n_cells = np.zeros(n, dtype=np.int32)
-        for k, o in enumerate(per_bin):
-            offsets[k, : len(o)] = o
-            n_cells[k] = len(o)
-        swept = np.unique(np.concatenate(per_bin, axis=0), axis=0).astype(np.int32)
-        for a in (offsets, n_cells, swept):
-            a.setflags(write=False)
-        return cls(offsets=offsets, n_cells=n_cells, swept_offsets=swept,
-                   length_m=2 * hl, width_m=2 * hw, resolution_m=res)
+        return _build_model(cls, float(length_m), float(width_m), float(resolution_m), int(n_heading_bins))
+
+
+
+@functools.lru_cache(maxsize=64)
+def _build_model(cls: type, length_m: float, width_m: float, res: float, n: int) -> FootprintModel:
+    """Rasterize the rectangle per heading bin (memoized; the result is immutable)."""
+    hl, hw = 0.5 * float(length_m), 0.5 * float(width_m)
+    reach = int(math.ceil(math.hypot(hl, hw) / res)) + 1
+    d = np.arange(-reach, reach + 1)
+    diy, dix = np.meshgrid(d, d, indexing="ij")
+    diy, dix = diy.ravel(), dix.ravel()
+    dx, dy = dix * res, diy * res
+    eps = 1e-9 * res
+    per_bin: list[NDArray[np.int32]] = []
+    for k in range(n):
+        if n % 2 == 0 and k >= n // 2:
+            per_bin.append(-per_bin[k - n // 2])
+            continue
+        th = _TWO_PI * k / n
+        c, s = math.cos(th), math.sin(th)
+        along = dx * c + dy * s
+        lateral = -dx * s + dy * c
+        inside = (np.abs(along) <= hl + eps) & (np.abs(lateral) <= hw + eps)
+        inside |= (diy == 0) & (dix == 0)
+        per_bin.append(np.stack([diy[inside], dix[inside]], axis=1).astype(np.int32))
+    max_cells = max(len(o) for o in per_bin)
+    offsets = np.zeros((n, max_cells, 2), dtype=np.int32)
+    n_cells = np.zeros(n, dtype=np.int32)
+    for k, o in enumerate(per_bin):
+        offsets[k, : len(o)] = o
+        n_cells[k] = len(o)
+    swept = np.unique(np.concatenate(per_bin, axis=0), axis=0).astype(np.int32)
+    for a in (offsets, n_cells, swept):
+        a.setflags(write=False)
+    return cls(offsets=offsets, n_cells=n_cells, swept_offsets=swept,
+               length_m=2 * hl, width_m=2 * hw, resolution_m=res)
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,12 +252,30 @@ def lethal_mask(
         As :func:`grid_layers`, or a non-finite threshold.
     """
     cvar, count, occ = grid_layers(grid)
+    return lethal_from_layers(cvar, count, occ, cvar_lethal, occupancy_lethal, unknown_cvar_lethal)
+
+
+def lethal_from_layers(
+    cvar: NDArray[np.float64],
+    count: NDArray[np.float64],
+    occupancy: NDArray[np.float64],
+    cvar_lethal: float,
+    occupancy_lethal: float = 0.5,
+    unknown_cvar_lethal: bool = False,
+) -> NDArray[np.bool_]:
+    """:func:`lethal_mask` on already validated ``(H, W)`` layers (see there).
+
+    Raises
+    ------
+    InputError
+        Non-finite thresholds.
+    """
     if not np.isfinite(cvar_lethal) or not np.isfinite(occupancy_lethal):
         raise InputError("cvar_lethal / occupancy_lethal: must be finite numbers")
     by_cvar = cvar < cvar_lethal
     if not unknown_cvar_lethal:
         by_cvar &= count > 0
-    return (occ >= occupancy_lethal) | by_cvar
+    return (occupancy >= occupancy_lethal) | by_cvar
 
 
 @numba.njit(cache=True, inline="always")

@@ -143,7 +143,18 @@ def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead
             qx = geo[0] + rand[it, 0] * (geo[1] - geo[0])
             qy = geo[2] + rand[it, 1] * (geo[3] - geo[2])
         # Nearest, Steer
-        inear = _nearest(nx, ny, bhead, bnext, geo, nbx, nby, qx, qy)
+        if n <= nbx * nby:  # small tree: a linear scan beats walking many empty buckets
+            inear = 0
+            bd = np.inf
+            for j in range(n):
+                ddx = nx[j] - qx
+                ddy = ny[j] - qy
+                dj = ddx * ddx + ddy * ddy
+                if dj < bd:
+                    bd = dj
+                    inear = j
+        else:
+            inear = _nearest(nx, ny, bhead, bnext, geo, nbx, nby, qx, qy)
         dx = qx - nx[inear]
         dy = qy - ny[inear]
         d = math.sqrt(dx * dx + dy * dy)
@@ -420,6 +431,20 @@ def check_endpoints(field: CostField, s: NDArray[np.float64], g: NDArray[np.floa
     return None
 
 
+def _alloc_tree(cap: int) -> tuple[NDArray, ...]:
+    """Uninitialized tree arrays (the kernel writes every field of a node when adding it)."""
+    f = np.empty
+    return (f(cap), f(cap), f(cap, dtype=np.int64), f(cap), f(cap), f(cap, dtype=np.int64),
+            f(cap, dtype=np.int64), f(cap, dtype=np.int64), f(cap, dtype=np.uint8), f(cap, dtype=np.int64))
+
+
+def _grow_tree(tree: tuple[NDArray, ...], cap: int) -> tuple[NDArray, ...]:
+    new = _alloc_tree(cap)
+    for a, b in zip(tree, new):
+        b[: len(a)] = a
+    return new
+
+
 def rrt_star(
     grid: GridMap,
     start: ArrayLike,
@@ -478,18 +503,10 @@ def rrt_star(
     nby = max(1, int(math.ceil((y1 - y0) / bs)))
     area = (x1 - x0) * (y1 - y0)
     gamma = cfg.rewire_gamma if cfg.rewire_gamma is not None else 2.0 * math.sqrt(1.5 * area / math.pi)
-    cap = int(min(cfg.max_nodes, cfg.max_iterations + 1))
-    nx = np.empty(cap)
-    ny = np.empty(cap)
-    parent = np.full(cap, -1, dtype=np.int64)
-    cost = np.empty(cap)
-    ecost = np.zeros(cap)
-    fchild = np.full(cap, -1, dtype=np.int64)
-    nsib = np.full(cap, -1, dtype=np.int64)
-    bnext = np.full(cap, -1, dtype=np.int64)
+    cap_max = int(min(cfg.max_nodes, cfg.max_iterations + 1))
+    cap = min(cap_max, 4096)
+    tree = _alloc_tree(cap)
     bhead = np.full(nbx * nby, -1, dtype=np.int64)
-    isgoal = np.zeros(cap, dtype=np.uint8)
-    stack = np.empty(cap, dtype=np.int64)
     near_i = np.empty(_MAX_NEAR, dtype=np.int64)
     near_c = np.empty(_MAX_NEAR)
     geo = np.array([x0, x1, y0, y1, bs, g[0], g[1], s[0], s[1], s[2]], dtype=np.float64)
@@ -497,7 +514,8 @@ def rrt_star(
                      rmax, gamma, 1.0 if cfg.stop_at_first_solution else 0.0, cf.c_min], dtype=np.float64)
     istate = np.array([1, -1, 0, -1, nbx, nby, cap, 0], dtype=np.int64)
     fstate = np.array([np.inf])
-    nx[0], ny[0], cost[0] = s[0], s[1], 0.0
+    nx, ny, parent, cost, ecost, fchild, nsib, bnext, isgoal, stack = tree
+    nx[0], ny[0], cost[0], parent[0], fchild[0], nsib[0], bnext[0], isgoal[0] = s[0], s[1], 0.0, -1, -1, -1, -1, 0
     bx = min(max(int((s[0] - x0) / bs), 0), nbx - 1)
     by = min(max(int((s[1] - y0) / bs), 0), nby - 1)
     bhead[by * nbx + bx] = 0
@@ -506,7 +524,13 @@ def rrt_star(
     budget_t = cfg.time_budget_s
     chunk = 16
     first_time = float("nan")
-    while istate[_ITERS] < cfg.max_iterations and istate[_STOP] == 0 and istate[_N] < cap:
+    while istate[_ITERS] < cfg.max_iterations and istate[_STOP] == 0:
+        if istate[_N] >= istate[_CAP]:
+            if istate[_CAP] >= cap_max:
+                break
+            tree = _grow_tree(tree, min(cap_max, 2 * int(istate[_CAP])))
+            nx, ny, parent, cost, ecost, fchild, nsib, bnext, isgoal, stack = tree
+            istate[_CAP] = len(nx)
         n_it = int(min(chunk, cfg.max_iterations - istate[_ITERS]))
         rand = rng.random((n_it, 3))
         _rrt_chunk(cf.ctx, cf.prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead, isgoal,
@@ -521,7 +545,7 @@ def rrt_star(
     n_nodes = int(istate[_N])
     best = int(istate[_BEST])
     if best < 0:
-        why = "tree full (max_nodes)" if n_nodes >= cap else "budget exhausted"
+        why = "tree full (max_nodes)" if n_nodes >= cap_max else "budget exhausted"
         return _fail("unreachable", f"no path reaches the goal region ({why} after {iters} iterations, "
                      f"{n_nodes} nodes); the goal may be walled in", t0, "rrt_star", iters, n_nodes)
     chain = []
