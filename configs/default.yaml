@@ -118,8 +118,7 @@ oracle:
   # Seed passed to the endpoint (best effort; None omits it)
   seed: null
   # System message sent before the prompt (None: no system message)
-  system_prompt: You are a terrain analysis assistant for an autonomous ground robot. You answer only
-  with the requested Python list.
+  system_prompt: You rate terrain for a ground robot. Reply only with the list asked for.
   # Robot profile YAML for the prompt; None uses the packaged TerraSentia profile
   profile: null
   # 'lenient': NaN for missing, clip out-of-range, warn; 'strict': a flawed answer counts as failed (all NaN, error set)
@@ -339,8 +338,6 @@ sim:
     mount_rpy_rad: [0.0, 0.35, 0.0]
     # Rays travelling farther than this see sky (no depth)
     max_range_m: 40.0
-    # Image rate of the simulated camera, Hz
-    rate_hz: 2.0
     # Distance over which colours fade towards the haze colour
     fog_distance_m: 60.0
     # Ambient share of the Lambert shading in [0, 1]
@@ -365,8 +362,6 @@ sim:
     mount_xyz_m: [0.0, 0.0, 0.5]
     # LiDAR roll, pitch, yaw in base_link, radians
     mount_rpy_rad: [0.0, 0.0, 0.0]
-    # Scan rate, Hz
-    rate_hz: 10.0
   # Odometry noise: each increment is corrupted proportionally to its size (random walk).
   odometry:
     # Std of the translation error per metre driven (0.02 = 2 %), dimensionless
@@ -416,6 +411,8 @@ navigation:
   goal_in_window_margin_m: 1.0
   # The current path is checked for lethal cells this far ahead on every new grid, metres
   path_check_lookahead_m: 4.0
+  # Footprint scale (x robot length, width) of the planner and controller inside the loop. The paper plans with half the robot (planning.footprint_scale = 0.5); here the first contact ends an episode, so the loop plans with the whole robot plus a margin
+  footprint_scale: 1.3
   # Plan to within this of the goal, metres
   goal_tolerance_m: 0.5
   # When the navigator sends a camera image to the oracle.
@@ -447,9 +444,11 @@ navigation:
   # Compute budgets of the planner and controller inside the loop (override the stage defaults).
   budget:
     # RRT* iteration budget per replan inside the loop
-    rrt_max_iterations: 1500
+    rrt_max_iterations: 5000
     # RRT* wall-time budget per replan inside the loop, seconds
     rrt_time_budget_s: 0.25
+    # When RRT* finds no path within its budget, plan with the optimal grid search on the same cost
+    fallback_grid_search: true
     # MPPI rollouts K inside the loop
     mppi_num_samples: 512
     # MPPI horizon N inside the loop
