@@ -28,7 +28,6 @@ class SimCameraConfig(ConfigModel):
         "Camera link roll, pitch, yaw in base_link (REP-103; positive pitch looks down), radians",
     )
     max_range_m: float = field(40.0, "Rays travelling farther than this see sky (no depth)", gt=0)
-    rate_hz: float = field(2.0, "Image rate of the simulated camera, Hz", gt=0)
     fog_distance_m: float = field(60.0, "Distance over which colours fade towards the haze colour", gt=0)
     ambient: float = field(0.45, "Ambient share of the Lambert shading in [0, 1]", ge=0, le=1)
 
@@ -49,7 +48,6 @@ class LidarConfig(ConfigModel):
     mount_rpy_rad: tuple[float, float, float] = field(
         (0.0, 0.0, 0.0), "LiDAR roll, pitch, yaw in base_link, radians"
     )
-    rate_hz: float = field(10.0, "Scan rate, Hz", gt=0)
 
 
 class OdometryConfig(ConfigModel):
