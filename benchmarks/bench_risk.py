@@ -32,7 +32,7 @@ import numpy as np
 from scipy import stats
 from scipy.interpolate import CubicSpline
 
-from common import best_of, print_table, write_json
+from common import print_table, write_json
 from zestnav import risk
 from zestnav.mapping.config import MapConfig
 from zestnav.risk import fast as rfast
@@ -82,6 +82,16 @@ def paper_cvar(g, k, a, b, confidence, tab):
     return out
 
 
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def _summ(ts):
+    return {"min_s": float(min(ts)), "median_s": float(np.median(ts)), "mean_s": float(np.mean(ts))}
+
+
 # ----------------------------------------------------------------------------- data
 def realistic_posteriors(n: int, seed: int, a0: float):
     rng = np.random.default_rng(seed)
@@ -102,8 +112,8 @@ def err_stats(x, ref, s):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cells", type=int, default=1_000_000)
-    ap.add_argument("--repeats", type=int, default=3, help="repeats of the (slow) exact call")
-    ap.add_argument("--fast-repeats", type=int, default=20)
+    ap.add_argument("--repeats", type=int, default=5, help="repeats of the (slow) exact call")
+    ap.add_argument("--fast-repeats", type=int, default=5, help="fast calls timed after each exact call")
     ap.add_argument("--confidence", type=float, default=0.9)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
@@ -127,12 +137,32 @@ def main() -> None:
     var_exact = risk.var(g, k, a, b, c, method="exact")
     var_fast = risk.var(g, k, a, b, c, method="fast")
 
-    # timings interleaved in one run (noisy shared machine): best and median
-    t_exact = best_of(lambda: risk.cvar(g, k, a, b, c, method="exact"), repeats=args.repeats, warmup=0)
-    t_fast = best_of(lambda: risk.cvar(g, k, a, b, c, method="fast"), repeats=args.fast_repeats)
-    t_paper = best_of(lambda: paper_cvar(g, k, a, b, c, ptab), repeats=args.fast_repeats)
-    t_var_exact = best_of(lambda: risk.var(g, k, a, b, c, method="exact"), repeats=args.repeats, warmup=0)
-    t_var_fast = best_of(lambda: risk.var(g, k, a, b, c, method="fast"), repeats=args.fast_repeats)
+    # Timings, interleaved: the machine is shared and noisy, so every repeat times one exact call
+    # and, right after it, the best of several fast / paper calls; the speed-up is reported as
+    # best-vs-best and as the median of the per-repeat ratios.
+    def interleaved(exact_fn, others):
+        t_ex, t_o, ratios = [], {k_: [] for k_ in others}, {k_: [] for k_ in others}
+        for fn in others.values():
+            fn()  # warm-up
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            exact_fn()
+            t_ex.append(time.perf_counter() - t0)
+            for name_, fn in others.items():
+                best = min(_timed(fn) for _ in range(args.fast_repeats))
+                t_o[name_].append(best)
+                ratios[name_].append(t_ex[-1] / best)
+        out = {"exact": _summ(t_ex)}
+        for name_ in others:
+            out[name_] = _summ(t_o[name_]) | {"median_ratio": float(np.median(ratios[name_]))}
+        return out
+
+    tc = interleaved(lambda: risk.cvar(g, k, a, b, c, method="exact"),
+                     {"fast": lambda: risk.cvar(g, k, a, b, c, method="fast"),
+                      "paper": lambda: paper_cvar(g, k, a, b, c, ptab)})
+    tv = interleaved(lambda: risk.var(g, k, a, b, c, method="exact"),
+                     {"fast": lambda: risk.var(g, k, a, b, c, method="fast")})
+    t_exact, t_fast, t_paper, t_var_exact, t_var_fast = tc["exact"], tc["fast"], tc["paper"], tv["exact"], tv["fast"]
 
     n = args.cells
     rows = []
@@ -147,13 +177,14 @@ def main() -> None:
         ea, es = err_stats(val, ref, s)
         base = t_exact if name.startswith("cvar") else t_var_exact
         ratio_min = base["min_s"] / t["min_s"]
-        ratio_med = base["median_s"] / t["median_s"]
+        ratio_med = t.get("median_ratio", 1.0)
         rows.append([name, t["min_s"] * 1e3, t["median_s"] * 1e3, t["min_s"] / n * 1e9, ratio_min, ratio_med, ea, es])
         summary[name] = dict(time=t, ns_per_cell=t["min_s"] / n * 1e9, speedup_vs_exact_min=ratio_min,
                              speedup_vs_exact_median=ratio_med, max_abs_err=ea, max_err_over_s=es)
     print_table(
         f"CVaR/VaR on {n:,} cells (c = {c}, nu = 2a from {2 * a0:g} to {nu.max():.0f}, kappa 1..100)",
-        ["method", "best ms", "median ms", "ns/cell", "speed-up (best)", "speed-up (median)", "max |err|", "max |err|/s"],
+        ["method", "best ms", "median ms", "ns/cell (best)", "speed-up best/best", "speed-up median of pairs",
+         "max |err|", "max |err|/s"],
         rows,
     )
 
