@@ -118,6 +118,9 @@ def test_broadcasting_shapes_and_no_mutation():
         risk.cvar(0.5, 2.0, big[:, ::2], 0.1, method="fast"), risk.cvar(0.5, 2.0, big[:, ::2], 0.1), atol=1e-9
     )
     assert risk.cvar(np.zeros(0), 1.0, 1.0, 0.1, method="fast").shape == (0,)
+    ro = np.full((3, 4), 2.0)
+    ro.setflags(write=False)  # GridMap layers are read-only
+    np.testing.assert_allclose(risk.cvar(0.5, 2.0, ro, 0.1, method="fast"), risk.cvar(0.5, 2.0, ro, 0.1), atol=1e-9)
 
 
 def test_monotone_in_confidence_and_uncertainty():
