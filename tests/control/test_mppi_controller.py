@@ -104,6 +104,11 @@ def test_slower_over_low_count_than_high_count():
     v_low = cmds[(x > 7.0) & (x < 10.0), 0].mean()
     assert v_high > 0.6
     assert v_low < 0.6 * v_high
+    # the paper's form alone (action term only, reference not slowed) still slows down
+    cfg = MPPIConfig(**SMALL, reference_speed_mps=0.8, condition_reference_speed=False)
+    states1, cmds1, _ = _run(MPPI(cfg, seed=4), grid, path, (0.0, 0.0, 0.0), 700, stop_dist=0.5)
+    x1 = states1[:-1, 0]
+    assert cmds1[(x1 > 7.0) & (x1 < 10.0), 0].mean() < 0.8 * cmds1[(x1 > 2.0) & (x1 < 5.0), 0].mean()
     # the same run without speed conditioning does not slow down (the effect is the count term)
     cfg = MPPIConfig(**SMALL, reference_speed_mps=0.8, n0=-100.0)
     states2, cmds2, _ = _run(MPPI(cfg, seed=4), grid, path, (0.0, 0.0, 0.0), 700, stop_dist=0.5)

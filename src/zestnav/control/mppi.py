@@ -41,7 +41,7 @@ from zestnav.control.config import MPPIConfig
 from zestnav.errors import InputError
 from zestnav.mapping.grid import GridMap
 from zestnav.planning.config import PlannerConfig
-from zestnav.planning.footprint import FootprintModel, grid_layers, lethal_mask
+from zestnav.planning.footprint import FootprintModel, grid_layers, lethal_from_layers
 from zestnav.robot import RobotConfig
 from zestnav.validation import as_float_array, as_pose2d
 
@@ -264,9 +264,9 @@ class MPPI:
         if not isinstance(grid, GridMap):
             raise InputError(f"grid: expected a zestnav.mapping.GridMap, got {type(grid).__name__}")
         pc = self.planner_config
-        cvar, count, _ = grid_layers(grid)
-        lethal = lethal_mask(grid, pc.cvar_lethal, occupancy_lethal=pc.occupancy_lethal,
-                             unknown_cvar_lethal=pc.unknown_cvar_lethal).astype(np.uint8)
+        cvar, count, occ = grid_layers(grid)
+        lethal = lethal_from_layers(cvar, count, occ, pc.cvar_lethal, occupancy_lethal=pc.occupancy_lethal,
+                                    unknown_cvar_lethal=pc.unknown_cvar_lethal).astype(np.uint8)
         fp = _footprint(self.robot.length_m * pc.footprint_scale, self.robot.width_m * pc.footprint_scale,
                         float(grid.resolution_m), int(pc.n_heading_bins))
         return cvar, count, lethal, fp
