@@ -48,7 +48,7 @@ def _check_confidence(confidence: float) -> float:
 
 
 def _check_choice(value: str, name: str, options: tuple[str, ...]) -> str:
-    if value not in options:
+    if not isinstance(value, str) or value not in options:
         raise InputError(f"{name}: must be one of {', '.join(map(repr, options))}, got {value!r}")
     return value
 
