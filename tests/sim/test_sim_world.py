@@ -24,7 +24,7 @@ def test_world_lookups_and_cell_convention():
     assert w.class_at([0.49, 3.0]) == 1  # ix 29
     assert w.class_at([10.0, 10.0]) == 0
     assert w.height_map[0, 30] == pytest.approx(2.0) and w.height_map[0, 0] == 0.0
-    assert w.true_traversability(6) == (0.1, 0.05)
+    assert w.true_traversability(6) == (0.05, 0.03)
     ct = w.class_traversability()
     assert ct[10][0] == 0.0 and set(ct) == set(w.terrains)
     with pytest.raises(ValueError):

@@ -16,9 +16,9 @@ classes:
   - {id: 5, name: gravel, color: [150, 140, 125], texture: {amplitude: 0.30, scale_m: 0.03},
      height_m: 0.0, traversability: {mean: 0.75, std: 0.07}, speed_factor: 0.8, hazard: false, solid: false}
   - {id: 6, name: mud, color: [96, 72, 48], texture: {amplitude: 0.20, scale_m: 0.30},
-     height_m: 0.0, traversability: {mean: 0.1, std: 0.05}, speed_factor: 0.2, hazard: true, solid: false}
+     height_m: 0.0, traversability: {mean: 0.05, std: 0.03}, speed_factor: 0.2, hazard: true, solid: false}
   - {id: 7, name: water, color: [60, 95, 140], texture: {amplitude: 0.12, scale_m: 0.50},
-     height_m: 0.0, traversability: {mean: 0.05, std: 0.03}, speed_factor: 0.1, hazard: true, solid: false}
+     height_m: 0.0, traversability: {mean: 0.03, std: 0.02}, speed_factor: 0.1, hazard: true, solid: false}
   - {id: 8, name: rock, color: [110, 108, 104], texture: {amplitude: 0.25, scale_m: 0.12},
      height_m: 0.7, traversability: {mean: 0.05, std: 0.03}, speed_factor: 0.0, hazard: false, solid: true}
   - {id: 9, name: tree_trunk, color: [90, 62, 40], texture: {amplitude: 0.30, scale_m: 0.04},

@@ -4,6 +4,8 @@ Every generator draws a candidate world from ``numpy.random.default_rng(SeedSequ
 kind, attempt]))`` (PCG64, the same on every machine) and accepts it only if its checks pass,
 otherwise it re-draws (``WorldGenConfig.max_attempts``):
 
+- outdoor kinds are framed by a 0.3 m rock wall (indoor worlds by their walls), so the sensors
+  see where the world ends;
 - always: the goal region is reachable from the start for a disc of the robot's circumscribed
   radius over cells that are neither solid nor hazards (:func:`zestnav.sim.world.reachable`),
   a sufficient condition for a skid-steer that can turn on the spot;
@@ -252,6 +254,9 @@ _GENERATORS: dict[str, Callable[[_Canvas, TerrainSet, np.random.Generator], tupl
     "grass_passage": _gen_grass_passage,
     "easy": _gen_easy,
 }
+#: Thickness of the rock border around outdoor worlds, metres: sensors see where the world
+#: ends, so no navigator plans through the void beyond it (leaving the map is a collision).
+_BORDER_M = 0.3
 _BASE = {"outdoor": "short_grass", "indoor": "floor", "mud_trap": "short_grass",
          "grass_passage": "short_grass", "easy": "pavement"}
 
@@ -343,6 +348,13 @@ def make_world(
         try:
             canvas = _Canvas(size, cfg.resolution_m, T.id_of(_BASE[kind]))
             start, goal_xy = _GENERATORS[kind](canvas, T, rng)
+            if kind != "indoor":  # indoor worlds have their walls; outdoors a stone wall
+                b = max(1, int(round(_BORDER_M / cfg.resolution_m)))
+                rock = T.id_of("rock")
+                canvas.cm[:b, :] = rock
+                canvas.cm[-b:, :] = rock
+                canvas.cm[:, :b] = rock
+                canvas.cm[:, -b:] = rock
         except KeyError as exc:
             raise InputError(f"terrains: the {kind!r} generator needs class {exc}") from None
         world = World(
