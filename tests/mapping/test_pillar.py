@@ -142,3 +142,15 @@ def test_to_grid_argument_errors():
         vm.to_grid(center_xy=(0, 0), size_m=-1.0)
     g = vm.to_grid(center_xy=(0, 0), size_m=1.0)
     assert g.shape == (10, 10) and (g["known"] == 0).all()
+
+
+def test_to_grid_equals_pure_function_on_the_map_arrays():
+    vm = _scene_map()
+    kw = dict(center_xy=(0.3, -0.2), size_m=(3.7, 2.9), ground_z=0.0)
+    g = vm.to_grid(ROBOT, RISK, **kw)
+    alpha, beta = vm.counts()
+    pure = compress_pillars(vm.voxel_keys(), alpha / (alpha + beta), *vm.nig_params(),
+                            ix0=int(round(g.origin_xy[0] / 0.1)), iy0=int(round(g.origin_xy[1] / 0.1)),
+                            shape=g.shape, resolution_m=0.1, robot=ROBOT, risk=RISK, config=vm.config)
+    for name in g.layers:
+        np.testing.assert_array_equal(g[name], pure[name], err_msg=name)

@@ -323,17 +323,42 @@ def collect_scan_dense(o, ends, hit, lo, dims, max_steps, list_cap):
 @numba.njit(cache=True)
 def apply_cells(cells, lo, dims, is_hit, table_key, table_slot, shift, slot_key, alpha, beta, nig_idx,
                 stamp, n_used, alpha0, beta0):
-    """Add one hit (alpha) or one pass (beta) to each scratch cell's voxel. Returns #new voxels."""
+    """Add one hit (alpha) or one pass (beta) to each scratch cell's voxel. Returns #new voxels.
+
+    The cells are first bucket-sorted by the high bits of their hash bucket (a two-pass
+    counting sort into <= 4096 bins), so the hash table is swept in address order instead
+    of being hit at random: far fewer cache misses on big scans.
+    """
     d1 = dims[1]
     d2 = dims[2]
-    n_new = 0
-    for i in range(cells.shape[0]):
+    n = cells.shape[0]
+    keys = np.empty(n, dtype=np.int64)
+    for i in range(n):
         idx = cells[i]
         iz = idx % d2
         t = idx // d2
         iy = t % d1
         ix = t // d1
-        key = pack_key(ix + lo[0], iy + lo[1], iz + lo[2])
+        keys[i] = pack_key(ix + lo[0], iy + lo[1], iz + lo[2])
+    log2cap = 64 - shift
+    bin_shift = max(log2cap - 12, 0)
+    n_bins = 1 << (log2cap - bin_shift)
+    counts = np.zeros(n_bins + 1, dtype=np.int64)
+    bins = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        b = _bucket(keys[i], shift) >> bin_shift
+        bins[i] = b
+        counts[b + 1] += 1
+    for b in range(n_bins):
+        counts[b + 1] += counts[b]
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        b = bins[i]
+        order[counts[b]] = i
+        counts[b] += 1
+    n_new = 0
+    for j in range(n):
+        key = keys[order[j]]
         s, new = find_or_insert(key, table_key, table_slot, shift, slot_key, alpha, beta, nig_idx, stamp,
                                 n_used, alpha0, beta0)
         if new:
@@ -395,27 +420,6 @@ def apply_free_stamped(o, ends, first, last, scan_id, max_steps, table_key, tabl
 
 # ----------------------------------------------------------------------------- extraction
 @numba.njit(cache=True)
-def select_window(slot_key, n_used, ix0, iy0, w, h, iz_lo, iz_hi):
-    """Slots whose voxel lies in columns ``[ix0, ix0 + w) x [iy0, iy0 + h)`` and ``iz_lo <= iz <= iz_hi``."""
-    out = np.empty(n_used, dtype=np.int64)
-    m = 0
-    for s in range(n_used):
-        key = slot_key[s]
-        iz = (key & KEY_FIELD_MASK) - KEY_OFFSET
-        if iz < iz_lo or iz > iz_hi:
-            continue
-        ix = ((key >> 42) & KEY_FIELD_MASK) - KEY_OFFSET - ix0
-        if ix < 0 or ix >= w:
-            continue
-        iy = ((key >> 21) & KEY_FIELD_MASK) - KEY_OFFSET - iy0
-        if iy < 0 or iy >= h:
-            continue
-        out[m] = s
-        m += 1
-    return out[:m]
-
-
-@numba.njit(cache=True)
 def column_extent(slot_key, n_used):
     """``(ix_min, ix_max, iy_min, iy_max)`` over the first ``n_used`` slots (n_used > 0)."""
     ix_min = np.int64(1) << 40
@@ -434,34 +438,114 @@ def column_extent(slot_key, n_used):
 
 
 @numba.njit(cache=True)
-def reduce_columns(col, n_cols, cvar_cand, p_occ, iz, occupied, obstacle_uncovered):
-    """Per-column reductions of pillar compression (one pass over the band voxels).
+def pillar_reduce_arrays(cx, cy, iz, p_occ, n_obs, w, h, iz_lo, iz_hi, iz_obs, occ_thr, min_obs):
+    """Per-column reductions of pillar compression over voxel arrays (one pass).
+
+    ``cx, cy`` are column indices relative to the window; voxels outside the window or the
+    band ``[iz_lo, iz_hi]`` are skipped.
 
     Returns
     -------
-    best : (n_cols,) int64
-        Index (into the voxel arrays) of the minimum-CVaR candidate (``cvar_cand`` not NaN), -1 if none.
-    occ : (n_cols,) float64
-        Max ``p_occ`` over ``obstacle_uncovered`` voxels, 0 if none.
-    top_iz : (n_cols,) int64
-        Highest ``iz`` among ``occupied`` voxels, ``INDEX_MIN - 1`` if none.
-    known : (n_cols,) bool
-        The column holds at least one voxel.
+    occ : (h*w,) float64
+        Max ``p_occ`` over voxels in the obstacle band (``iz >= iz_obs``) with fewer than
+        ``min_obs`` observations; 0 if none.
+    top_iz : (h*w,) int64
+        Highest ``iz`` among occupied voxels (``p_occ > occ_thr``), ``INDEX_MIN - 1`` if none.
+    known : (h*w,) bool
+        The column's band holds at least one voxel.
+    cand_col, cand_idx : int64 arrays
+        Column and voxel index of every CVaR candidate (occupied, ``n_obs > 0``).
     """
-    best = np.full(n_cols, -1, dtype=np.int64)
-    best_val = np.full(n_cols, np.inf)
+    n_cols = w * h
     occ = np.zeros(n_cols)
     top_iz = np.full(n_cols, INDEX_MIN - 1, dtype=np.int64)
     known = np.zeros(n_cols, dtype=np.bool_)
-    for i in range(col.shape[0]):
-        c = col[i]
+    n = cx.shape[0]
+    cand_col = np.empty(n, dtype=np.int64)
+    cand_idx = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        x = cx[i]
+        y = cy[i]
+        z = iz[i]
+        if x < 0 or x >= w or y < 0 or y >= h or z < iz_lo or z > iz_hi:
+            continue
+        c = y * w + x
         known[c] = True
-        v = cvar_cand[i]
-        if not math.isnan(v) and (best[c] < 0 or v < best_val[c]):
+        p = p_occ[i]
+        cnt = n_obs[i]
+        if p > occ_thr:
+            if z > top_iz[c]:
+                top_iz[c] = z
+            if cnt > 1e-9:
+                cand_col[m] = c
+                cand_idx[m] = i
+                m += 1
+        if z >= iz_obs and cnt < min_obs and p > occ[c]:
+            occ[c] = p
+    return occ, top_iz, known, cand_col[:m], cand_idx[:m]
+
+
+@numba.njit(cache=True)
+def pillar_reduce_slots(slot_key, n_used, alpha, beta, nig_idx, nig_kappa, kappa0, ix0, iy0, w, h, iz_lo, iz_hi,
+                        iz_obs, occ_thr, min_obs):
+    """:func:`pillar_reduce_arrays` straight from the map's storage (no intermediate arrays).
+
+    ``cand_idx`` holds NIG row indices (into the map's NIG arrays) instead of voxel indices.
+    """
+    n_cols = w * h
+    occ = np.zeros(n_cols)
+    top_iz = np.full(n_cols, INDEX_MIN - 1, dtype=np.int64)
+    known = np.zeros(n_cols, dtype=np.bool_)
+    cand_col = np.empty(1024, dtype=np.int64)
+    cand_idx = np.empty(1024, dtype=np.int64)
+    m = 0
+    for s in range(n_used):
+        key = slot_key[s]
+        z = (key & KEY_FIELD_MASK) - KEY_OFFSET
+        if z < iz_lo or z > iz_hi:
+            continue
+        x = ((key >> 42) & KEY_FIELD_MASK) - KEY_OFFSET - ix0
+        if x < 0 or x >= w:
+            continue
+        y = ((key >> 21) & KEY_FIELD_MASK) - KEY_OFFSET - iy0
+        if y < 0 or y >= h:
+            continue
+        c = y * w + x
+        known[c] = True
+        a = np.float64(alpha[s])
+        p = a / (a + beta[s])
+        ni = nig_idx[s]
+        cnt = nig_kappa[ni] - kappa0 if ni >= 0 else 0.0
+        if p > occ_thr:
+            if z > top_iz[c]:
+                top_iz[c] = z
+            if cnt > 1e-9:
+                if m == cand_col.shape[0]:
+                    cc = np.empty(2 * m, dtype=np.int64)
+                    ci = np.empty(2 * m, dtype=np.int64)
+                    cc[:m] = cand_col
+                    ci[:m] = cand_idx
+                    cand_col = cc
+                    cand_idx = ci
+                cand_col[m] = c
+                cand_idx[m] = ni
+                m += 1
+        if z >= iz_obs and cnt < min_obs and p > occ[c]:
+            occ[c] = p
+    return occ, top_iz, known, cand_col[:m], cand_idx[:m]
+
+
+@numba.njit(cache=True)
+def argmin_per_column(cand_col, values, n_cols):
+    """Index (into ``cand_col``) of the smallest value per column, -1 where a column has none.
+
+    Ties keep the first candidate.
+    """
+    best = np.full(n_cols, -1, dtype=np.int64)
+    for i in range(cand_col.shape[0]):
+        c = cand_col[i]
+        b = best[c]
+        if b < 0 or values[i] < values[b]:
             best[c] = i
-            best_val[c] = v
-        if obstacle_uncovered[i] and p_occ[i] > occ[c]:
-            occ[c] = p_occ[i]
-        if occupied[i] and iz[i] > top_iz[c]:
-            top_iz[c] = iz[i]
-    return best, occ, top_iz, known
+    return best

@@ -45,7 +45,7 @@ from zestnav.mapping.nig import prior as nig_prior
 from zestnav.risk.config import RiskConfig
 from zestnav.robot import RobotConfig
 
-__all__ = ["Band", "band_indices", "compress_pillars", "nig_scale_sq"]
+__all__ = ["Band", "band_indices", "compress_pillars", "assemble_grid", "nig_scale_sq"]
 
 _EPS = 1e-9
 
@@ -178,36 +178,57 @@ def compress_pillars(
             raise InputError(f"{name}: length {arr.shape[0]} differs from {m} voxels")
     p, g, k, aa, bb = arrays
     band = band_indices(r, ground_z, robot, config)
-    cx = idx[:, 0] - int(ix0)
-    cy = idx[:, 1] - int(iy0)
-    iz = idx[:, 2]
-    keep = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h) & (iz >= band.iz_lo) & (iz <= band.iz_hi)
-    if not keep.all():
-        cx, cy, iz, p, g, k, aa, bb = (v[keep] for v in (cx, cy, iz, p, g, k, aa, bb))
-    col = cy * w + cx
     p0 = nig_prior(config)
     n_obs = np.maximum(k - p0.kappa, 0.0)
-    observed = n_obs > _EPS
-    occupied = p > config.occupancy_threshold
-    cand = occupied & observed
-    cvar_cand = np.full(col.shape[0], np.nan)
-    if cand.any():
-        cvar_cand[cand] = _risk_cvar(g[cand], k[cand], aa[cand], bb[cand], risk)
-    uncovered = (iz >= band.iz_obstacle) & (n_obs < config.obstacle_min_observations)
-    best, occ, top_iz, known = K.reduce_columns(col, h * w, cvar_cand, p, iz, occupied, uncovered)
+    occ, top_iz, known, cand_col, cand_idx = K.pillar_reduce_arrays(
+        idx[:, 0] - int(ix0), idx[:, 1] - int(iy0), idx[:, 2], p, n_obs, w, h, band.iz_lo, band.iz_hi,
+        band.iz_obstacle, float(config.occupancy_threshold), float(config.obstacle_min_observations))
+    return assemble_grid(occ, top_iz, known, cand_col, g[cand_idx], k[cand_idx], aa[cand_idx], bb[cand_idx],
+                         ix0=int(ix0), iy0=int(iy0), shape=(h, w), resolution_m=r, risk=risk, config=config)
 
+
+def assemble_grid(
+    occ: NDArray[np.float64],
+    top_iz: NDArray[np.int64],
+    known: NDArray[np.bool_],
+    cand_col: NDArray[np.int64],
+    gamma: NDArray[np.float64],
+    kappa: NDArray[np.float64],
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    *,
+    ix0: int,
+    iy0: int,
+    shape: tuple[int, int],
+    resolution_m: float,
+    risk: RiskConfig,
+    config: MapConfig,
+) -> GridMap:
+    """Final step of pillar compression: CVaR of the candidates, worst per column, the layers.
+
+    ``occ``, ``top_iz``, ``known`` are the per-column reductions and ``cand_col`` / NIG arrays
+    the CVaR candidates (occupied voxels with observations), as returned by the kernels
+    :func:`zestnav.mapping._kernels.pillar_reduce_arrays` / ``pillar_reduce_slots``.
+    """
+    h, w = shape
+    r = float(resolution_m)
+    p0 = nig_prior(config)
+    n_cols = h * w
     prior_cvar = float(_risk_cvar(p0.gamma, p0.kappa, p0.a, p0.b, risk))
     prior_var = float(nig_scale_sq(p0.kappa, p0.a, p0.b, risk.scale))
-    has = best >= 0
-    bi = best[has]
-    cvar_l = np.full(h * w, prior_cvar)
-    count_l = np.zeros(h * w)
-    mean_l = np.full(h * w, p0.gamma)
-    var_l = np.full(h * w, prior_var)
-    cvar_l[has] = cvar_cand[bi]
-    count_l[has] = n_obs[bi]
-    mean_l[has] = g[bi]
-    var_l[has] = nig_scale_sq(k[bi], aa[bi], bb[bi], risk.scale)
+    cvar_l = np.full(n_cols, prior_cvar)
+    count_l = np.zeros(n_cols)
+    mean_l = np.full(n_cols, p0.gamma)
+    var_l = np.full(n_cols, prior_var)
+    if cand_col.shape[0]:
+        cv = _risk_cvar(gamma, kappa, a, b, risk)
+        best = K.argmin_per_column(cand_col, cv, n_cols)
+        has = best >= 0
+        bi = best[has]
+        cvar_l[has] = cv[bi]
+        count_l[has] = np.maximum(kappa[bi] - p0.kappa, 0.0)
+        mean_l[has] = gamma[bi]
+        var_l[has] = nig_scale_sq(kappa[bi], a[bi], b[bi], risk.scale)
     elev = np.where(top_iz > K.INDEX_MIN - 1, (top_iz + 1) * r, np.nan)
     layers = {
         "cvar": cvar_l.reshape(h, w),

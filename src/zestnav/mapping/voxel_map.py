@@ -42,7 +42,7 @@ from zestnav.mapping.config import MapConfig
 from zestnav.mapping.grid import GridMap
 from zestnav.mapping.nig import prior as nig_prior
 from zestnav.mapping.nig import update as nig_update
-from zestnav.mapping.pillar import band_indices, compress_pillars
+from zestnav.mapping.pillar import assemble_grid, band_indices
 from zestnav.risk.config import RiskConfig
 from zestnav.robot import RobotConfig
 from zestnav.validation import as_float_array, as_points, as_transform, check_unit_interval
@@ -546,13 +546,14 @@ class VoxelMap:
             w = max(1, math.ceil(s[0] / r - 1e-9))
             h = max(1, math.ceil(s[1] / r - 1e-9))
         band = band_indices(r, ground_z, robot, self._config)
-        slots = K.select_window(self._slot_key, self.n_voxels, ix0, iy0, w, h, band.iz_lo, band.iz_hi)
-        ixyz = K.unpack_keys(self._slot_key[slots])
-        a_ = self._alpha[slots].astype(np.float64)
-        p_occ = a_ / (a_ + self._beta[slots])
-        g, k, a, b = self._nig_of_slots(slots)
-        return compress_pillars(ixyz, p_occ, g, k, a, b, ix0=ix0, iy0=iy0, shape=(h, w), resolution_m=r,
-                                robot=robot, risk=risk, config=self._config, ground_z=ground_z)
+        c = self._config
+        occ, top_iz, known, cand_col, cand_nig = K.pillar_reduce_slots(
+            self._slot_key, self.n_voxels, self._alpha, self._beta, self._nig_idx, self._nig[1],
+            float(self._prior.kappa), ix0, iy0, w, h, band.iz_lo, band.iz_hi, band.iz_obstacle,
+            float(c.occupancy_threshold), float(c.obstacle_min_observations))
+        nig = self._nig[:, cand_nig]
+        return assemble_grid(occ, top_iz, known, cand_col, nig[0], nig[1], nig[2], nig[3], ix0=ix0, iy0=iy0,
+                             shape=(h, w), resolution_m=r, risk=risk, config=c)
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | os.PathLike[str], *, compress: bool = True) -> None:
