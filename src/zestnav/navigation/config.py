@@ -61,8 +61,11 @@ class ConvoiConfig(ConfigModel):
 class LoopBudgetConfig(ConfigModel):
     """Compute budgets of the planner and controller inside the loop (override the stage defaults)."""
 
-    rrt_max_iterations: int = field(1500, "RRT* iteration budget per replan inside the loop", ge=10)
+    rrt_max_iterations: int = field(5000, "RRT* iteration budget per replan inside the loop", ge=10)
     rrt_time_budget_s: float = field(0.25, "RRT* wall-time budget per replan inside the loop, seconds", gt=0)
+    fallback_grid_search: bool = field(
+        True, "When RRT* finds no path within its budget, plan with the optimal grid search on the same cost"
+    )
     mppi_num_samples: int = field(512, "MPPI rollouts K inside the loop", ge=8)
     mppi_horizon: int = field(30, "MPPI horizon N inside the loop", ge=2)
     lidar_points_per_ring: int = field(
@@ -86,6 +89,14 @@ class NavigatorConfig(ConfigModel):
     )
     path_check_lookahead_m: float = field(
         4.0, "The current path is checked for lethal cells this far ahead on every new grid, metres", gt=0
+    )
+    footprint_scale: float = field(
+        1.3, "Footprint scale (x robot length, width) of the planner and controller inside the loop. The paper "
+        "plans with half the robot (planning.footprint_scale = 0.5); here the first contact ends an episode, so "
+        "the loop plans with the whole robot plus a margin", gt=0
+    )
+    clear_own_footprint: bool = field(
+        True, "Clear geometric obstacles under the robot's own footprint in each grid (the robot stands there)"
     )
     goal_tolerance_m: float = field(0.5, "Plan to within this of the goal, metres", gt=0)
     query_policy: QueryPolicyConfig = QueryPolicyConfig()

@@ -53,12 +53,9 @@ def pose_to_T(state: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _mount_T(xyz: Any, rpy: Any) -> NDArray[np.float64]:
-    from scipy.spatial.transform import Rotation
+    from zestnav.sim import pose_from_xyz_rpy
 
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_euler("xyz", np.asarray(rpy, dtype=np.float64)).as_matrix()
-    T[:3, 3] = np.asarray(xyz, dtype=np.float64)
-    return T
+    return pose_from_xyz_rpy(xyz, rpy)
 
 
 def make_scenario_world(scenario: str, world_seed: int, config: Any = None) -> Any:
@@ -67,10 +64,9 @@ def make_scenario_world(scenario: str, world_seed: int, config: Any = None) -> A
 
     if scenario not in SCENARIOS:
         raise InputError(f"scenario: unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
-    try:
-        return make_world(scenario, seed=world_seed, config=None if config is None else config.sim)
-    except TypeError:
+    if config is None:
         return make_world(scenario, seed=world_seed)
+    return make_world(scenario, seed=world_seed, config=config.sim.world, robot=config.robot)
 
 
 @dataclass(frozen=True)
@@ -192,8 +188,8 @@ def run_episode(
     from zestnav.config import ZestConfig
     from zestnav.navigation.convoi import SimulatedPathChoiceOracle
     from zestnav.navigation.navigator import ZestNavigator
-    from zestnav.perception.camera import PinholeCamera, optical_from_camera_link
-    from zestnav.sim import CameraRenderer, Lidar, Robot
+    from zestnav.sim import Lidar, Robot
+    from zestnav.sim.render import CameraRenderer, T_base_optical_from_config, camera_from_config
     from zestnav.sim.robot import reached_goal
 
     t_wall = time.perf_counter()
@@ -213,14 +209,12 @@ def run_episode(
     n_max = int(np.ceil(sim.episode_timeout_s / dt))
     k_stuck = ticks(nav.stuck_timeout_s)
 
-    cam_cfg = sim.camera
-    camera = PinholeCamera.from_fov(cam_cfg.width_px, cam_cfg.height_px, np.radians(cam_cfg.hfov_deg))
-    T_base_cam = _mount_T(cam_cfg.mount_xyz_m, cam_cfg.mount_rpy_rad)
-    T_base_optical = T_base_cam @ optical_from_camera_link()
+    camera = camera_from_config(sim.camera)
+    T_base_optical = T_base_optical_from_config(sim.camera)
     lidar_cfg = sim.lidar.replace(points_per_ring=nav.budget.lidar_points_per_ring)
     T_base_lidar = _mount_T(lidar_cfg.mount_xyz_m, lidar_cfg.mount_rpy_rad)
     lidar = Lidar(lidar_cfg)
-    renderer = CameraRenderer(camera)
+    renderer = CameraRenderer(camera, sim.camera)
     robot = Robot(cfg.robot, sim.robot)
     rng_lidar = np.random.default_rng(seeds["lidar"])
 
@@ -232,9 +226,12 @@ def run_episode(
     if spec.grid == "ground_truth":
         gt_grid = world.ground_truth_grid(cfg.mapping.resolution_m, sigmas=sim.world.ground_truth_sigmas,
                                           count=sim.world.ground_truth_count)
+        # the upper bound knows what is impassable: hazards (mud, water) are obstacles like solids
+        if "hazard" in gt_grid:
+            gt_grid = gt_grid.with_layers(occupancy=np.maximum(gt_grid["occupancy"], gt_grid["hazard"]))
     navigator = ZestNavigator(cfg, oracle, camera, T_base_optical, T_base_lidar, method=spec,
                               goal_xy=world.goal[:2], ground_truth_grid=gt_grid, path_oracle=path_oracle,
-                              seed=seeds["nav"])
+                              bounds_xy=world.extent_xy, seed=seeds["nav"])
 
     state = np.array(world.start, dtype=np.float64)
     traj = [state.copy()]

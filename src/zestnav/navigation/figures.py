@@ -80,15 +80,19 @@ def episode_figure(result: EpisodeResult, rec: EpisodeRecord, path: str | Path, 
             data = np.asarray(grid[layer], dtype=np.float64)
             if layer == "count":
                 data = np.minimum(data, 30.0)
-            if layer == "cvar" and "occupancy" in grid:
-                data = np.where(np.asarray(grid["occupancy"]) >= 0.5, np.nan, data)
-            cm = plt.get_cmap(cmap).copy()
-            cm.set_bad("#303030")
-            im = ax.imshow(data, origin="lower", extent=grid.extent_xy, cmap=cm, vmin=vmin,
-                           vmax=vmax if vmax is not None else max(1.0, float(np.nanmax(data)) if np.isfinite(data).any() else 1.0),
-                           interpolation="nearest")
-            fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02)
-            ax.set_title(label + ("" if layer != "cvar" else "\n(dark: geometric obstacle)"), fontsize=10)
+            top = vmax if vmax is not None else max(1.0, float(np.nanmax(data)) if np.isfinite(data).any() else 1.0)
+            norm = matplotlib.colors.Normalize(vmin=vmin, vmax=top)
+            cm = plt.get_cmap(cmap)
+            rgba = cm(norm(np.nan_to_num(data, nan=vmin)))
+            if layer == "cvar" and "count" in grid:
+                # never observed: light grey (its CVaR is the prior's), not a colour of the scale
+                rgba[np.asarray(grid["count"]) <= 0] = (0.82, 0.82, 0.82, 1.0)
+            if "occupancy" in grid:
+                rgba[np.asarray(grid["occupancy"]) >= 0.5] = (0.12, 0.12, 0.12, 1.0)
+            ax.imshow(rgba, origin="lower", extent=grid.extent_xy, interpolation="nearest")
+            fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap=cm), ax=ax, fraction=0.046, pad=0.02)
+            ax.set_title(label + ("\n(black: geometric obstacle" + (", grey: unobserved)" if layer == "cvar" else ")")),
+                         fontsize=10)
         _overlay(ax, rec, world)
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)

@@ -100,6 +100,8 @@ class NavigatorStats:
     n_replans: int = 0
     n_invalid_path_replans: int = 0
     n_plan_failures: int = 0
+    n_grid_search_fallbacks: int = 0
+    plan_statuses: dict[str, int] = field(default_factory=dict)
     fusions: list[FusionRecord] = field(default_factory=list)
     uncertain_fractions: list[float] = field(default_factory=list)
 
@@ -186,6 +188,8 @@ class ZestNavigator:
         The true traversability grid; required by ``ground_truth``.
     path_oracle : PathChoiceOracle, optional
         Required by ``convoi``.
+    bounds_xy : (x_min, x_max, y_min, y_max), optional
+        Operating area (geofence): grid cells outside it are obstacles for planning and control.
     seed : int
         Seeds the planner and the controller (deterministic given the inputs).
 
@@ -208,6 +212,7 @@ class ZestNavigator:
         segmenter: Any = None,
         ground_truth_grid: GridMap | None = None,
         path_oracle: PathChoiceOracle | None = None,
+        bounds_xy: ArrayLike | None = None,
         seed: int = 0,
     ) -> None:
         from zestnav.control import MPPI
@@ -232,6 +237,12 @@ class ZestNavigator:
         if m.fusion != "none" and oracle is None:
             raise InputError(f"oracle: method {m.name!r} fuses oracle answers and needs an oracle")
         self.ground_truth_grid = ground_truth_grid
+        self.bounds_xy = None
+        if bounds_xy is not None:
+            b = np.asarray(bounds_xy, dtype=np.float64).reshape(-1)
+            if b.shape != (4,) or not np.isfinite(b).all() or b[1] <= b[0] or b[3] <= b[2]:
+                raise InputError(f"bounds_xy: expected finite (x_min, x_max, y_min, y_max), got {bounds_xy!r}")
+            self.bounds_xy = b
         self.path_oracle = path_oracle
         self.voxels = VoxelMap(config.mapping)
         self.last_values = LastValueLayer(config.mapping.resolution_m) if m.fusion == "last_value" else None
@@ -283,6 +294,7 @@ class ZestNavigator:
             # in sim-clock mode the budget is iterations only: results must not depend on the machine
             "time_budget_s": None if self.clock == "sim" else self.nav.budget.rrt_time_budget_s,
             "goal_tolerance_m": self.nav.goal_tolerance_m,
+            "footprint_scale": self.nav.footprint_scale,
         }
         if not self.method.count_cost:
             changes["w2"] = 0.0
@@ -486,6 +498,34 @@ class ZestNavigator:
 
     # ------------------------------------------------------------------ grid and plan
     def _build_grid(self, state: NDArray[np.float64]) -> GridMap:
+        g = self._build_grid_layers(state)
+        if "occupancy" not in g:
+            return g
+        occ = np.array(g["occupancy"], dtype=np.float64)
+        h, w = g.shape
+        c = g.cell_center(*np.mgrid[0:h, 0:w])
+        changed = False
+        if self.method.grid != "ground_truth" and self.nav.clear_own_footprint:
+            # the robot stands there, so nothing geometric blocks those cells (Nav2's footprint clearing):
+            # an unlabelled LiDAR hit around the robot (tall grass it drives through) must not trap it
+            dx, dy = c[..., 0] - state[0], c[..., 1] - state[1]
+            cs, sn = np.cos(state[2]), np.sin(state[2])
+            xr, yr = cs * dx + sn * dy, -sn * dx + cs * dy
+            half_l = 0.5 * self.config.robot.length_m * self.nav.footprint_scale + g.resolution_m
+            half_w = 0.5 * self.config.robot.width_m * self.nav.footprint_scale + g.resolution_m
+            own = (np.abs(xr) <= half_l) & (np.abs(yr) <= half_w)
+            if own.any():
+                occ[own] = 0.0
+                changed = True
+        if self.bounds_xy is not None:
+            x0, x1, y0, y1 = self.bounds_xy
+            out = (c[..., 0] < x0) | (c[..., 0] > x1) | (c[..., 1] < y0) | (c[..., 1] > y1)
+            if out.any():
+                occ[out] = 1.0
+                changed = True
+        return g.with_layers(occupancy=occ) if changed else g
+
+    def _build_grid_layers(self, state: NDArray[np.float64]) -> GridMap:
         size = self.nav.window_size_m
         m = self.method
         if m.grid == "ground_truth":
@@ -530,18 +570,23 @@ class ZestNavigator:
         skip = q > 0.5 * self.config.robot.length_m
         if not skip.any():
             return True
-        fs = evaluate_footprints(grid, poses[skip], self._footprint_model(grid), self.planner_config.cvar_lethal)
-        inside = np.asarray(fs.inside)
-        lethal = np.asarray(fs.is_lethal) & inside
-        return not bool(lethal.any())
+        pc = self.planner_config
+        fs = evaluate_footprints(grid, poses[skip], self._footprint_model(grid), pc.cvar_lethal,
+                                 occupancy_lethal=pc.occupancy_lethal, unknown_cvar_lethal=pc.unknown_cvar_lethal)
+        # leaving the window is not a reason to replan; a lethal cell on the way is
+        return not bool(np.asarray(fs.lethal).any())
 
     def _replan(self, time_s: float, state: NDArray[np.float64]) -> bool:
-        from zestnav.planning import plan
+        from zestnav.planning import grid_search, plan
 
         grid = self.grid
         goal = _clamp_goal_to_grid(grid, self.goal_xy, self.nav.goal_in_window_margin_m)
         res = plan(grid, state, goal, self.planner_config, seed=self.seed * 100003 + self.stats.n_replans)
         self.stats.n_replans += 1
+        self.stats.plan_statuses[res.status] = self.stats.plan_statuses.get(res.status, 0) + 1
+        if res.status == "unreachable" and self.nav.budget.fallback_grid_search:
+            res = grid_search(grid, state, goal, self.planner_config)
+            self.stats.n_grid_search_fallbacks += 1
         self._next_replan_s = time_s + self.nav.replan_period_s
         self.plan_status = res.status
         if res.status == "ok" and res.path is not None and len(res.path) >= 2:
