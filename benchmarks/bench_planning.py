@@ -85,7 +85,6 @@ def make_ompl(grid: GridMap, cfg: PlannerConfig):
     field = CostField.from_grid(grid, cfg)
     ctx, prm = field.ctx, field.prm
     seg = K.segment_cost
-    node_ok = K.node_valid
     x0, x1, y0, y1 = grid.extent_xy
 
     space = ob.RealVectorStateSpace(2)
@@ -108,9 +107,15 @@ def make_ompl(grid: GridMap, cfg: PlannerConfig):
             memo[key] = c
         return c
 
+    valid = field.node_valid_grid()          # precomputed: a Python look-up per call
+    h, w = valid.shape
+    res = grid.resolution_m
+
     class Validity(ob.StateValidityChecker):
         def isValid(self, s):
-            return bool(node_ok(ctx, prm, s[0], s[1]))
+            ix = int(math.floor((s[0] - x0) / res))
+            iy = int(math.floor((s[1] - y0) / res))
+            return 0 <= ix < w and 0 <= iy < h and bool(valid[iy, ix])
 
     class Motion(ob.MotionValidator):
         def checkMotion(self, s1, s2, *args):
@@ -225,6 +230,7 @@ def main() -> None:
         s = {"first_path_s_median": med([r[who]["first_s"] for r in recs]),
              "first_path_s_max": max(r[who]["first_s"] for r in recs)}
         for b in BUDGETS:
+            s[f"found_{b}"] = sum(math.isfinite(r[who][f"cost_{b}"]) for r in recs)
             s[f"ratio_{b}_median"] = med([r[who][f"cost_{b}"] / r["grid_opt_cost"] for r in recs])
             s[f"ratio_{b}_max"] = max(r[who][f"cost_{b}"] / r["grid_opt_cost"] for r in recs)
             s[f"iterations_{b}_median"] = med([r[who][f"iters_{b}"] for r in recs])
@@ -233,15 +239,30 @@ def main() -> None:
         summary[who] = s
         rows.append([("ZeST-Nav RRT* (numba, smoothed)" if who == "ours" else "OMPL RRT* (Python callbacks)"),
                      s["first_path_s_median"] * 1e3, s["first_path_s_max"] * 1e3]
-                    + [f"{s[f'ratio_{b}_median']:.4f} ({s[f'iterations_{b}_median']:.0f} it)" for b in BUDGETS])
+                    + [f"{s[f'ratio_{b}_median']:.4f} (max {s[f'ratio_{b}_max']:.3f}; {s[f'found_{b}']}/{len(recs)} "
+                       f"found; {s[f'iterations_{b}_median']:.0f} it)" for b in BUDGETS])
         if who == "ours":
             rows.append(["ZeST-Nav RRT* raw tree path", "", ""]
                         + [f"{s[f'raw_ratio_{b}_median']:.4f}" for b in BUDGETS])
+    both = [r for r in rows_raw if "ompl" in r]
+    if both:
+        summary["ours_not_worse_than_ompl"] = {
+            str(b): f"{sum(r['ours'][f'cost_{b}'] <= r['ompl'][f'cost_{b}'] for r in both)}/{len(both)}"
+            for b in BUDGETS}
+        summary["ours_raw_not_worse_than_ompl"] = {
+            str(b): f"{sum(r['ours'][f'raw_{b}'] <= r['ompl'][f'cost_{b}'] for r in both)}/{len(both)}"
+            for b in BUDGETS}
+        summary["first_path_speedup_median"] = med([r["ompl"]["first_s"] / r["ours"]["first_s"] for r in both])
     print_table(f"RRT* on {n_maps} cluttered 200x200 maps x {n_seeds} seeds (cost / 16-connected A* optimum, "
                 "median)", ["planner", "first path median ms", "first path max ms"]
                 + [f"cost ratio @ {b} s" for b in BUDGETS], rows)
     print(f"\ngrid-search reference: A*, 16-connected, same footprint cost; median time "
           f"{med([r['grid_time_s'] for r in rows_raw]) * 1e3:.1f} ms")
+    if both:
+        print("runs where our smoothed cost <= OMPL's: "
+              + ", ".join(f"{b} s: {v}" for b, v in summary["ours_not_worse_than_ompl"].items())
+              + "; raw tree path: " + ", ".join(f"{b} s: {v}" for b, v in summary["ours_raw_not_worse_than_ompl"].items())
+              + f"; first-path speed-up (median of OMPL/ours): {summary['first_path_speedup_median']:.0f}x")
     if ompl_note:
         print(f"\nOMPL: {ompl_note}")
     write_json("bench_planning", {"config": cfg.model_dump(), "budgets_s": BUDGETS, "start": START, "goal": GOAL,

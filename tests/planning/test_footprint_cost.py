@@ -136,3 +136,26 @@ def test_bad_layers_raise(maps):
         evaluate_footprints(g, [[0.5, 0.5, 0.0]], FootprintModel.from_size(0.2, 0.1, 0.2), 0.1)
     with pytest.raises(InputError, match="poses"):
         evaluate_footprints(g, [[0.5, np.nan, 0.0]], FootprintModel.from_size(0.2, 0.1, 0.1), 0.1)
+
+
+def test_segment_through_cell_corner_checks_both_side_cells(maps):
+    cfg = PlannerConfig(footprint_scale=0.1)             # footprint = a single cell
+    occ = np.zeros((5, 5))
+    free = CostField.from_grid(maps.make_grid(5, 5, occupancy=occ), cfg)
+    a, b = (0.05, 0.05), (0.25, 0.25)                   # centre to centre through two corners
+    assert np.isfinite(free.segment_cost(a, b))
+    assert free.segment_cost(a, b) == pytest.approx(free.density(0.15, 0.15, math.pi / 4) * math.hypot(0.2, 0.2))
+    occ[1, 0] = 1.0                                      # a side cell at the first corner
+    blocked = CostField.from_grid(maps.make_grid(5, 5, occupancy=occ), cfg)
+    assert math.isinf(blocked.segment_cost(a, b)) and math.isinf(blocked.segment_cost(b, a))
+    assert np.isfinite(blocked.segment_cost((0.05, 0.05), (0.45, 0.05)))   # along row 0: untouched
+
+
+def test_node_valid_grid_matches_pointwise(maps):
+    occ = np.zeros((12, 12))
+    occ[6, 6] = 1.0
+    f = CostField.from_grid(maps.make_grid(12, 12, occupancy=occ))
+    grid_valid = f.node_valid_grid()
+    g = f.grid
+    assert all(grid_valid[iy, ix] == f.node_valid(*g.cell_center(iy, ix)) for iy in range(12) for ix in range(12))
+    assert not grid_valid[0, 0] and not grid_valid[6, 6] and grid_valid[3, 3]

@@ -21,6 +21,9 @@ import numpy as np
 
 from zestnav.planning.footprint import heading_bin
 
+#: Two cell-boundary crossings closer than this (in segment parameter t) count as a corner.
+_TIE = 1e-9
+
 
 @numba.njit(cache=True, inline="always")
 def fold_bin(k, n_bins):
@@ -169,7 +172,7 @@ def segment_cost(ctx, prm, ax, ay, bx, by):
     n_steps = abs(ex - ix) + abs(ey - iy) + 1
     t = 0.0
     tot = 0.0
-    for _ in range(n_steps):
+    for _ in range(n_steps + 1):
         if iy < 0 or iy >= h or ix < 0 or ix >= w:
             return -1.0
         f = ctx[7][k, iy, ix]
@@ -189,7 +192,18 @@ def segment_cost(ctx, prm, ax, ay, bx, by):
         if tn > t:
             tot += d * (tn - t)
             t = tn
-        if tmx <= tmy:
+        if t >= 1.0:
+            break  # the segment ends on this cell's boundary
+        if sx != 0 and sy != 0 and abs(tmx - tmy) <= _TIE:
+            # through a cell corner: both side cells are touched (zero length); check them,
+            # then step diagonally
+            if density_cell(ctx, prm, iy, ix + sx, k) < 0.0 or density_cell(ctx, prm, iy + sy, ix, k) < 0.0:
+                return -1.0
+            ix += sx
+            iy += sy
+            tmx += tdx
+            tmy += tdy
+        elif tmx < tmy:
             ix += sx
             tmx += tdx
         else:
@@ -236,3 +250,59 @@ def root_edge_cost(ctx, prm, sx, sy, spsi, bx, by):
     if not rotation_ok(ctx, prm, sx, sy, spsi, math.atan2(by - sy, bx - sx)):
         return -1.0
     return segment_cost(ctx, prm, sx, sy, bx, by)
+
+
+@numba.njit(cache=True)
+def node_valid_all(ctx):
+    """Node validity of every cell, (H, W) bool."""
+    h, w = ctx[0].shape
+    out = np.empty((h, w), dtype=np.bool_)
+    for iy in range(h):
+        for ix in range(w):
+            out[iy, ix] = node_valid_cell(ctx, iy, ix)
+    return out
+
+
+def walk_cells(fx: float, fy: float, gx: float, gy: float) -> list[tuple[int, int, float]]:
+    """Cells ``(iy, ix, fraction of the length)`` crossed by the segment from ``(fx, fy)`` to
+    ``(gx, gy)`` in cell units (same walk and corner rule as :func:`segment_cost`; the side
+    cells at a corner get fraction 0). Python; used to precompute the grid-search moves."""
+    ix, iy = math.floor(fx), math.floor(fy)
+    ex, ey = math.floor(gx), math.floor(gy)
+    ddx, ddy = gx - fx, gy - fy
+    inf = math.inf
+    if ddx > 0:
+        sx, tdx, tmx = 1, 1.0 / ddx, (ix + 1 - fx) / ddx
+    elif ddx < 0:
+        sx, tdx, tmx = -1, -1.0 / ddx, (fx - ix) / (-ddx)
+    else:
+        sx, tdx, tmx = 0, inf, inf
+    if ddy > 0:
+        sy, tdy, tmy = 1, 1.0 / ddy, (iy + 1 - fy) / ddy
+    elif ddy < 0:
+        sy, tdy, tmy = -1, -1.0 / ddy, (fy - iy) / (-ddy)
+    else:
+        sy, tdy, tmy = 0, inf, inf
+    out: list[tuple[int, int, float]] = []
+    t = 0.0
+    for _ in range(abs(ex - ix) + abs(ey - iy) + 2):
+        if ix == ex and iy == ey:
+            out.append((iy, ix, 1.0 - t))
+            t = 1.0
+            break
+        tn = min(tmx, tmy, 1.0)
+        out.append((iy, ix, max(tn - t, 0.0)))
+        t = max(t, tn)
+        if t >= 1.0:
+            break
+        if sx != 0 and sy != 0 and abs(tmx - tmy) <= _TIE:
+            out.append((iy, ix + sx, 0.0))
+            out.append((iy + sy, ix, 0.0))
+            ix, iy, tmx, tmy = ix + sx, iy + sy, tmx + tdx, tmy + tdy
+        elif tmx < tmy:
+            ix, tmx = ix + sx, tmx + tdx
+        else:
+            iy, tmy = iy + sy, tmy + tdy
+    if t < 1.0:
+        out.append((ey, ex, 1.0 - t))
+    return out

@@ -95,6 +95,10 @@ class CostField:
         """Footprint valid at every heading at (x, y) (rotation in place is safe)."""
         return bool(K.node_valid(self.ctx, self.prm, float(x), float(y)))
 
+    def node_valid_grid(self) -> NDArray[np.bool_]:
+        """Node validity of every cell centre, ``(H, W)`` bool (footprint valid at every heading)."""
+        return K.node_valid_all(self.ctx)
+
     def density(self, x: float, y: float, psi: float) -> float:
         """Cost density of the pose's footprint, or ``inf`` where the pose is invalid."""
         d = K.pose_density(self.ctx, self.prm, float(x), float(y), float(psi))

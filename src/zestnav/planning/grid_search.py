@@ -29,6 +29,7 @@ from zestnav.mapping.grid import GridMap
 from zestnav.planning import _kernels as K
 from zestnav.planning.config import PlannerConfig
 from zestnav.planning.cost import CostField
+from zestnav.planning.footprint import heading_bin
 from zestnav.planning.result import PlanResult
 from zestnav.planning.rrt import _fail, _with_headings, check_endpoints, parse_query
 from zestnav.robot import RobotConfig
@@ -85,8 +86,37 @@ def _heap_pop(hk, hv, size):
     return key, val, size
 
 
+def move_tables(conn: int, n_bins: int) -> tuple[np.ndarray, ...]:
+    """Per move: the crossed cells relative to the source cell, their length fractions, the
+    folded heading bin and the length in cells — the walk :func:`segment_cost` performs between
+    two cell centres, precomputed once (same corner rule, same canonical direction)."""
+    moves = MOVES[conn]
+    walks = []
+    for dy, dx in moves:
+        if dx < 0 or (dx == 0 and dy < 0):       # canonical order as in segment_cost
+            fx, fy, gx, gy = 0.5 + dx, 0.5 + dy, 0.5, 0.5
+        else:
+            fx, fy, gx, gy = 0.5, 0.5, 0.5 + dx, 0.5 + dy
+        walks.append(K.walk_cells(fx, fy, gx, gy))
+    m = max(len(wk) for wk in walks)
+    cells = np.zeros((len(moves), m, 2), dtype=np.int64)
+    frac = np.zeros((len(moves), m))
+    ncell = np.zeros(len(moves), dtype=np.int64)
+    kbin = np.zeros(len(moves), dtype=np.int64)
+    length = np.zeros(len(moves))
+    for t, ((dy, dx), wk) in enumerate(zip(moves, walks)):
+        ncell[t] = len(wk)
+        for q, (cy, cx, fr) in enumerate(wk):
+            cells[t, q] = (cy, cx)
+            frac[t, q] = fr
+        cdx, cdy = (-dx, -dy) if (dx < 0 or (dx == 0 and dy < 0)) else (dx, dy)
+        kbin[t] = K.fold_bin(heading_bin(math.atan2(cdy, cdx), n_bins), n_bins)
+        length[t] = math.hypot(dx, dy)
+    return moves, cells, frac, ncell, kbin, length
+
+
 @numba.njit(cache=True)
-def _astar(ctx, prm, moves, sx, sy, spsi, giy, gix, gx, gy, c_min):
+def _astar(ctx, prm, moves, mcells, mfrac, mncell, mkbin, mlen, sx, sy, spsi, giy, gix, gx, gy, c_min):
     h, w = ctx[0].shape
     ox, oy, res = prm[0], prm[1], prm[2]
     n = h * w
@@ -118,6 +148,9 @@ def _astar(ctx, prm, moves, sx, sy, spsi, giy, gix, gx, gy, c_min):
             hk, hv, size = _heap_push(hk, hv, size, c + c_min * math.sqrt(hx * hx + hy * hy), v)
     goal = giy * w + gix
     expanded = 0
+    nflag = ctx[8]
+    dflag = ctx[7]
+    dcache = ctx[6]
     while size > 0:
         key, v, size = _heap_pop(hk, hv, size)
         if closed[v] != 0:
@@ -128,8 +161,6 @@ def _astar(ctx, prm, moves, sx, sy, spsi, giy, gix, gx, gy, c_min):
             break
         iy = v // w
         ix = v - iy * w
-        cx = ox + (ix + 0.5) * res
-        cy = oy + (iy + 0.5) * res
         dv = dist[v]
         for t in range(moves.shape[0]):
             jy = iy + moves[t, 0]
@@ -137,19 +168,40 @@ def _astar(ctx, prm, moves, sx, sy, spsi, giy, gix, gx, gy, c_min):
             if jy < 0 or jy >= h or jx < 0 or jx >= w:
                 continue
             u = jy * w + jx
-            if closed[u] != 0 or not K.node_valid_cell(ctx, jy, jx):
+            if closed[u] != 0:
                 continue
-            ux = ox + (jx + 0.5) * res
-            uy = oy + (jy + 0.5) * res
-            c = K.segment_cost(ctx, prm, cx, cy, ux, uy)
-            if c < 0.0:
+            nf = nflag[jy, jx]
+            if nf == 2 or (nf == 0 and not K.node_valid_cell(ctx, jy, jx)):
                 continue
-            nd = dv + c
+            k = mkbin[t]
+            c = 0.0
+            ok = True
+            for q in range(mncell[t]):
+                cy = iy + mcells[t, q, 0]
+                cx = ix + mcells[t, q, 1]
+                if cy < 0 or cy >= h or cx < 0 or cx >= w:
+                    ok = False
+                    break
+                f = dflag[k, cy, cx]
+                if f == 1:
+                    d = dcache[k, cy, cx]
+                elif f == 2:
+                    ok = False
+                    break
+                else:
+                    d = K._density_miss(ctx, prm, cy, cx, k)
+                    if d < 0.0:
+                        ok = False
+                        break
+                c += mfrac[t, q] * d
+            if not ok:
+                continue
+            nd = dv + c * mlen[t] * res
             if nd < dist[u]:
                 dist[u] = nd
                 prev[u] = v
-                hx = gx - ux
-                hy = gy - uy
+                hx = gx - (ox + (jx + 0.5) * res)
+                hy = gy - (oy + (jy + 0.5) * res)
                 hk, hv, size = _heap_push(hk, hv, size, nd + c_min * math.sqrt(hx * hx + hy * hy), u)
     return dist, prev, expanded
 
@@ -199,7 +251,8 @@ def grid_search(
         return bad
     conn = int(cf.config.grid_connectivity)
     giy, gix = (int(v) for v in grid.world_to_cell(g))
-    dist, prev, expanded = _astar(cf.ctx, cf.prm, MOVES[conn], float(s[0]), float(s[1]), float(s[2]),
+    tables = move_tables(conn, cf.model.n_bins)
+    dist, prev, expanded = _astar(cf.ctx, cf.prm, *tables, float(s[0]), float(s[1]), float(s[2]),
                                   giy, gix, float(g[0]), float(g[1]), cf.c_min)
     h, w = grid.shape
     goal_v = giy * w + gix
