@@ -112,9 +112,16 @@ def test_fused_kernel_cost_equals_reference_simulation(x0):
     u_new = np.empty((n_steps, 2))
     prm[K.P_SIG_V] = 0.6
     prm[K.P_SIG_W] = 1.5
+    n_memo = (2 * radius + 1) ** 2 * fp.offsets.shape[0]
+    slot = np.full(n_memo, -1, dtype=np.int32)
+    memo = np.empty((50, 4))  # deliberately small: the memo fills up and the rest is computed directly
+    keys = np.empty(50, dtype=np.int64)
+    mcount = np.zeros(1, dtype=np.int64)
     cmin, cmean, ess = K.mppi_iteration(np.uint64(7), x0, np.zeros(2), u_nom, ref_x, ref_u, tab, lin4, win,
-                                        cvar, count, lethal, fp.offsets, fp.n_cells, prm, fp0, ki, wi, fi,
-                                        n_samples, 0.5, u_s, costs, nbad, u_new)
+                                        slot, memo, keys, mcount, cvar, count, lethal, fp.offsets,
+                                        fp.n_cells, prm, fp0, ki, wi, fi, n_samples, 0.5, u_s, costs, nbad,
+                                        u_new)
+    assert (slot == -1).all() and mcount[0] == 0  # the memo leaves no trace
     assert cmin == costs.min() and np.isclose(cmean, costs.mean())
     assert 1.0 <= ess <= n_samples
     assert nbad.max() > 0  # the random obstacles are hit by some rollouts

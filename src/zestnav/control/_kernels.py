@@ -193,8 +193,8 @@ def build_window(cvar, count, lethal, iy_c, ix_c, radius, reach, offsets, n_cell
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH)
-def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, memo, mflag, use_memo,
-                 cvar, count, lethal, offsets, n_cells, prm, fp0, ki, wi, fi, u_out):
+def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, slot, memo, keys, mcount,
+                 use_memo, cvar, count, lethal, offsets, n_cells, prm, fp0, ki, wi, fi, u_out):
     """Sample ``k``: noise, clamped controls (written to ``u_out[k]``), rollout cost.
 
     The whole step (clamp, cost, midpoint unicycle, footprint look-up) is written out in the
@@ -203,8 +203,11 @@ def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, memo,
     helpers (a test checks the two agree).
 
     With ``use_memo`` (serial kernel only) the footprint statistics and ``f(n)`` of each
-    (window cell, heading bin) are computed once per control step and memoized in ``memo``
-    (``mflag`` = computed); the K x N rollouts revisit the same few thousand pairs.
+    (window cell, heading bin) pair ``mi`` are computed once per control step and memoized:
+    ``slot[mi]`` (-1 = not yet) indexes the compact table ``memo (cap, 4)`` = (CVaR, count,
+    f, lethal), ``keys`` lists the used ``mi`` and ``mcount[0]`` counts them (when ``cap`` is
+    full, further pairs are computed without memo). The K x N rollouts revisit only a few
+    hundred to a few thousand pairs, so the table stays in cache.
 
     Returns ``(S_k, number of lethal/outside predicted states)``.
     """
@@ -313,7 +316,10 @@ def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, memo,
         lx = ix0 - wx0
         if ly >= reach and ly < wh - reach and lx >= reach and lx < ww - reach:
             mi = (ly * ww + lx) * n_bins + kb
-            if not use_memo or mflag[mi] == 0:
+            js = -1
+            if use_memo:
+                js = slot[mi]
+            if js < 0:
                 base = (ly * ww + lx) * 4
                 sc = 0.0
                 sn = 0.0
@@ -329,17 +335,20 @@ def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, memo,
                 bad = sl > 0.0
                 f = 1.0 - math.exp((n0 - n) * w2)
                 f = min(max(f, 0.0), 1.0)
-                if use_memo:
-                    memo[mi, 0] = cv
-                    memo[mi, 1] = n
-                    memo[mi, 2] = f
-                    memo[mi, 3] = 1.0 if bad else 0.0
-                    mflag[mi] = 1
+                if use_memo and mcount[0] < memo.shape[0]:
+                    js = mcount[0]
+                    memo[js, 0] = cv
+                    memo[js, 1] = n
+                    memo[js, 2] = f
+                    memo[js, 3] = 1.0 if bad else 0.0
+                    keys[js] = mi
+                    slot[mi] = js
+                    mcount[0] = js + 1
             else:
-                cv = memo[mi, 0]
-                n = memo[mi, 1]
-                f = memo[mi, 2]
-                bad = memo[mi, 3] != 0.0
+                cv = memo[js, 0]
+                n = memo[js, 1]
+                f = memo[js, 2]
+                bad = memo[js, 3] != 0.0
         else:
             cv, n, le, inside = footprint_stats(cvar, count, lethal, ox, oy, res, offsets, n_cells,
                                                 x, y, psi)
@@ -403,35 +412,36 @@ def _softmax_average(u_samples, costs, lam, u_new):
 
 
 @numba.njit(cache=True)
-def mppi_iteration(seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, cvar, count, lethal,
-                   offsets, n_cells, prm, fp0, ki, wi, fi, n_samples, lam, u_samples, costs, nbad,
-                   u_new):
-    """All K samples serially, then the softmax average into ``u_new``.
+def mppi_iteration(seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, slot, memo, keys, mcount,
+                   cvar, count, lethal, offsets, n_cells, prm, fp0, ki, wi, fi, n_samples, lam,
+                   u_samples, costs, nbad, u_new):
+    """All K samples serially (footprint memo on), then the softmax average into ``u_new``.
 
+    ``slot`` (>= wh*ww*n_bins,) int32 must be all -1 on entry and is all -1 again on return;
+    ``memo``, ``keys``, ``mcount`` are scratch (see :func:`score_sample`).
     Returns ``(min S, mean S, ESS)``.
     """
-    n_memo = win[2] * win[3] * lin4.shape[0]
-    memo = np.empty((n_memo, 4))
-    mflag = np.zeros(n_memo, dtype=np.uint8)
+    mcount[0] = 0
     for k in range(n_samples):
         costs[k], nbad[k] = score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
-                                         memo, mflag, True, cvar, count, lethal, offsets, n_cells,
-                                         prm, fp0, ki, wi, fi, u_samples)
+                                         slot, memo, keys, mcount, True, cvar, count, lethal,
+                                         offsets, n_cells, prm, fp0, ki, wi, fi, u_samples)
+    for j in range(mcount[0]):
+        slot[keys[j]] = -1
+    mcount[0] = 0
     return _softmax_average(u_samples, costs, lam, u_new)
 
 
 @numba.njit(cache=True, parallel=True)
-def mppi_iteration_parallel(seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, cvar, count,
-                            lethal, offsets, n_cells, prm, fp0, ki, wi, fi, n_samples, lam,
-                            u_samples, costs, nbad, u_new):
+def mppi_iteration_parallel(seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, slot, memo, keys,
+                            mcount, cvar, count, lethal, offsets, n_cells, prm, fp0, ki, wi, fi,
+                            n_samples, lam, u_samples, costs, nbad, u_new):
     """As :func:`mppi_iteration` with the samples spread over threads (identical results;
-    no memo, which the threads would race on)."""
-    memo = np.empty((1, 4))
-    mflag = np.zeros(1, dtype=np.uint8)
+    no footprint memo, which the threads would race on; the memo arguments are unused)."""
     for k in prange(n_samples):
         costs[k], nbad[k] = score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
-                                         memo, mflag, False, cvar, count, lethal, offsets, n_cells,
-                                         prm, fp0, ki, wi, fi, u_samples)
+                                         slot, memo, keys, mcount, False, cvar, count, lethal,
+                                         offsets, n_cells, prm, fp0, ki, wi, fi, u_samples)
     return _softmax_average(u_samples, costs, lam, u_new)
 
 

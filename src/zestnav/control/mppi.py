@@ -23,7 +23,9 @@ One :meth:`MPPI.step`:
 State kept between calls (and nothing else): the shifted sequence (warm start), the command
 applied last (the rate limits are measured from it; ``step(..., u_prev=...)`` overrides it)
 and the seeded generator that gives each call its noise seed. :meth:`MPPI.reset` clears the
-first two and re-seeds the third, so a reset controller repeats its outputs exactly.
+first two and re-seeds the third, so a reset controller repeats its outputs exactly. (Scratch
+buffers are also reused between calls for speed; their contents never carry over.) One
+controller must not be stepped from two threads at once.
 """
 
 from __future__ import annotations
@@ -130,6 +132,23 @@ class ControlResult:
         return self.lethal_fraction >= 1.0
 
 
+@dataclass(eq=False)
+class _Workspace:
+    """Scratch arrays of the fused kernel (no state: see ``MPPI._workspace``)."""
+
+    key: tuple
+    tab: NDArray[np.float64]
+    lin4: NDArray[np.int64]
+    win: NDArray[np.int64]
+    slot: NDArray[np.int32]
+    memo: NDArray[np.float64]
+    keys: NDArray[np.int64]
+    mcount: NDArray[np.int64]
+    u_samples: NDArray[np.float64]
+    costs: NDArray[np.float64]
+    nbad: NDArray[np.int64]
+
+
 @lru_cache(maxsize=16)
 def _footprint(length_m: float, width_m: float, resolution_m: float, n_bins: int) -> FootprintModel:
     # pure cache of an immutable, deterministic table (not per-call state)
@@ -220,6 +239,7 @@ class MPPI:
         self._rng = np.random.default_rng(self.seed)
         self._u_nom: NDArray[np.float64] | None = None
         self._u_last = np.zeros(2)
+        self._ws: _Workspace | None = None  # scratch buffers only (see _workspace)
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -234,6 +254,34 @@ class MPPI:
         return float(self._u_last[0]), float(self._u_last[1])
 
     # ------------------------------------------------------------------ helpers
+    def _workspace(self, n_samples: int, n_steps: int, radius: int, fp: FootprintModel) -> _Workspace:
+        """Scratch buffers, reused between calls to avoid ~2 ms of page faults per step.
+
+        Their contents never carry over: everything is overwritten each call, and the memo's
+        slot table is restored to -1 by the kernel before it returns.
+        """
+        key = (n_samples, n_steps, radius, fp.offsets.shape)
+        ws = self._ws
+        if ws is None or ws.key != key:
+            side = 2 * radius + 1
+            n_memo = side * side * fp.offsets.shape[0]
+            cap = min(n_memo, 65536)
+            ws = _Workspace(
+                key=key,
+                tab=np.empty(max(side * side * 4, 4)),
+                lin4=np.zeros(fp.offsets.shape[:2], dtype=np.int64),
+                win=np.zeros(5, dtype=np.int64),
+                slot=np.full(n_memo, -1, dtype=np.int32),
+                memo=np.empty((cap, 4)),
+                keys=np.empty(cap, dtype=np.int64),
+                mcount=np.zeros(1, dtype=np.int64),
+                u_samples=np.empty((n_samples, n_steps, 2)),
+                costs=np.empty(n_samples),
+                nbad=np.empty(n_samples, dtype=np.int64),
+            )
+            self._ws = ws
+        return ws
+
     def _params(self, grid: GridMap) -> NDArray[np.float64]:
         c = self.config
         lim = self.limits
@@ -359,26 +407,19 @@ class MPPI:
         radius = int(np.ceil(max_dist / res)) + reach + 2
         iy_c = int(np.floor((x0[1] - prm[K.P_OY]) / res))
         ix_c = int(np.floor((x0[0] - prm[K.P_OX]) / res))
-        h, w = cvar.shape
-        wh = max(min(iy_c + radius + 1, h) - max(iy_c - radius, 0), 0)
-        ww = max(min(ix_c + radius + 1, w) - max(ix_c - radius, 0), 0)
-        tab = np.empty(max(wh * ww * 4, 4))
-        lin4 = np.zeros(fp.offsets.shape[:2], dtype=np.int64)
-        win = np.zeros(5, dtype=np.int64)
+        ws = self._workspace(n_samples, n_steps, radius, fp)
         K.build_window(cvar, count, lethal, iy_c, ix_c, radius, reach, fp.offsets, fp.n_cells,
-                       tab, lin4, win)
+                       ws.tab, ws.lin4, ws.win)
 
         seed = int(self._rng.integers(0, 2**63 - 1))
         ki, wi, fi = ziggurat_tables()
-        u_samples = np.empty((n_samples, n_steps, 2))
-        costs = np.empty(n_samples)
-        nbad = np.empty(n_samples, dtype=np.int64)
         u_new = np.empty((n_steps, 2))
         kernel = K.mppi_iteration_parallel if c.parallel else K.mppi_iteration
         cost_min, cost_mean, ess = kernel(
-            np.uint64(seed), x0, u_last, np.ascontiguousarray(u_nom), ref_x, ref_u, tab, lin4, win,
-            cvar, count, lethal, fp.offsets, fp.n_cells, prm, fp0, ki, wi, fi, n_samples,
-            float(c.temperature), u_samples, costs, nbad, u_new)
+            np.uint64(seed), x0, u_last, np.ascontiguousarray(u_nom), ref_x, ref_u, ws.tab, ws.lin4,
+            ws.win, ws.slot, ws.memo, ws.keys, ws.mcount, cvar, count, lethal, fp.offsets, fp.n_cells,
+            prm, fp0, ki, wi, fi, n_samples, float(c.temperature), ws.u_samples, ws.costs, ws.nbad,
+            u_new)
 
         at_goal = False
         if c.goal_tolerance_m > 0.0:
@@ -417,7 +458,7 @@ class MPPI:
             cost_mean=float(cost_mean),
             cost_optimal=float(cost_opt),
             effective_sample_size=float(ess),
-            lethal_fraction=float(np.count_nonzero(nbad) / n_samples),
+            lethal_fraction=float(np.count_nonzero(ws.nbad) / n_samples),
             path_progress_m=float(s0),
             distance_to_path_m=float(dist),
             path_length_m=float(total),
