@@ -20,7 +20,7 @@ from zestnav.oracle import (
 )
 
 from .conftest import CLASS_TABLE
-from .fake_openai_server import FakeChatServer, Reply
+from zestnav.oracle.fake_server import FakeChatServer, Reply
 
 SECRET = "sk-test-CACHE-SECRET-77aa31"
 

@@ -17,7 +17,7 @@ from zestnav.oracle import (
 )
 from zestnav.oracle.openai_backend import OLLAMA_BASE_URL, resolve_endpoint
 
-from .fake_openai_server import FakeChatServer, Reply
+from zestnav.oracle.fake_server import FakeChatServer, Reply
 
 SECRET = "sk-test-SECRET-4f9c2b7e1d"
 

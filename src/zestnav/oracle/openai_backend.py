@@ -57,7 +57,7 @@ def not_configured_message(api_key_env: str = "OPENAI_API_KEY") -> str:
         "model you pulled, e.g. --model llava (or oracle.model in the config)\n"
         "  - vLLM, LM Studio or llama.cpp's server: export OPENAI_BASE_URL=http://<host>:<port>/v1 "
         "(or set oracle.base_url / --base-url)\n"
-        "  - no model at all: --backend sim (simulated oracle) or --backend replay (recorded answers)"
+        "  - no model at all: --backend replay --cache-dir DIR (answers recorded earlier), or --backend sim --class-image CLASSES.png (simulated oracle from ground-truth class ids, not a VLM)"
     )
 
 

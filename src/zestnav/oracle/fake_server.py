@@ -1,4 +1,10 @@
-"""A real HTTP server on 127.0.0.1 speaking the chat-completions protocol, scripted per test."""
+"""A real HTTP server on 127.0.0.1 speaking the chat-completions protocol, scripted per call.
+
+For tests and offline demos of the OpenAI-compatible backend: ``with FakeChatServer(default_text="[0.5]") as srv:``
+then point ``oracle.base_url`` (or ``$OPENAI_BASE_URL``) at ``srv.base_url``. Each request pops the next
+scripted :class:`Reply` (status, answer texts, delay, headers) or answers ``default_text``; every request
+body and header set is recorded. It is not a model: it returns the scripted text, whatever the image.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +15,8 @@ from collections import deque
 from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
+
+__all__ = ["FakeChatServer", "Reply"]
 
 
 @dataclass
