@@ -29,6 +29,8 @@ def test_world_lookups_and_cell_convention():
     assert ct[10][0] == 0.0 and set(ct) == set(w.terrains)
     with pytest.raises(ValueError):
         w.class_map[0, 0] = 3  # read-only
+    img = w.top_down_rgb()
+    assert img.shape == (40, 60, 3) and tuple(img[0, 31]) == w.terrains[10].color
 
 
 @pytest.mark.parametrize(
@@ -46,6 +48,15 @@ def test_world_lookups_and_cell_convention():
 def test_world_rejects_bad_input(kw, match):
     with pytest.raises(InputError, match=match):
         tiny_world(**kw)
+
+
+def test_world_pickles_for_worker_processes():
+    import pickle
+
+    w = make_world("easy", 1)
+    w2 = pickle.loads(pickle.dumps(w))
+    assert np.array_equal(w2.class_map, w.class_map) and w2.meta == w.meta and w2.terrains == w.terrains
+    assert np.array_equal(w2.height_blocks, w.height_blocks)
 
 
 def test_reachability_blocked_by_wall_and_hazard():
@@ -88,6 +99,8 @@ def test_generators_deterministic_and_solvable(kind):
     for w in (a, c):
         assert reachable(w, r_c)
         assert w.meta["kind"] == kind
+        edge = np.concatenate([w.class_map[0], w.class_map[-1], w.class_map[:, 0], w.class_map[:, -1]])
+        assert w.terrains.lut("solid")[edge].all()  # the sensors see where the world ends
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

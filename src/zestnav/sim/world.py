@@ -186,6 +186,12 @@ class World:
         out[inside] = self.class_map[iy[inside], ix[inside]]
         return out
 
+    def top_down_rgb(self) -> NDArray[np.uint8]:
+        """``(H, W, 3)`` uint8 image of the class base colours, indexed ``[iy, ix]`` like
+        ``class_map`` (row 0 = smallest y: show with ``imshow(img, origin="lower",
+        extent=world.extent_xy)``)."""
+        return np.asarray(self.terrains.lut("color"), dtype=np.uint8)[self.class_map]
+
     # ------------------------------------------------------------------ semantics
     def true_traversability(self, class_id: int) -> tuple[float, float]:
         """True ``(mean, std)`` traversability of a class.
@@ -289,6 +295,11 @@ class World:
                     meta=dict(self.meta))
         data.update(changes)
         return World(**data)
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        # picklable (for worker processes) although ``meta`` is a read-only mapping proxy
+        return (World, (self.class_map, self.resolution_m, self.origin_xy, self.start, self.goal,
+                        self.terrains, self.name, dict(self.meta)))
 
     def __repr__(self) -> str:
         h, w = self.shape
