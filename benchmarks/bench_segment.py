@@ -30,7 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from common import best_of, print_table, write_json
+from common import print_table, write_json
 
 from zestnav.perception import (
     MarksConfig,
@@ -70,8 +70,11 @@ def load_real_images(size: tuple[int, int] = (640, 480)) -> dict[str, np.ndarray
     return out
 
 
-def synthetic_image(seed: int, h: int = 480, w: int = 640, n_cells: int = 14) -> tuple[np.ndarray, np.ndarray]:
-    """Textured Voronoi cells: (rgb uint8, ground-truth ids)."""
+def synthetic_image(
+    seed: int, h: int = 480, w: int = 640, n_cells: int = 14, noise: float = 10.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Voronoi cells of random colours with smooth shading and pixel noise of std ``noise``:
+    (rgb uint8, ground-truth ids)."""
     rng = np.random.default_rng(seed)
     pts = rng.uniform([0, 0], [h, w], size=(n_cells, 2))
     yy, xx = np.mgrid[:h, :w]
@@ -80,7 +83,7 @@ def synthetic_image(seed: int, h: int = 480, w: int = 640, n_cells: int = 14) ->
     base = rng.uniform(30, 225, size=(n_cells, 3))
     img = base[gt]
     shade = cv2.resize(rng.normal(0, 12, size=(h // 40, w // 40)), (w, h), interpolation=cv2.INTER_CUBIC)
-    img = img + shade[..., None] + rng.normal(0, 10, size=img.shape)
+    img = img + shade[..., None] + rng.normal(0, noise, size=img.shape)
     return np.clip(img, 0, 255).astype(np.uint8), gt
 
 
@@ -129,6 +132,14 @@ def explained_variation(pred: np.ndarray, rgb: np.ndarray) -> float:
     return num / den if den > 0 else 1.0
 
 
+def _res_name(max_pixels: int | None) -> str:
+    """Working resolution of a 640x480 input for a ``max_working_pixels`` budget."""
+    if max_pixels is None or max_pixels >= 640 * 480:
+        return "640x480"
+    s = np.sqrt(max_pixels / (640 * 480))
+    return f"{int(640 * s)}x{int(480 * s)}"
+
+
 def make_methods(n_seg: int) -> dict[str, tuple[str, object]]:
     """name -> (kind, callable image -> labels). kind 'ours' goes through our pipeline."""
     from skimage.segmentation import felzenszwalb, slic
@@ -138,12 +149,19 @@ def make_methods(n_seg: int) -> dict[str, tuple[str, object]]:
         return SegmentationConfig(max_regions=n_seg, slic=SlicConfig(n_segments=n_seg, **slic_kw), **kw)
 
     m: dict[str, tuple[str, object]] = {}
-    m["zest slic numba 320x240 (default)"] = ("ours", make_segmenter(cfg()).segment)
-    m["zest slic numba 160x120"] = ("ours", make_segmenter(cfg(max_working_pixels=160 * 120)).segment)
-    m["zest slic numba 640x480"] = ("ours", make_segmenter(cfg(max_working_pixels=None)).segment)
-    m["zest slic numba 320x240, 5 it"] = ("ours", make_segmenter(cfg(iterations=5)).segment)
-    m["zest slic opencv 320x240"] = ("ours", make_segmenter(cfg(backend="opencv")).segment)
-    m["zest felzenszwalb 320x240"] = (
+    default = SegmentationConfig()
+    m[f"zest slic numba (default: {_res_name(default.max_working_pixels)}, {default.slic.iterations} it)"] = (
+        "ours", make_segmenter(cfg()).segment
+    )
+    for px in (160 * 120, 240 * 180, 320 * 240, None):
+        for it in (5, 10):
+            if px == default.max_working_pixels and it == default.slic.iterations:
+                continue
+            m[f"zest slic numba {_res_name(px)}, {it} it"] = (
+                "ours", make_segmenter(cfg(max_working_pixels=px, iterations=it)).segment
+            )
+    m[f"zest slic opencv {_res_name(default.max_working_pixels)}"] = ("ours", make_segmenter(cfg(backend="opencv")).segment)
+    m[f"zest felzenszwalb {_res_name(default.max_working_pixels)}"] = (
         "ours", make_segmenter(SegmentationConfig(method="felzenszwalb", max_regions=n_seg)).segment
     )
 
@@ -176,7 +194,7 @@ def main(argv: list[str]) -> int:
     n_seg = args.segments
 
     images = load_real_images()
-    synth = [synthetic_image(s) for s in range(4)]
+    synth = [synthetic_image(s, noise=3.0 if s < 2 else 10.0) for s in range(4)]
     methods = make_methods(n_seg)
     marks_cfg = MarksConfig()
 
@@ -189,17 +207,40 @@ def main(argv: list[str]) -> int:
     results: dict[str, dict] = {}
     ref_key = "ref skimage slic 640x480"
     ref_labels_real = {name: methods[ref_key][1](img) for name, img in images.items()}
+    # timing: methods interleaved in a shuffled order within each repeat, so that load changes
+    # on the shared machine hit every method alike; best (min) of the repeats per image
+    rng = np.random.default_rng(0)
+    n_img = len(speed_imgs)
+    t_seg = {k: [np.inf] * n_img for k in methods}
+    t_marks = {k: [np.inf] * n_img for k in methods}
+    t_both = {k: [np.inf] * n_img for k in methods}
+    n_regions = {k: [0] * n_img for k in methods}
+
+    def clock(f) -> float:
+        t0 = time.perf_counter()
+        f()
+        return (time.perf_counter() - t0) * 1e3
+
+    for i, img in enumerate(speed_imgs):
+        lab1 = {}
+        for name, (_, fn) in methods.items():
+            lab1[name] = _ensure1(fn(img))
+            n_regions[name][i] = int(lab1[name].max())
+            draw_marks(img, lab1[name], config=marks_cfg)
+        order = list(methods)
+        for _ in range(args.repeats):
+            rng.shuffle(order)
+            for name in order:
+                fn = methods[name][1]
+                t_seg[name][i] = min(t_seg[name][i], clock(lambda: fn(img)))
+                t_marks[name][i] = min(t_marks[name][i], clock(lambda: draw_marks(img, lab1[name], config=marks_cfg)))
+                t_both[name][i] = min(
+                    t_both[name][i], clock(lambda: draw_marks(img, _ensure1(fn(img)), config=marks_cfg))
+                )
+        print(f"  timed image {i + 1}/{n_img}", file=sys.stderr, flush=True)
+
     for name, (kind, fn) in methods.items():
-        seg_ms, marks_ms, both_ms, ns = [], [], [], []
-        for img in speed_imgs:
-            labels = fn(img)
-            lab1 = _ensure1(labels)
-            seg_ms.append(best_of(lambda: fn(img), repeats=args.repeats)["min_s"] * 1e3)
-            marks_ms.append(best_of(lambda: draw_marks(img, lab1, config=marks_cfg), repeats=args.repeats)["min_s"] * 1e3)
-            both_ms.append(
-                best_of(lambda: draw_marks(img, _ensure1(fn(img)), config=marks_cfg), repeats=args.repeats)["min_s"] * 1e3
-            )
-            ns.append(int(len(np.unique(labels))))
+        seg_ms, marks_ms, both_ms, ns = t_seg[name], t_marks[name], t_both[name], n_regions[name]
         br, ue, aa = [], [], []
         for img, gt in synth:
             lab = fn(img)
@@ -238,7 +279,7 @@ def main(argv: list[str]) -> int:
         row.insert(4, f"{ref_ms / results[name]['segment_ms']:.1f}x")
     print_table(
         f"Segmentation on {len(speed_imgs)} {'real' if images else 'synthetic'} images at 640x480, "
-        f"{n_seg} SLIC seeds (ms: best of {args.repeats}, median over images)",
+        f"{n_seg} SLIC seeds (ms: best of {args.repeats} interleaved runs in shuffled order, median over images)",
         ["method", "segment ms", "marks ms", "seg+marks ms", "speed vs skimage", "N", "BR@2px (synth)",
          "UE (synth)", "ASA (synth)", "EV (real)", "BR of skimage (real)"],
         rows,
@@ -251,10 +292,19 @@ def main(argv: list[str]) -> int:
     seg = make_segmenter(SegmentationConfig())
     marked = draw_marks(fig_src, seg.segment(fig_src), config=marks_cfg)
     FIG.parent.mkdir(parents=True, exist_ok=True)
-    ok, buf = cv2.imencode(".png", cv2.cvtColor(marked, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 9])
-    if ok:
-        FIG.write_bytes(buf.tobytes())
-        print(f"wrote {FIG} ({len(buf) // 1024} kB)")
+    save_png_small(marked, FIG)
+    panels = []
+    for title, fn in (
+        ("zest SLIC (numba)", seg.segment),
+        ("skimage slic", lambda im: _ensure1(methods["ref skimage slic 640x480"][1](im))),
+        ("zest Felzenszwalb", make_segmenter(SegmentationConfig(method="felzenszwalb")).segment),
+    ):
+        small = cv2.resize(fig_src, (320, 240), interpolation=cv2.INTER_AREA)
+        p = draw_marks(small, fn(small), config=marks_cfg)
+        cv2.putText(p, title, (6, 232), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(p, title, (6, 232), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        panels.append(p)
+    save_png_small(np.concatenate(panels, axis=1), FIG.with_name("segmenters_compare.png"))
 
     write_json("segment", {
         "segments": n_seg,
@@ -265,6 +315,16 @@ def main(argv: list[str]) -> int:
         "when": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     })
     return 0
+
+
+def save_png_small(rgb: np.ndarray, path: Path) -> None:
+    """PNG with a 256-colour palette (keeps README figures well under 300 kB)."""
+    from PIL import Image
+
+    Image.fromarray(rgb).quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
+        path, optimize=True
+    )
+    print(f"wrote {path} ({path.stat().st_size // 1024} kB)")
 
 
 def _ensure1(labels: np.ndarray) -> np.ndarray:

@@ -33,7 +33,7 @@ segmentation:
   # Regions smaller than this fraction of the image are merged into the neighbour they share the longest boundary with (so every number has room)
   min_region_fraction: 0.003
   # SLIC/Felzenszwalb run on the image downscaled (area interpolation) to at most this many pixels; labels are upsampled (nearest) to the input size. None = full resolution
-  max_working_pixels: 76800
+  max_working_pixels: 43200
   # SLIC superpixels (Achanta et al. 2012), the paper's real-time mask generator.
   slic:
     # Implementation: 'numba' (our SLIC kernel, fastest, measured in benchmarks/bench_segment.py), 'opencv' (cv2.ximgproc SLICO/SLIC) or 'skimage' (skimage.segmentation.slic)
@@ -48,8 +48,8 @@ segmentation:
     opencv_algorithm: slico
   # Felzenszwalb-Huttenlocher graph segmentation (skimage.segmentation.felzenszwalb).
   felzenszwalb:
-    # Scale k of the merge criterion at the working resolution; larger = larger regions
-    scale: 150.0
+    # Scale k of the merge criterion at the working resolution; larger = larger regions (50 measured best on benchmarks/bench_segment.py's synthetic images at 240x180)
+    scale: 50.0
     # Gaussian pre-smoothing sigma (pixels at the working resolution)
     sigma: 0.8
   # Segment Anything (SAM / SAM 2) automatic masks; optional extra ``pip install zestnav[sam]``.

@@ -277,3 +277,13 @@ def test_finalize_dense_and_sparse_adjacency_agree(monkeypatch) -> None:
     sparse = finalize_labels(raw, min_size=3, max_regions=20, image=img)
     np.testing.assert_array_equal(dense, sparse)
     assert_contract(dense, raw.shape, 20)
+
+
+@pytest.mark.parametrize("shape", [(1, 9), (9, 1), (2, 2), (20, 20), (20, 60), (60, 20)])
+@pytest.mark.parametrize("n_segments", [1, 4, 500])
+def test_opencv_backend_small_images_and_extreme_counts(shape, n_segments) -> None:
+    """cv2.ximgproc SLIC segfaults on 1-pixel-thin images and region sizes above the image side;
+    the wrapper must avoid both."""
+    cfg = SegmentationConfig(max_regions=50, slic=SlicConfig(backend="opencv", n_segments=n_segments))
+    img = _natural_image(64, 64)[: shape[0], : shape[1]]
+    assert_contract(make_segmenter(cfg).segment(img), shape, 50)

@@ -1,5 +1,12 @@
-"""perception stage of ZeST-Nav: segmentation into numbered regions and set-of-marks drawing."""
+"""perception stage of ZeST-Nav: camera model, segmentation into numbered regions, set-of-marks."""
 
+from zestnav.perception.camera import (
+    T_BASE_OPTICAL_ROT,
+    PinholeCamera,
+    optical_from_camera_link,
+    point_values_from_labels,
+    transform_points,
+)
 from zestnav.perception.config import (
     FelzenszwalbConfig,
     MarksConfig,
@@ -19,6 +26,11 @@ from zestnav.perception.segmentation import (
 )
 
 __all__ = [
+    "PinholeCamera",
+    "T_BASE_OPTICAL_ROT",
+    "optical_from_camera_link",
+    "point_values_from_labels",
+    "transform_points",
     "FelzenszwalbConfig",
     "MarksConfig",
     "SamConfig",

@@ -44,7 +44,10 @@ class FelzenszwalbConfig(ConfigModel):
     """Felzenszwalb-Huttenlocher graph segmentation (skimage.segmentation.felzenszwalb)."""
 
     scale: float = field(
-        150.0, "Scale k of the merge criterion at the working resolution; larger = larger regions", gt=0
+        50.0,
+        "Scale k of the merge criterion at the working resolution; larger = larger regions "
+        "(50 measured best on benchmarks/bench_segment.py's synthetic images at 240x180)",
+        gt=0,
     )
     sigma: float = field(0.8, "Gaussian pre-smoothing sigma (pixels at the working resolution)", ge=0)
 
@@ -102,7 +105,7 @@ class SegmentationConfig(ConfigModel):
         lt=1,
     )
     max_working_pixels: int | None = field(
-        320 * 240,
+        240 * 180,
         "SLIC/Felzenszwalb run on the image downscaled (area interpolation) to at most this many "
         "pixels; labels are upsampled (nearest) to the input size. None = full resolution",
         ge=64,

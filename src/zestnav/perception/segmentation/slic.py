@@ -118,10 +118,11 @@ def slic_opencv(
 ) -> NDArray[np.int32]:
     """Raw labels from ``cv2.ximgproc.createSuperpixelSLIC`` on the CIELAB image."""
     h, w = rgb.shape[:2]
-    region_size = max(2, int(round(math.sqrt(h * w / max(1, n_segments)))))
-    if min(h, w) < 2 * region_size // 2 + 1 or min(h, w) < 4:
-        # OpenCV's SLIC misbehaves on images smaller than one superpixel: one region
+    if min(h, w) < 2:
+        # OpenCV's SLIC crashes (segfault) on images one pixel thin: treat as one region
         return np.zeros((h, w), dtype=np.int32)
+    # ... and on a region size above the shorter side (e.g. 20x20 with region_size 40)
+    region_size = min(max(2, int(round(math.sqrt(h * w / max(1, n_segments))))), min(h, w))
     algo = {"slico": cv2.ximgproc.SLICO, "slic": cv2.ximgproc.SLIC}[algorithm]
     lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2Lab)
     sp = cv2.ximgproc.createSuperpixelSLIC(lab, algorithm=algo, region_size=region_size, ruler=float(compactness))
