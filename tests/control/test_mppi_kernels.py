@@ -78,7 +78,7 @@ def _kernel_inputs(grid, x0, n_steps=25):
 
 @pytest.mark.parametrize("x0", [(3.0, 1.0, 0.4), (-0.85, -1.8, 2.5), (6.9, 3.9, -1.0)])
 def test_fused_kernel_cost_equals_reference_simulation(x0):
-    """score_sample (inline footprint on the packed window) == simulate (planning's footprint_stats)."""
+    """score_samples (inline footprint on the packed window) == simulate (planning's footprint_stats)."""
     grid = _grid()
     x0 = np.array(x0)
     n_steps = 25

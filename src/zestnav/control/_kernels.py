@@ -193,14 +193,17 @@ def build_window(cvar, count, lethal, iy_c, ix_c, radius, reach, offsets, n_cell
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH)
-def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, slot, memo, keys, mcount,
-                 use_memo, cvar, count, lethal, offsets, n_cells, prm, fp0, ki, wi, fi, u_out):
-    """Sample ``k``: noise, clamped controls (written to ``u_out[k]``), rollout cost.
+def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, slot, memo, keys,
+                  mcount, use_memo, cvar, count, lethal, offsets, n_cells, prm, fp0, ki, wi, fi,
+                  u_out, costs, nbad_out):
+    """Samples ``k0 <= k < k1``: noise, clamped controls (into ``u_out[k]``), rollout cost
+    ``costs[k]`` and the number of lethal/outside predicted states ``nbad_out[k]``.
 
     The whole step (clamp, cost, midpoint unicycle, footprint look-up) is written out in the
-    loop body on purpose: numba calls to helpers returning tuples cost ~40 ns each here, which
-    more than doubled the kernel's time. :func:`simulate` evaluates the same cost with the
-    helpers (a test checks the two agree).
+    loop body on purpose, and one call handles a whole range of samples: numba calls cost
+    ~40 ns for helpers returning tuples and ~400 ns for this many array arguments
+    (reference counting), which together more than doubled the kernel's time.
+    :func:`simulate` evaluates the same cost with the helpers (a test checks the two agree).
 
     With ``use_memo`` (serial kernel only) the footprint statistics and ``f(n)`` of each
     (window cell, heading bin) pair ``mi`` are computed once per control step and memoized:
@@ -208,12 +211,8 @@ def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, slot,
     f, lethal), ``keys`` lists the used ``mi`` and ``mcount[0]`` counts them (when ``cap`` is
     full, further pairs are computed without memo). The K x N rollouts revisit only a few
     hundred to a few thousand pairs, so the table stays in cache.
-
-    Returns ``(S_k, number of lethal/outside predicted states)``.
     """
     n_steps = u_nom.shape[0]
-    row = u_out[k].reshape(2 * n_steps)
-    fill_std_normal_row(row, stream_seed(seed, np.uint64(k)), ki, wi, fi)
     dt = prm[P_DT]
     sig_v = prm[P_SIG_V]
     sig_w = prm[P_SIG_W]
@@ -236,145 +235,148 @@ def score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, slot,
     ox = prm[P_OX]
     oy = prm[P_OY]
     res = prm[P_RES]
-    half_dt = 0.5 * dt
     n_bins = lin4.shape[0]
     wy0 = win[0]
     wx0 = win[1]
     wh = win[2]
     ww = win[3]
     reach = win[4]
-    x = x0[0]
-    y = x0[1]
-    psi = x0[2]
-    c = math.cos(psi)
-    s = math.sin(psi)
-    vp = u_last[0]
-    wp = u_last[1]
-    cv = fp0[0]
-    n = fp0[1]
-    bad = fp0[2] != 0.0
-    f = min(max(1.0 - math.exp((n0 - n) * w2), 0.0), 1.0)
-    cost = 0.0
-    nbad = 0
-    for i in range(n_steps):
-        # ---- sampled, clamped control
-        v = u_nom[i, 0] + sig_v * u_out[k, i, 0]
-        w = u_nom[i, 1] + sig_w * u_out[k, i, 1]
-        # rate limit first, then the limits (branch-free min/max: the noise makes branches
-        # unpredictable)
-        v = min(max(min(max(v, vp - dvm), vp + dvm), vmin), vmax)
-        w = min(max(min(max(w, wp - dwm), wp + dwm), -wmax), wmax)
-        u_out[k, i, 0] = v
-        u_out[k, i, 1] = w
-        # ---- stage cost at x_i (same formula as _stage_cost)
-        ex = x - ref_x[i, 0]
-        ey = y - ref_x[i, 1]
-        ep = psi - ref_x[i, 2]
+    for k in range(k0, k1):
+        row = u_out[k].reshape(2 * n_steps)
+        fill_std_normal_row(row, stream_seed(seed, np.uint64(k)), ki, wi, fi)
+        x = x0[0]
+        y = x0[1]
+        psi = x0[2]
+        c = math.cos(psi)
+        s = math.sin(psi)
+        vp = u_last[0]
+        wp = u_last[1]
+        cv = fp0[0]
+        n = fp0[1]
+        bad = fp0[2] != 0.0
+        f = min(max(1.0 - math.exp((n0 - n) * w2), 0.0), 1.0)
+        cost = 0.0
+        nbad = 0
+        for i in range(n_steps):
+            # ---- sampled, clamped control
+            v = u_nom[i, 0] + sig_v * u_out[k, i, 0]
+            w = u_nom[i, 1] + sig_w * u_out[k, i, 1]
+            # rate limit first, then the limits (branch-free min/max: the noise makes branches
+            # unpredictable)
+            v = min(max(min(max(v, vp - dvm), vp + dvm), vmin), vmax)
+            w = min(max(min(max(w, wp - dwm), wp + dwm), -wmax), wmax)
+            u_out[k, i, 0] = v
+            u_out[k, i, 1] = w
+            # ---- stage cost at x_i (same formula as _stage_cost)
+            ex = x - ref_x[i, 0]
+            ey = y - ref_x[i, 1]
+            ep = psi - ref_x[i, 2]
+            if ep >= 3.0 * _PI or ep < -3.0 * _PI:
+                ep = (ep + _PI) % _TWO_PI - _PI
+            while ep >= _PI:
+                ep -= _TWO_PI
+            while ep < -_PI:
+                ep += _TWO_PI
+            dv = v - ref_u[i, 0] * f
+            dw = w - ref_u[i, 1] * f
+            a = rv * dv * dv + rw * dw * dw
+            if plain:
+                a = math.sqrt(a)
+            cost += qx * ex * ex + qy * ey * ey + qp * ep * ep + a - w1 * cv
+            if bad:
+                cost += pen
+                nbad += 1
+            if gamma > 0.0:
+                cost += gamma * (u_nom[i, 0] * (v - u_nom[i, 0]) / (sig_v * sig_v)
+                                 + u_nom[i, 1] * (w - u_nom[i, 1]) / (sig_w * sig_w))
+            # ---- midpoint unicycle step (as unicycle_step)
+            ha = 0.5 * w * dt
+            if -0.25 < ha < 0.25:
+                a2 = ha * ha
+                ca = 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0 - a2 * (1.0 / 720.0 - a2 * (1.0 / 40320.0))))
+                sa = ha * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 * (1.0 / 5040.0 - a2 * (1.0 / 362880.0)))))
+            else:
+                ca = math.cos(ha)
+                sa = math.sin(ha)
+            cm = c * ca - s * sa
+            sm = s * ca + c * sa
+            x += v * cm * dt
+            y += v * sm * dt
+            c = cm * ca - sm * sa
+            s = sm * ca + cm * sa
+            psi += w * dt
+            # ---- footprint at x_{i+1} (as footprint_stats)
+            t = psi / _TWO_PI
+            t -= math.floor(t)
+            kb = int(math.floor(t * n_bins + 0.5))
+            if kb >= n_bins:
+                kb -= n_bins
+            ix0 = int(math.floor((x - ox) / res))
+            iy0 = int(math.floor((y - oy) / res))
+            ly = iy0 - wy0
+            lx = ix0 - wx0
+            if ly >= reach and ly < wh - reach and lx >= reach and lx < ww - reach:
+                mi = (ly * ww + lx) * n_bins + kb
+                js = -1
+                if use_memo:
+                    js = slot[mi]
+                if js < 0:
+                    base = (ly * ww + lx) * 4
+                    sc = 0.0
+                    sn = 0.0
+                    sl = 0.0
+                    m = n_cells[kb]
+                    for j in range(m):
+                        q = base + lin4[kb, j]
+                        sc += tab[q]
+                        sn += tab[q + 1]
+                        sl += tab[q + 2]
+                    cv = sc / m
+                    n = sn / m
+                    bad = sl > 0.0
+                    f = 1.0 - math.exp((n0 - n) * w2)
+                    f = min(max(f, 0.0), 1.0)
+                    if use_memo and mcount[0] < memo.shape[0]:
+                        js = mcount[0]
+                        memo[js, 0] = cv
+                        memo[js, 1] = n
+                        memo[js, 2] = f
+                        memo[js, 3] = 1.0 if bad else 0.0
+                        keys[js] = mi
+                        slot[mi] = js
+                        mcount[0] = js + 1
+                else:
+                    cv = memo[js, 0]
+                    n = memo[js, 1]
+                    f = memo[js, 2]
+                    bad = memo[js, 3] != 0.0
+            else:
+                cv, n, le, inside = footprint_stats(cvar, count, lethal, ox, oy, res, offsets, n_cells,
+                                                    x, y, psi)
+                if not (cv == cv):
+                    cv = 0.0
+                    n = 0.0
+                bad = le or not inside
+                f = 1.0 - math.exp((n0 - n) * w2)
+                f = min(max(f, 0.0), 1.0)
+            vp = v
+            wp = w
+        # ---- terminal cost at x_N
+        ex = x - ref_x[n_steps, 0]
+        ey = y - ref_x[n_steps, 1]
+        ep = psi - ref_x[n_steps, 2]
         if ep >= 3.0 * _PI or ep < -3.0 * _PI:
             ep = (ep + _PI) % _TWO_PI - _PI
         while ep >= _PI:
             ep -= _TWO_PI
         while ep < -_PI:
             ep += _TWO_PI
-        dv = v - ref_u[i, 0] * f
-        dw = w - ref_u[i, 1] * f
-        a = rv * dv * dv + rw * dw * dw
-        if plain:
-            a = math.sqrt(a)
-        cost += qx * ex * ex + qy * ey * ey + qp * ep * ep + a - w1 * cv
+        cost += prm[P_QNX] * ex * ex + prm[P_QNY] * ey * ey + prm[P_QNPSI] * ep * ep - w1 * cv
         if bad:
             cost += pen
             nbad += 1
-        if gamma > 0.0:
-            cost += gamma * (u_nom[i, 0] * (v - u_nom[i, 0]) / (sig_v * sig_v)
-                             + u_nom[i, 1] * (w - u_nom[i, 1]) / (sig_w * sig_w))
-        # ---- midpoint unicycle step (as unicycle_step)
-        ha = 0.5 * w * dt
-        if -0.25 < ha < 0.25:
-            a2 = ha * ha
-            ca = 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0 - a2 * (1.0 / 720.0 - a2 * (1.0 / 40320.0))))
-            sa = ha * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 * (1.0 / 5040.0 - a2 * (1.0 / 362880.0)))))
-        else:
-            ca = math.cos(ha)
-            sa = math.sin(ha)
-        cm = c * ca - s * sa
-        sm = s * ca + c * sa
-        x += v * cm * dt
-        y += v * sm * dt
-        c = cm * ca - sm * sa
-        s = sm * ca + cm * sa
-        psi += w * dt
-        # ---- footprint at x_{i+1} (as footprint_stats)
-        t = psi / _TWO_PI
-        t -= math.floor(t)
-        kb = int(math.floor(t * n_bins + 0.5))
-        if kb >= n_bins:
-            kb -= n_bins
-        ix0 = int(math.floor((x - ox) / res))
-        iy0 = int(math.floor((y - oy) / res))
-        ly = iy0 - wy0
-        lx = ix0 - wx0
-        if ly >= reach and ly < wh - reach and lx >= reach and lx < ww - reach:
-            mi = (ly * ww + lx) * n_bins + kb
-            js = -1
-            if use_memo:
-                js = slot[mi]
-            if js < 0:
-                base = (ly * ww + lx) * 4
-                sc = 0.0
-                sn = 0.0
-                sl = 0.0
-                m = n_cells[kb]
-                for j in range(m):
-                    q = base + lin4[kb, j]
-                    sc += tab[q]
-                    sn += tab[q + 1]
-                    sl += tab[q + 2]
-                cv = sc / m
-                n = sn / m
-                bad = sl > 0.0
-                f = 1.0 - math.exp((n0 - n) * w2)
-                f = min(max(f, 0.0), 1.0)
-                if use_memo and mcount[0] < memo.shape[0]:
-                    js = mcount[0]
-                    memo[js, 0] = cv
-                    memo[js, 1] = n
-                    memo[js, 2] = f
-                    memo[js, 3] = 1.0 if bad else 0.0
-                    keys[js] = mi
-                    slot[mi] = js
-                    mcount[0] = js + 1
-            else:
-                cv = memo[js, 0]
-                n = memo[js, 1]
-                f = memo[js, 2]
-                bad = memo[js, 3] != 0.0
-        else:
-            cv, n, le, inside = footprint_stats(cvar, count, lethal, ox, oy, res, offsets, n_cells,
-                                                x, y, psi)
-            if not (cv == cv):
-                cv = 0.0
-                n = 0.0
-            bad = le or not inside
-            f = 1.0 - math.exp((n0 - n) * w2)
-            f = min(max(f, 0.0), 1.0)
-        vp = v
-        wp = w
-    # ---- terminal cost at x_N
-    ex = x - ref_x[n_steps, 0]
-    ey = y - ref_x[n_steps, 1]
-    ep = psi - ref_x[n_steps, 2]
-    if ep >= 3.0 * _PI or ep < -3.0 * _PI:
-        ep = (ep + _PI) % _TWO_PI - _PI
-    while ep >= _PI:
-        ep -= _TWO_PI
-    while ep < -_PI:
-        ep += _TWO_PI
-    cost += prm[P_QNX] * ex * ex + prm[P_QNY] * ey * ey + prm[P_QNPSI] * ep * ep - w1 * cv
-    if bad:
-        cost += pen
-        nbad += 1
-    return cost, nbad
+        costs[k] = cost
+        nbad_out[k] = nbad
 
 
 @numba.njit(cache=True)
@@ -418,14 +420,13 @@ def mppi_iteration(seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, slot, 
     """All K samples serially (footprint memo on), then the softmax average into ``u_new``.
 
     ``slot`` (>= wh*ww*n_bins,) int32 must be all -1 on entry and is all -1 again on return;
-    ``memo``, ``keys``, ``mcount`` are scratch (see :func:`score_sample`).
+    ``memo``, ``keys``, ``mcount`` are scratch (see :func:`score_samples`).
     Returns ``(min S, mean S, ESS)``.
     """
     mcount[0] = 0
-    for k in range(n_samples):
-        costs[k], nbad[k] = score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
-                                         slot, memo, keys, mcount, True, cvar, count, lethal,
-                                         offsets, n_cells, prm, fp0, ki, wi, fi, u_samples)
+    score_samples(0, n_samples, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, slot, memo,
+                  keys, mcount, True, cvar, count, lethal, offsets, n_cells, prm, fp0, ki, wi, fi,
+                  u_samples, costs, nbad)
     for j in range(mcount[0]):
         slot[keys[j]] = -1
     mcount[0] = 0
@@ -438,10 +439,12 @@ def mppi_iteration_parallel(seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, wi
                             n_samples, lam, u_samples, costs, nbad, u_new):
     """As :func:`mppi_iteration` with the samples spread over threads (identical results;
     no footprint memo, which the threads would race on; the memo arguments are unused)."""
-    for k in prange(n_samples):
-        costs[k], nbad[k] = score_sample(k, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
-                                         slot, memo, keys, mcount, False, cvar, count, lethal,
-                                         offsets, n_cells, prm, fp0, ki, wi, fi, u_samples)
+    chunk = 64
+    n_chunks = (n_samples + chunk - 1) // chunk
+    for ic in prange(n_chunks):
+        score_samples(ic * chunk, min((ic + 1) * chunk, n_samples), seed, x0, u_last, u_nom, ref_x,
+                      ref_u, tab, lin4, win, slot, memo, keys, mcount, False, cvar, count, lethal,
+                      offsets, n_cells, prm, fp0, ki, wi, fi, u_samples, costs, nbad)
     return _softmax_average(u_samples, costs, lam, u_new)
 
 
