@@ -60,8 +60,10 @@ def clutter_map(seed: int, size: int = 200, res: float = 0.1, target: float = 0.
 # ---------------------------------------------------------------------------------- ours
 def run_ours(grid: GridMap, seed: int, cfg: PlannerConfig) -> dict:
     out = {}
+    c0 = time.process_time()
     first = plan(grid, START, GOAL, cfg.replace(stop_at_first_solution=True, max_iterations=10**7,
                                                  time_budget_s=5.0, smoothing_iterations=0), seed=seed)
+    out["first_cpu_s"] = time.process_time() - c0 if first.ok else float("nan")
     out["first_s"] = first.time_s if first.ok else float("nan")
     out["first_iterations"] = first.iterations
     for b in BUDGETS:
@@ -206,7 +208,9 @@ def main() -> None:
                    "grid_opt_cost": ref.cost, "grid_time_s": ref.time_s, "ours": ours}
             if solver is not None:
                 o = {}
+                c0 = time.process_time()
                 c, dt, it = solver(5.0, seed, True)
+                o["first_cpu_s"] = time.process_time() - c0 if math.isfinite(c) else float("nan")
                 o["first_s"] = dt if math.isfinite(c) else float("nan")
                 o["first_iterations"] = it
                 for b in BUDGETS:
@@ -228,7 +232,9 @@ def main() -> None:
         if not recs:
             continue
         s = {"first_path_s_median": med([r[who]["first_s"] for r in recs]),
-             "first_path_s_max": max(r[who]["first_s"] for r in recs)}
+             "first_path_s_max": max(r[who]["first_s"] for r in recs),
+             "first_path_cpu_s_median": med([r[who]["first_cpu_s"] for r in recs]),
+             "first_path_cpu_s_max": max(r[who]["first_cpu_s"] for r in recs)}
         for b in BUDGETS:
             s[f"found_{b}"] = sum(math.isfinite(r[who][f"cost_{b}"]) for r in recs)
             s[f"ratio_{b}_median"] = med([r[who][f"cost_{b}"] / r["grid_opt_cost"] for r in recs])
@@ -238,7 +244,8 @@ def main() -> None:
                 s[f"raw_ratio_{b}_median"] = med([r[who][f"raw_{b}"] / r["grid_opt_cost"] for r in recs])
         summary[who] = s
         rows.append([("ZeST-Nav RRT* (numba, smoothed)" if who == "ours" else "OMPL RRT* (Python callbacks)"),
-                     s["first_path_s_median"] * 1e3, s["first_path_s_max"] * 1e3]
+                     f"{s['first_path_s_median'] * 1e3:.1f} / {s['first_path_s_max'] * 1e3:.1f}",
+                     f"{s['first_path_cpu_s_median'] * 1e3:.1f} / {s['first_path_cpu_s_max'] * 1e3:.1f}"]
                     + [f"{s[f'ratio_{b}_median']:.4f} (max {s[f'ratio_{b}_max']:.3f}; {s[f'found_{b}']}/{len(recs)} "
                        f"found; {s[f'iterations_{b}_median']:.0f} it)" for b in BUDGETS])
         if who == "ours":
@@ -254,7 +261,7 @@ def main() -> None:
             for b in BUDGETS}
         summary["first_path_speedup_median"] = med([r["ompl"]["first_s"] / r["ours"]["first_s"] for r in both])
     print_table(f"RRT* on {n_maps} cluttered 200x200 maps x {n_seeds} seeds (cost / 16-connected A* optimum, "
-                "median)", ["planner", "first path median ms", "first path max ms"]
+                "median)", ["planner", "first path wall ms (median / max)", "first path CPU ms (median / max)"]
                 + [f"cost ratio @ {b} s" for b in BUDGETS], rows)
     print(f"\ngrid-search reference: A*, 16-connected, same footprint cost; median time "
           f"{med([r['grid_time_s'] for r in rows_raw]) * 1e3:.1f} ms")

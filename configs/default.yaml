@@ -248,6 +248,8 @@ planning:
   rewire_gamma: null
   # Probability of sampling the goal instead of a uniform state
   goal_bias: 0.05
+  # On a goal sample keep extending towards the goal (RRT-Connect style) until blocked or there
+  goal_connect: false
   # Goal region radius: a node this close to the goal reaches it
   goal_tolerance_m: 0.2
   # Iteration budget N of Algorithm 1 (deterministic for a seed)

@@ -41,10 +41,10 @@ def assert_path_safe(grid, res, cfg=PlannerConfig()):
     assert all(f.pose_valid(x, y, p) for (x, y), p in zip(pts, heads))
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_maze_single_corridor(maps, seed):
+@pytest.mark.parametrize("seed,connect", [(0, False), (1, False), (2, False), (3, True)])
+def test_maze_single_corridor(maps, seed, connect):
     g = maps.maze_grid()
-    res = plan(g, (0.5, 0.5, 0.0), (5.5, 5.5), FAST, seed=seed)
+    res = plan(g, (0.5, 0.5, 0.0), (5.5, 5.5), FAST.replace(goal_connect=connect), seed=seed)
     assert res.status == "ok", res.message
     assert_path_safe(g, res)
     # the path crosses wall 1 (y ~ 1.95) inside gap 1 and wall 2 (y ~ 4.05) inside gap 2

@@ -40,6 +40,8 @@ class PlannerConfig(ConfigModel):
         None, "gamma of the shrinking radius; null = 2 sqrt(1.5 A / pi) from the map area A (Karaman-Frazzoli)",
         gt=0)
     goal_bias: float = field(0.05, "Probability of sampling the goal instead of a uniform state", ge=0, le=1)
+    goal_connect: bool = field(
+        False, "On a goal sample keep extending towards the goal (RRT-Connect style) until blocked or there")
     goal_tolerance_m: float = field(0.2, "Goal region radius: a node this close to the goal reaches it", gt=0)
     max_iterations: int = field(5000, "Iteration budget N of Algorithm 1 (deterministic for a seed)", ge=1)
     time_budget_s: Optional[float] = field(

@@ -129,6 +129,8 @@ def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead
     step, goal_bias, tol = opts[0], opts[1], opts[2]
     fixed, rmax, gamma = opts[3] > 0.5, opts[4], opts[5]
     stop_first, c_min = opts[6] > 0.5, opts[7]
+    connect = opts[8] > 0.5
+    max_ext = int(opts[9]) if connect else 1
     gx, gy = geo[5], geo[6]
     nbx, nby, cap = istate[_NBX], istate[_NBY], istate[_CAP]
     for it in range(rand.shape[0]):
@@ -155,131 +157,140 @@ def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead
                     inear = j
         else:
             inear = _nearest(nx, ny, bhead, bnext, geo, nbx, nby, qx, qy)
-        dx = qx - nx[inear]
-        dy = qy - ny[inear]
-        d = math.sqrt(dx * dx + dy * dy)
-        if d < 1e-9:
-            continue
-        if d > step:
-            newx = nx[inear] + dx / d * step
-            newy = ny[inear] + dy / d * step
-        else:
-            newx, newy = qx, qy
-        if not K.node_valid(ctx, prm, newx, newy):
-            continue
-        # Near
-        if fixed:
-            r = rmax
-        else:
-            r = min(rmax, gamma * math.sqrt(math.log(n + 1.0) / (n + 1.0)))
-        m = _near(nx, ny, bhead, bnext, geo, nbx, nby, newx, newy, r, near_i)
-        has = False
-        for j in range(m):
-            if near_i[j] == inear:
-                has = True
+        is_goal_sample = rand[it, 2] < goal_bias
+        for _ext in range(max_ext):
+            dx = qx - nx[inear]
+            dy = qy - ny[inear]
+            d = math.sqrt(dx * dx + dy * dy)
+            if d < 1e-9:
                 break
-        if not has:
-            if m < near_i.shape[0]:
-                near_i[m] = inear
-                m += 1
+            if d > step:
+                newx = nx[inear] + dx / d * step
+                newy = ny[inear] + dy / d * step
             else:
-                near_i[m - 1] = inear
-        # Choose parent
-        best_par = -1
-        best_c = np.inf
-        best_e = 0.0
-        for j in range(m):
-            p = near_i[j]
-            ddx = nx[p] - newx
-            ddy = ny[p] - newy
-            dd = math.sqrt(ddx * ddx + ddy * ddy)
-            if cost[p] + c_min * dd >= best_c:
-                near_c[j] = np.nan
-                continue
-            c = _edge(ctx, prm, geo, nx, ny, p, newx, newy)
-            near_c[j] = c
-            if c >= 0.0 and cost[p] + c < best_c:
-                best_c = cost[p] + c
-                best_par = p
-                best_e = c
-        if best_par < 0:
-            continue
-        hx = gx - newx
-        hy = gy - newy
-        to_goal = max(0.0, math.sqrt(hx * hx + hy * hy) - tol)
-        if best_c + c_min * to_goal >= fstate[0]:
-            continue  # branch and bound: cannot improve the best solution
-        # Add x_new
-        k = n
-        nx[k] = newx
-        ny[k] = newy
-        parent[k] = best_par
-        cost[k] = best_c
-        ecost[k] = best_e
-        fchild[k] = -1
-        nsib[k] = fchild[best_par]
-        fchild[best_par] = k
-        bx, by = _bucket_of(newx, newy, geo, nbx, nby)
-        b = by * nbx + bx
-        bnext[k] = bhead[b]
-        bhead[b] = k
-        istate[_N] = n + 1
-        at_goal = math.sqrt(hx * hx + hy * hy) <= tol
-        isgoal[k] = 1 if at_goal else 0
-        if at_goal and best_c < fstate[0]:
-            fstate[0] = best_c
-            istate[_BEST] = k
-            if istate[_FIRST] < 0:
-                istate[_FIRST] = istate[_ITERS]
-        # Rewire
-        for j in range(m):
-            p = near_i[j]
-            if p == best_par or p == 0:
-                continue
-            ddx = nx[p] - newx
-            ddy = ny[p] - newy
-            dd = math.sqrt(ddx * ddx + ddy * ddy)
-            if best_c + c_min * dd >= cost[p]:
-                continue
-            c = near_c[j]
-            if np.isnan(c):
-                c = K.segment_cost(ctx, prm, newx, newy, nx[p], ny[p])
-            if c < 0.0:
-                continue
-            nc = best_c + c
-            if nc >= cost[p]:
-                continue
-            # detach p from its parent's child list
-            op = parent[p]
-            q = fchild[op]
-            if q == p:
-                fchild[op] = nsib[p]
+                newx, newy = qx, qy
+            if not K.node_valid(ctx, prm, newx, newy):
+                break
+            # Near
+            if fixed:
+                r = rmax
             else:
-                while q >= 0:
-                    if nsib[q] == p:
-                        nsib[q] = nsib[p]
-                        break
-                    q = nsib[q]
-            parent[p] = k
-            ecost[p] = c
-            nsib[p] = fchild[k]
-            fchild[k] = p
-            delta = nc - cost[p]
-            top = 0
-            stack[top] = p
-            top += 1
-            while top > 0:
-                top -= 1
-                q = stack[top]
-                cost[q] += delta
-                if isgoal[q] != 0 and cost[q] < fstate[0]:
-                    fstate[0] = cost[q]
-                    istate[_BEST] = q
-                ch = fchild[q]
-                while ch >= 0:
-                    stack[top] = ch
-                    top += 1
-                    ch = nsib[ch]
+                r = min(rmax, gamma * math.sqrt(math.log(n + 1.0) / (n + 1.0)))
+            m = _near(nx, ny, bhead, bnext, geo, nbx, nby, newx, newy, r, near_i)
+            has = False
+            for j in range(m):
+                if near_i[j] == inear:
+                    has = True
+                    break
+            if not has:
+                if m < near_i.shape[0]:
+                    near_i[m] = inear
+                    m += 1
+                else:
+                    near_i[m - 1] = inear
+            # Choose parent
+            best_par = -1
+            best_c = np.inf
+            best_e = 0.0
+            for j in range(m):
+                p = near_i[j]
+                ddx = nx[p] - newx
+                ddy = ny[p] - newy
+                dd = math.sqrt(ddx * ddx + ddy * ddy)
+                if cost[p] + c_min * dd >= best_c:
+                    near_c[j] = np.nan
+                    continue
+                c = _edge(ctx, prm, geo, nx, ny, p, newx, newy)
+                near_c[j] = c
+                if c >= 0.0 and cost[p] + c < best_c:
+                    best_c = cost[p] + c
+                    best_par = p
+                    best_e = c
+            if best_par < 0:
+                break
+            hx = gx - newx
+            hy = gy - newy
+            to_goal = max(0.0, math.sqrt(hx * hx + hy * hy) - tol)
+            if best_c + c_min * to_goal >= fstate[0]:
+                break  # branch and bound: cannot improve the best solution
+            # Add x_new
+            k = n
+            nx[k] = newx
+            ny[k] = newy
+            parent[k] = best_par
+            cost[k] = best_c
+            ecost[k] = best_e
+            fchild[k] = -1
+            nsib[k] = fchild[best_par]
+            fchild[best_par] = k
+            bx, by = _bucket_of(newx, newy, geo, nbx, nby)
+            b = by * nbx + bx
+            bnext[k] = bhead[b]
+            bhead[b] = k
+            istate[_N] = n + 1
+            at_goal = math.sqrt(hx * hx + hy * hy) <= tol
+            isgoal[k] = 1 if at_goal else 0
+            if at_goal and best_c < fstate[0]:
+                fstate[0] = best_c
+                istate[_BEST] = k
+                if istate[_FIRST] < 0:
+                    istate[_FIRST] = istate[_ITERS]
+            # Rewire
+            for j in range(m):
+                p = near_i[j]
+                if p == best_par or p == 0:
+                    continue
+                ddx = nx[p] - newx
+                ddy = ny[p] - newy
+                dd = math.sqrt(ddx * ddx + ddy * ddy)
+                if best_c + c_min * dd >= cost[p]:
+                    continue
+                c = near_c[j]
+                if np.isnan(c):
+                    c = K.segment_cost(ctx, prm, newx, newy, nx[p], ny[p])
+                if c < 0.0:
+                    continue
+                nc = best_c + c
+                if nc >= cost[p]:
+                    continue
+                # detach p from its parent's child list
+                op = parent[p]
+                q = fchild[op]
+                if q == p:
+                    fchild[op] = nsib[p]
+                else:
+                    while q >= 0:
+                        if nsib[q] == p:
+                            nsib[q] = nsib[p]
+                            break
+                        q = nsib[q]
+                parent[p] = k
+                ecost[p] = c
+                nsib[p] = fchild[k]
+                fchild[k] = p
+                delta = nc - cost[p]
+                top = 0
+                stack[top] = p
+                top += 1
+                while top > 0:
+                    top -= 1
+                    q = stack[top]
+                    cost[q] += delta
+                    if isgoal[q] != 0 and cost[q] < fstate[0]:
+                        fstate[0] = cost[q]
+                        istate[_BEST] = q
+                    ch = fchild[q]
+                    while ch >= 0:
+                        stack[top] = ch
+                        top += 1
+                        ch = nsib[ch]
+            # goal connect: keep extending from the new node towards a goal sample
+            if not (connect and is_goal_sample) or at_goal:
+                break
+            inear = k
+            n = istate[_N]
+            if n >= cap:
+                break
         if stop_first and istate[_BEST] >= 0:
             istate[_STOP] = 1
             break
@@ -511,7 +522,9 @@ def rrt_star(
     near_c = np.empty(_MAX_NEAR)
     geo = np.array([x0, x1, y0, y1, bs, g[0], g[1], s[0], s[1], s[2]], dtype=np.float64)
     opts = np.array([cfg.step_m, cfg.goal_bias, cfg.goal_tolerance_m, 1.0 if cfg.rewire == "fixed" else 0.0,
-                     rmax, gamma, 1.0 if cfg.stop_at_first_solution else 0.0, cf.c_min], dtype=np.float64)
+                     rmax, gamma, 1.0 if cfg.stop_at_first_solution else 0.0, cf.c_min,
+                     1.0 if cfg.goal_connect else 0.0,
+                     max(1.0, math.ceil(math.hypot(x1 - x0, y1 - y0) / cfg.step_m))], dtype=np.float64)
     istate = np.array([1, -1, 0, -1, nbx, nby, cap, 0], dtype=np.int64)
     fstate = np.array([np.inf])
     nx, ny, parent, cost, ecost, fchild, nsib, bnext, isgoal, stack = tree
