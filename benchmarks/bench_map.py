@@ -80,6 +80,18 @@ def octree_occupied_keys(tree, res: float) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros((0, 3), np.int64)
 
 
+def interleaved_best(fns: dict, repeats: int) -> dict:
+    """Time several callables in alternation (a, b, a, b, ...) so load changes hit all alike."""
+    times: dict = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+    return {k: {"min_s": min(v), "median_s": float(np.median(v)), "mean_s": float(np.mean(v))}
+            for k, v in times.items()}
+
+
 def iou(a: np.ndarray, b: np.ndarray) -> tuple[float, int, int, int]:
     sa = {tuple(r) for r in a.tolist()}
     sb = {tuple(r) for r in b.tolist()}
@@ -119,16 +131,11 @@ def bench_insertion(octomap) -> dict:
     res: dict = {"points_per_scan": int(n1), "rays_per_scan": int(dirs.shape[0]), "n_scans_sequence": len(scans),
                  "resolution_m": RES, "max_range_m": MAX_RANGE}
     ours_one()  # jit warm-up
-    t_one = best_of(ours_one, repeats=7, warmup=1)
-    t_seq = best_of(ours_seq, repeats=3, warmup=0)
-    vm1, vm10 = ours_one(), ours_seq()
-    res["ours"] = {"one_scan": t_one, "sequence": t_seq,
-                   "points_per_s_one": n1 / t_one["min_s"],
-                   "points_per_s_sequence": sum(s.shape[0] for s in scans) / t_seq["min_s"],
-                   "voxels_after_sequence": vm10.n_voxels, "bytes_after_sequence": vm10.nbytes}
+    n_all = sum(s.shape[0] for s in scans)
     if octomap is None:
-        res["octomap"] = None
-        return res
+        t_one = best_of(ours_one, repeats=7, warmup=1)
+        t_seq = best_of(ours_seq, repeats=3, warmup=0)
+    vm1, vm10 = ours_one(), ours_seq()
 
     def oct_one():
         t = octomap.OcTree(RES)
@@ -141,14 +148,25 @@ def bench_insertion(octomap) -> dict:
             t.insertPointCloud(p, o, maxrange=MAX_RANGE)
         return t
 
-    o_one = best_of(oct_one, repeats=5, warmup=1)
-    o_seq = best_of(oct_seq, repeats=3, warmup=0)
+    if octomap is not None:
+        oct_one()
+        one = interleaved_best({"ours": ours_one, "octomap": oct_one}, repeats=7)
+        seq = interleaved_best({"ours": ours_seq, "octomap": oct_seq}, repeats=3)
+        t_one, o_one = one["ours"], one["octomap"]
+        t_seq, o_seq = seq["ours"], seq["octomap"]
+    res["ours"] = {"one_scan": t_one, "sequence": t_seq,
+                   "points_per_s_one": n1 / t_one["min_s"],
+                   "points_per_s_sequence": n_all / t_seq["min_s"],
+                   "voxels_after_sequence": vm10.n_voxels, "bytes_after_sequence": vm10.nbytes}
+    if octomap is None:
+        res["octomap"] = None
+        return res
     t1, t10 = oct_one(), oct_seq()
     l_hit, l_miss = t1.getProbHitLog(), t1.getProbMissLog()
     k1, k10 = octree_occupied_keys(t1, RES), octree_occupied_keys(t10, RES)
     res["octomap"] = {"one_scan": o_one, "sequence": o_seq,
                       "points_per_s_one": n1 / o_one["min_s"],
-                      "points_per_s_sequence": sum(s.shape[0] for s in scans) / o_seq["min_s"],
+                      "points_per_s_sequence": n_all / o_seq["min_s"],
                       "leaf_nodes_after_sequence": int(t10.getNumLeafNodes()),
                       "bytes_after_sequence": int(t10.memoryUsage()),
                       "prob_hit": t1.getProbHit(), "prob_miss": t1.getProbMiss(),
@@ -214,13 +232,13 @@ def main() -> int:
                  [f"OctoMap ({octo_name})", "10 scans", ins["points_per_scan"] * 10, o["sequence"]["min_s"] * 1e3,
                   o["points_per_s_sequence"] / 1e3, "1x"]]
     print_table(f"Insertion: VLP-16-like scan ({ins['rays_per_scan']} rays), {RES} m voxels, {MAX_RANGE} m max range "
-                "(best of repeats)", ["map", "work", "points", "time ms", "k points/s", "speed-up"], rows)
+                "(best of alternating repeats)", ["map", "work", "points", "time ms", "k points/s", "speed-up"], rows)
     if ins["octomap"]:
         irows = []
         for name in ("one_scan", "sequence"):
             d = ins[f"iou_{name}"]
             irows.append([name.replace("_", " "), d["ours_occupied"], d["octomap_occupied"], d["intersection"],
-                          d["iou_counts_rule"], d["iou_logodds_rule_on_our_counts"]])
+                          f"{d['iou_counts_rule']:.4f}", f"{d['iou_logodds_rule_on_our_counts']:.5f}"])
         print_table("Occupied-voxel agreement with OctoMap", ["after", "ours occupied", "OctoMap occupied",
                     "both", "IoU (our Beta rule)", "IoU (OctoMap log-odds rule on our counts)"], irows)
     print_table("Pillar compression (VoxelMap.to_grid, all layers incl. CVaR)",

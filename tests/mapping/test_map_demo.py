@@ -25,12 +25,13 @@ def test_scene_scan_hits_ground_and_objects():
 
 
 def test_zest_demo_map_writes_png_and_map(tmp_path):
-    res = CliRunner().invoke(app, ["demo", "--out", str(tmp_path), "--kind", "map"])
+    res = CliRunner().invoke(app, ["demo", "--out", str(tmp_path), "--kind", "map", "--poses", "2"])
     assert res.exit_code == 0, res.output
     png = tmp_path / "map_layers.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 50_000
     vm = VoxelMap.load(tmp_path / "voxel_map.npz")
     assert vm.n_voxels > 10_000 and vm.n_observed_voxels > 1_000
+    assert "poses" in res.output and "2" in res.output
     assert "Traversability per patch" in res.output
 
 

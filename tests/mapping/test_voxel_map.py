@@ -209,3 +209,29 @@ def test_occupied_centers_and_memory_sparsity():
     occ = vm.occupied_centers()
     np.testing.assert_allclose(occ, [[100.05, 100.05, 0.05]])
     assert vm.n_voxels == 6  # 5 passed + 1 hit, regardless of how far from the origin
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_coord = st.one_of(st.floats(-3.0, 3.0, allow_nan=False), st.integers(-12, 12).map(lambda k: k * 0.25))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(_coord, _coord, _coord), min_size=1, max_size=8), st.tuples(_coord, _coord, _coord))
+def test_property_counts_once_per_scan(points, origin):
+    """Any small scan (incl. points on voxel faces): at most +1 per voxel, hits win, both paths agree,
+    and every hit voxel is the voxel of an in-range point."""
+    cfg = MapConfig(resolution_m=0.25, max_range_m=3.0)
+    pts = np.array(points, dtype=float)
+    dense, hashed = VoxelMap(cfg), VoxelMap(cfg.replace(scratch_max_cells=0))
+    st_d = dense.insert_scan(pts, origin)
+    hashed.insert_scan(pts, origin)
+    cd = counts_by_key(dense)
+    assert cd == counts_by_key(hashed)
+    for a, b in cd.values():
+        assert (a - 1.0) + (b - 1.0) == 1.0  # exactly one update per touched voxel
+    d = np.linalg.norm(pts - np.array(origin), axis=1)
+    hit_keys = {tuple(int(v) for v in np.floor(p / 0.25)) for p in pts[d <= 3.0]}
+    assert {k for k, (a, _) in cd.items() if a == 2.0} == hit_keys
+    assert st_d.n_hit_voxels == len(hit_keys)

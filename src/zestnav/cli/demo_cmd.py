@@ -25,7 +25,7 @@ def _print_map_summary(summary: dict) -> None:
     t = Table(title="ZeST-Nav map demo", show_header=False)
     t.add_column("item")
     t.add_column("value", justify="right")
-    t.add_row("scans (VLP-16-like, 16 x 1800 rays)", str(summary["scans"]))
+    t.add_row("poses (LiDAR 16 x 1800 rays + depth camera)", str(summary["scans"]))
     t.add_row("points inserted", f"{summary['points']:,}")
     t.add_row("insertion time", f"{summary['insert_s'] * 1e3:.0f} ms ({summary['points_per_s'] / 1e3:,.0f} k points/s)")
     t.add_row("voxels stored / occupied / with traversability",
@@ -53,6 +53,7 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(Path("out/demo"), "--out", "-o", help="Output directory (created if missing)."),
         kind: str = typer.Option("map", "--kind", help="Which demo: 'map' (synthetic scene -> voxel map -> grid PNG)."),
         seed: int = typer.Option(0, "--seed", help="Seed of the synthetic sensor noise."),
+        poses: int = typer.Option(6, "--poses", min=1, max=50, help="Map demo: number of scan poses along the path."),
     ) -> None:
         """Run a demo and write its outputs into OUT."""
         if kind not in DEMO_KINDS:
@@ -60,5 +61,5 @@ def register(app: typer.Typer) -> None:
                                      param_hint="--kind")
         from zestnav.cli.demo_map import run_map_demo
 
-        summary = run_map_demo(out, seed=seed)
+        summary = run_map_demo(out, seed=seed, n_poses=poses)
         _print_map_summary(summary)

@@ -203,13 +203,13 @@ def camera_values(
     return vals
 
 
-def _poses() -> NDArray[np.float64]:
-    """(x, y, heading) of the scan poses along the demo path."""
-    xs = np.linspace(-8.0, 5.0, 6)
+def _poses(n: int = 6) -> NDArray[np.float64]:
+    """(x, y, heading) of ``n`` scan poses along the demo path (x from -8 to 5 m, heading +x)."""
+    xs = np.linspace(-8.0, 5.0, n) if n > 1 else np.array([-8.0])
     return np.stack([xs, np.zeros_like(xs), np.zeros_like(xs)], axis=1)
 
 
-def build_demo_map(seed: int = 0) -> tuple[VoxelMap, Scene, NDArray[np.float64], dict[str, Any]]:
+def build_demo_map(seed: int = 0, n_poses: int = 6) -> tuple[VoxelMap, Scene, NDArray[np.float64], dict[str, Any]]:
     """Scan the demo scene from every pose, fuse the labels; returns (map, scene, poses, timing).
 
     Per pose: one LiDAR scan (occupancy only, all around) and one depth-camera frame (occupancy
@@ -219,7 +219,7 @@ def build_demo_map(seed: int = 0) -> tuple[VoxelMap, Scene, NDArray[np.float64],
     scene = make_scene()
     vm = VoxelMap(MapConfig())
     VoxelMap().insert_scan([[1.0, 0.0, 0.0], [30.0, 0.0, 0.0]], [0.0, 0.0, 0.5], values=[0.5, 0.5])  # jit warm-up
-    poses = _poses()
+    poses = _poses(n_poses)
     dirs = vlp16_directions()
     t_insert = 0.0
     n_points = 0
@@ -300,11 +300,12 @@ def _plot(grid: GridMap, scene: Scene, poses: NDArray[np.float64], path: Path) -
     plt.close(fig)
 
 
-def run_map_demo(out_dir: Path, seed: int = 0) -> dict[str, Any]:
-    """Build the demo map, write ``map_layers.png`` and ``voxel_map.npz``; return a summary."""
+def run_map_demo(out_dir: Path, seed: int = 0, n_poses: int = 6) -> dict[str, Any]:
+    """Build the demo map from ``n_poses`` scan poses, write ``map_layers.png`` and ``voxel_map.npz``;
+    return a summary."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    vm, scene, poses, timing = build_demo_map(seed)
+    vm, scene, poses, timing = build_demo_map(seed, n_poses)
     robot, risk = RobotConfig(), RiskConfig()
     t0 = time.perf_counter()
     grid = vm.to_grid(robot, risk, center_xy=(0.0, 0.0), size_m=24.0)

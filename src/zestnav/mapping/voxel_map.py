@@ -132,7 +132,7 @@ class VoxelMap:
         self._stamp = np.empty(cap, dtype=np.int32)
         tcap = _next_pow2(2 * cap)
         self._table_key = np.full(tcap, K.EMPTY, dtype=np.int64)
-        self._table_slot = np.empty(tcap, dtype=np.int64)
+        self._table_slot = np.empty(tcap, dtype=np.int32)
         self._shift = 64 - (tcap.bit_length() - 1)
         self._n_nig = 0
         self._nig = np.empty((4, 1024), dtype=np.float64)  # rows gamma, kappa, a, b
@@ -190,7 +190,7 @@ class VoxelMap:
         if 2 * need > self._table_key.shape[0]:
             tcap = _next_pow2(2 * need)
             self._table_key = np.full(tcap, K.EMPTY, dtype=np.int64)
-            self._table_slot = np.empty(tcap, dtype=np.int64)
+            self._table_slot = np.empty(tcap, dtype=np.int32)
             self._shift = 64 - (tcap.bit_length() - 1)
             K.rehash(self._slot_key, self.n_voxels, self._table_key, self._table_slot, self._shift)
 
@@ -474,10 +474,11 @@ class VoxelMap:
         keys = K.pack_keys(np.floor(pts / self.resolution_m).astype(np.int64))
         slots = K.lookup_keys(keys, self._table_key, self._table_slot, self._shift)
         found = slots >= 0
-        s = np.where(found, slots, 0)
         c = self._config
-        alpha = np.where(found, self._alpha[s] if self.n_voxels else 0.0, c.alpha0)
-        beta = np.where(found, self._beta[s] if self.n_voxels else 0.0, c.beta0)
+        alpha = np.full(pts.shape[0], float(c.alpha0))
+        beta = np.full(pts.shape[0], float(c.beta0))
+        alpha[found] = self._alpha[slots[found]]
+        beta[found] = self._beta[slots[found]]
         g, k, a, b = (np.full(pts.shape[0], float(p)) for p in self._prior)
         if found.any():
             ng, nk, na, nb = self._nig_of_slots(slots[found])
