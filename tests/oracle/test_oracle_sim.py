@@ -151,3 +151,12 @@ def test_request_validation(scene):
     assert OracleRequest(image=rgba, labels=labels, n_regions=4).image.shape == image.shape
     gray = image[:, :, 0]
     assert OracleRequest(image=gray, labels=labels, n_regions=4).image.shape == image.shape
+
+
+def test_region_class_stats_general_ids_path(scene):
+    """Negative / large class ids take the sorting path and give the same shares."""
+    _, labels, classes = scene
+    a = region_class_stats(labels, classes, 4)
+    b = region_class_stats(labels, classes * 10_000 - 5, 4)
+    np.testing.assert_array_equal(a[0] * 10_000 - 5, b[0])
+    np.testing.assert_allclose(a[3], b[3])

@@ -67,10 +67,22 @@ def region_class_stats(
         raise InputError(f"class_image: shape {class_image.shape} does not match labels {labels.shape}")
     if labels.size and (labels.min() < 0 or labels.max() > n_regions):
         raise InputError(f"labels: ids must lie in 0..{n_regions}")
-    classes, cls_idx = np.unique(class_image.ravel(), return_inverse=True)
+    flat = class_image.ravel()
+    lo, hi = (int(flat.min()), int(flat.max())) if flat.size else (0, -1)
+    if lo >= 0 and hi < 4096:  # small non-negative ids: one bincount, no sort
+        k_all = hi + 1
+        counts_all = np.bincount(
+            labels.ravel().astype(np.int64) * k_all + flat, minlength=(n_regions + 1) * k_all
+        ).reshape(n_regions + 1, k_all)
+        present = np.flatnonzero(counts_all.sum(axis=0))
+        classes = present.astype(np.int64)
+        counts = counts_all[1:, present].astype(np.float64)
+    else:
+        classes, cls_idx = np.unique(flat, return_inverse=True)
+        kk = classes.size
+        counts = np.bincount(labels.ravel().astype(np.int64) * kk + cls_idx.ravel(), minlength=(n_regions + 1) * kk)
+        counts = counts.reshape(n_regions + 1, kk)[1:].astype(np.float64)
     k = classes.size
-    counts = np.bincount(labels.ravel().astype(np.int64) * k + cls_idx, minlength=(n_regions + 1) * k)
-    counts = counts.reshape(n_regions + 1, k)[1:].astype(np.float64)
     totals = counts.sum(axis=1)
     shares = np.divide(counts, totals[:, None], out=np.zeros_like(counts), where=totals[:, None] > 0)
     best = counts.argmax(axis=1) if k else np.zeros(n_regions, dtype=np.int64)
