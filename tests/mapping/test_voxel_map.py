@@ -235,3 +235,17 @@ def test_property_counts_once_per_scan(points, origin):
     hit_keys = {tuple(int(v) for v in np.floor(p / 0.25)) for p in pts[d <= 3.0]}
     assert {k for k, (a, _) in cd.items() if a == 2.0} == hit_keys
     assert st_d.n_hit_voxels == len(hit_keys)
+
+
+def test_hash_path_batches_rays_without_changing_the_result(monkeypatch):
+    import zestnav.mapping.voxel_map as vm_mod
+
+    monkeypatch.setattr(vm_mod, "_RAY_BATCH_STEPS", 37)  # many small batches, one scan id
+    rng = np.random.default_rng(9)
+    pts = rng.uniform(-4, 4, size=(200, 3))
+    a = VoxelMap(MapConfig(resolution_m=0.2))
+    b = VoxelMap(MapConfig(resolution_m=0.2, scratch_max_cells=0))
+    for vm in (a, b):
+        vm.insert_scan(pts, [0.1, 0.2, 0.3])
+        vm.insert_scan(pts * 0.8, [0.5, -0.4, 0.1])
+    assert counts_by_key(a) == counts_by_key(b)

@@ -52,7 +52,7 @@ __all__ = ["VoxelMap", "InsertStats", "MAP_FILE_FORMAT", "MAP_FILE_VERSION"]
 MAP_FILE_FORMAT = "zestnav.voxelmap"
 MAP_FILE_VERSION = 1
 
-_RAY_BATCH_STEPS = 1 << 22  # hash-only path: rays per batch bounded by this many DDA steps
+_RAY_BATCH_STEPS = 1 << 20  # hash-only path: rays per batch bounded by this many DDA steps
 
 
 @dataclass(frozen=True)
