@@ -44,9 +44,10 @@ class ConvoiConfig(ConfigModel):
     """The CoNVOI-style baseline: candidate paths drawn on the image, the oracle picks one."""
 
     n_candidates: int = field(7, "Candidate paths drawn on each image", ge=2, le=12)
-    length_m: float = field(4.0, "Length of each candidate path (a constant-curvature arc), metres", gt=0)
+    length_m: float = field(3.5, "Length of each candidate path (a constant-curvature arc), metres", gt=0)
     fan_half_angle_rad: float = field(
-        0.9, "Candidate arcs end within +/- this angle of the goal bearing, radians", gt=0, le=3.1416
+        1.2, "Candidate arcs end within +/- this angle of the goal bearing (clipped to +/- 1.4 rad of the "
+        "heading so every arc starts in view), radians", gt=0, le=3.1416
     )
     line_width_px: int = field(5, "Width of the drawn candidate paths, pixels", ge=1)
     choice_noise_std: float = field(

@@ -60,6 +60,10 @@ class PathChoiceRequest:
         Angle between each candidate's end point and the goal, seen from the robot.
     class_image : (H, W) int32 or None
         Ground-truth class per pixel (simulated oracle only).
+    path_uv : tuple of (m_k, 2) float arrays
+        Pixel (u, v) of each candidate's poses that are in view, equally spaced along the path
+        on the ground (the simulated oracle scores per metre of path, not per pixel, so the far
+        part of a path counts as much as the near part).
     goal_text : str
         Goal description for the prompt (e.g. "8.0 m ahead, 20 degrees to the left").
     request_id : str
@@ -69,6 +73,7 @@ class PathChoiceRequest:
     path_masks: NDArray[np.bool_]
     end_bearing_error_rad: NDArray[np.float64]
     class_image: NDArray[np.int32] | None = None
+    path_uv: tuple[NDArray[np.float64], ...] = ()
     goal_text: str = "ahead"
     request_id: str = ""
 
@@ -211,7 +216,9 @@ class SimulatedPathChoiceOracle:
     """Seeded stand-in for a VLM choosing a path: scores paths by the true terrain they cover.
 
     Score of candidate k: ``0.5 * mean + 0.5 * q10`` of the true traversability means of the
-    pixels its drawn line covers (``q10`` = 10th percentile, so one wall pixel matters), plus
+    terrain under its poses that are in view (``request.path_uv``, equally spaced on the ground;
+    the pixels of the drawn line when those are not given), ``q10`` = 10th percentile so that a
+    short stretch of mud or a wall matters, plus
     ``goal_weight * cos(end bearing error)``, plus N(0, ``choice_noise_std``²). A candidate
     not visible at all scores -inf. The argmax is the answer; latency as the paper's histogram.
 
@@ -245,8 +252,14 @@ class SimulatedPathChoiceOracle:
             raise InputError("class_image: the simulated path-choice oracle needs ground-truth classes")
         cls = np.asarray(request.class_image)
         scores = np.full(request.n_paths, -np.inf)
+        h, w = cls.shape
         for k in range(request.n_paths):
-            ids = cls[request.path_masks[k]]
+            if request.path_uv:
+                uv = np.round(np.asarray(request.path_uv[k], dtype=np.float64)).astype(np.int64).reshape(-1, 2)
+                ok = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+                ids = cls[uv[ok, 1], uv[ok, 0]]
+            else:
+                ids = cls[request.path_masks[k]]
             ids = ids[(ids >= 0) & (ids < self._lut.size)]
             if ids.size == 0:
                 continue

@@ -190,7 +190,7 @@ def run_episode(
     from zestnav.navigation.navigator import ZestNavigator
     from zestnav.sim import Lidar, Robot
     from zestnav.sim.render import CameraRenderer, T_base_optical_from_config, camera_from_config
-    from zestnav.sim.robot import reached_goal
+    from zestnav.sim.robot import footprint_classes, reached_goal
 
     t_wall = time.perf_counter()
     cfg = config if config is not None else ZestConfig()
@@ -252,10 +252,11 @@ def run_episode(
                 outcome = "success"
                 break
             T_mb = pose_to_T(state)
-            if k % k_lidar == 0:
+            sense = spec.grid != "ground_truth"  # the upper bound plans on the true map: no sensing needed
+            if sense and k % k_lidar == 0:
                 pts = lidar.scan(world, T_mb @ T_base_lidar, rng_lidar)
                 navigator.on_scan(t, pts, T_mb)
-            if k % k_cam == 0:
+            if sense and k % k_cam == 0:
                 T_mo = T_mb @ T_base_optical
                 frame = renderer.render(world, T_mo)
                 depth = np.where(np.asarray(frame.depth) <= nav.depth_max_range_m, frame.depth, np.nan)
@@ -286,9 +287,11 @@ def run_episode(
                 outcome, message = "collision", f"collision at ({state[0]:.2f}, {state[1]:.2f}), t={t:.1f}s"
                 break
             if res.event == "hazard":
-                cid = int(world.class_at(state[:2]))
-                name = world.terrains[cid].name if cid in world.terrains else "?"
-                outcome, message = "hazard", f"stuck in {name} at ({state[0]:.2f}, {state[1]:.2f}), t={t:.1f}s"
+                ids = footprint_classes(world, state, robot.samples)
+                names = sorted({world.terrains[int(c)].name for c in np.unique(ids)
+                                if int(c) in world.terrains and world.terrains[int(c)].hazard})
+                outcome, message = "hazard", (f"stuck in {'/'.join(names) or 'a hazard'} at ({state[0]:.2f}, "
+                                              f"{state[1]:.2f}), t={t:.1f}s")
                 break
             if np.hypot(*(state[:2] - anchor_xy)) > 0.5:
                 anchor_xy, anchor_k = state[:2].copy(), k
@@ -309,6 +312,8 @@ def run_episode(
         tokens=st.tokens, n_replans=st.n_replans, n_plan_failures=st.n_plan_failures,
         min_goal_distance_m=min_goal, wall_s=time.perf_counter() - t_wall, message=message)
     if rec is not None:
+        if rec.camera_rgb is None:
+            rec.camera_rgb = renderer.render(world, pose_to_T(state) @ T_base_optical).rgb
         rec.trajectory = np.array(traj)
         rec.grid = navigator.grid
         rec.marked_image = navigator.last_marked_image

@@ -425,7 +425,7 @@ class ZestNavigator:
         side = "left" if rel > 0 else "right"
         goal_text = f"{dist:.1f} m away, {abs(np.degrees(rel)):.0f} degrees to the {side}"
         req = PathChoiceRequest(drawn, masks, err, None if class_image is None else np.asarray(class_image, np.int32),
-                                goal_text, f"seed{self.seed}-img{idx}")
+                                tuple(uv), goal_text, f"seed{self.seed}-img{idx}")
         answer = self.path_oracle.choose(req)
         ctx = ImageContext(float(time_s), T_mb, T_mo, pts, None, paths, idx)
         self._pending_paths.append((float(time_s) + float(answer.latency_s), answer, ctx, req))
@@ -436,9 +436,9 @@ class ZestNavigator:
         return True
 
     # ------------------------------------------------------------------ fusion
-    def _fuse(self, time_s: float) -> None:
+    def _fuse(self, time_s: float, state: NDArray[np.float64] | None = None) -> None:
         if self.method.grid == "convoi":
-            self._poll_paths(time_s)
+            self._poll_paths(time_s, state)
             return
         if self._async is None:
             return
@@ -473,7 +473,7 @@ class ZestNavigator:
             self.stats.fusions.append(FusionRecord(d.request.request_id, d.capture_time_s, d.arrival_time_s,
                                                    float(time_s), n, ans.error))
 
-    def _poll_paths(self, time_s: float) -> None:
+    def _poll_paths(self, time_s: float, state: NDArray[np.float64] | None = None) -> None:
         keep = []
         for item in self._pending_paths:
             arrival, answer, ctx, req = item
@@ -490,7 +490,12 @@ class ZestNavigator:
                 self.stats.fusions.append(FusionRecord(req.request_id, ctx.capture_time_s, arrival, time_s, 0,
                                                        answer.error or "no choice"))
                 continue
-            self.path = np.asarray(ctx.paths_map[answer.choice], dtype=np.float64)
+            path = np.asarray(ctx.paths_map[answer.choice], dtype=np.float64)
+            if state is not None:
+                # the robot moved while the answer was on its way: follow the rest of the chosen path
+                i0 = int(np.argmin(np.hypot(path[:, 0] - state[0], path[:, 1] - state[1])))
+                path = path[min(i0, len(path) - 2):]
+            self.path = path
             self.plan_status = "chosen"
             self.stats.fusions.append(FusionRecord(req.request_id, ctx.capture_time_s, arrival, time_s,
                                                    int(ctx.paths_map.shape[1]), None))
@@ -602,7 +607,7 @@ class ZestNavigator:
     def update(self, time_s: float, state: ArrayLike) -> bool:
         """Fuse arrived answers, rebuild the grid and replan as due. Returns whether it replanned."""
         s = as_pose2d(state, "state")
-        self._fuse(float(time_s))
+        self._fuse(float(time_s), s)
         new_grid = False
         if time_s >= self._next_grid_s and (self._dirty or self.grid is None or self.method.grid == "ground_truth"):
             self.grid = self._build_grid(s)
