@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import time
 
@@ -177,6 +178,7 @@ def main() -> None:
     args = ap.parse_args()
     n_maps, n_seeds = (1, 1) if args.quick else (args.maps, args.seeds)
     cfg = PlannerConfig()
+    load = os.getloadavg()
 
     # warm up numba (compile or load the cache) outside the measurements
     warm = clutter_map(99)
@@ -263,6 +265,7 @@ def main() -> None:
     print_table(f"RRT* on {n_maps} cluttered 200x200 maps x {n_seeds} seeds (cost / 16-connected A* optimum, "
                 "median)", ["planner", "first path wall ms (median / max)", "first path CPU ms (median / max)"]
                 + [f"cost ratio @ {b} s" for b in BUDGETS], rows)
+    print(f"\nload average at start (1/5/15 min): {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} on {os.cpu_count()} cores")
     print(f"\ngrid-search reference: A*, 16-connected, same footprint cost; median time "
           f"{med([r['grid_time_s'] for r in rows_raw]) * 1e3:.1f} ms")
     if both:
@@ -273,7 +276,7 @@ def main() -> None:
     if ompl_note:
         print(f"\nOMPL: {ompl_note}")
     write_json("bench_planning", {"config": cfg.model_dump(), "budgets_s": BUDGETS, "start": START, "goal": GOAL,
-                                  "grid_connectivity": 16, "ompl_note": ompl_note, "summary": summary,
+                                  "grid_connectivity": 16, "ompl_note": ompl_note, "load_average": load, "summary": summary,
                                   "runs": rows_raw})
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -59,7 +59,6 @@ class PlanResult:
     first_solution_iteration: int = -1
     first_solution_time_s: float = float("nan")
     cost_before_smoothing: float = float("inf")
-    extras: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:

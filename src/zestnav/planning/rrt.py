@@ -553,7 +553,7 @@ def rrt_star(
             first_time = now
         if budget_t is not None and now >= budget_t:
             break
-        chunk = min(chunk * 2, 512)
+        chunk = min(chunk * 2, 256)
     iters = int(istate[_ITERS])
     n_nodes = int(istate[_N])
     best = int(istate[_BEST])
