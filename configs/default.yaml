@@ -111,6 +111,8 @@ oracle:
   temperature: 0.2
   # Upper bound of the answer length, tokens
   max_tokens: 600
+  # Request field carrying max_tokens: 'max_tokens' (GPT-4o, vLLM, Ollama, llama.cpp) or 'max_completion_tokens' (newer OpenAI reasoning models reject max_tokens)
+  token_limit_param: max_tokens
   # Answers per image; each answer is one oracle sample fused into the map
   samples_per_query: 1
   # How several samples are obtained: 'native' sends n (accepts what comes back), 'repeat' sends one request per sample, 'auto' sends n and repeats for any choices missing

@@ -142,3 +142,35 @@ def test_retry_then_cache_stores_only_success(tmp_path, req, monkeypatch):
         CachedOracle(oracle, tmp_path).query(req)
     files = list(tmp_path.rglob("*.json"))
     assert len(files) == 1 and "0.5" in json.loads(files[0].read_text())["answer"]["raw_text"]
+
+
+def test_make_oracle_factory(tmp_path, monkeypatch):
+    from zestnav.errors import ConfigError
+    from zestnav.oracle import OracleNotConfiguredError, make_oracle
+
+    monkeypatch.delenv("OPENAI_API_KEY", raising=False)
+    monkeypatch.delenv("OPENAI_BASE_URL", raising=False)
+    assert isinstance(make_oracle(OracleConfig(backend="sim"), class_traversability=CLASS_TABLE), SimulatedOracle)
+    cached = make_oracle(OracleConfig(backend="sim", cache_dir=str(tmp_path)), class_traversability=CLASS_TABLE)
+    assert isinstance(cached, CachedOracle)
+    assert isinstance(make_oracle(OracleConfig(backend="replay", cache_dir=str(tmp_path))), ReplayOracle)
+    with pytest.raises(ConfigError):
+        make_oracle(OracleConfig(backend="sim"))
+    with pytest.raises(ConfigError):
+        make_oracle(OracleConfig(backend="replay"))
+    with pytest.raises(OracleNotConfiguredError):
+        make_oracle(OracleConfig(backend="openai"))
+    assert isinstance(make_oracle(OracleConfig(backend="openai", base_url="http://127.0.0.1:9/v1")), OpenAIOracle)
+
+
+def test_sim_config_ranges_fail_at_load():
+    from pydantic import ValidationError
+
+    from zestnav.oracle.config import SimOracleConfig
+
+    with pytest.raises(ValidationError, match="latency_outlier_range_s"):
+        SimOracleConfig(latency_outlier_range_s=(5.0, 2.0))
+    with pytest.raises(ValidationError, match="latency_max_s"):
+        SimOracleConfig(latency_min_s=3.0, latency_max_s=2.0)
+    with pytest.raises(ValidationError, match="class_bias"):
+        SimOracleConfig(class_bias={1: 3.0})

@@ -213,3 +213,10 @@ def test_prompt_contains_profile_and_n():
     for t in prof.reference_terrains:
         assert t.name in text
     assert "17 numbered regions" in text and "exactly 17 numbers" in text and "region i+1" in text
+
+
+def test_max_completion_tokens_param(server, req, monkeypatch):
+    monkeypatch.setenv("OPENAI_API_KEY", SECRET)
+    OpenAIOracle(_cfg(server.base_url, token_limit_param="max_completion_tokens", max_tokens=55)).query(req)
+    body = server.requests[0]["body"]
+    assert body["max_completion_tokens"] == 55 and "max_tokens" not in body

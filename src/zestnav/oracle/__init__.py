@@ -12,6 +12,7 @@ Public API
   (ground-truth classes + error model), :class:`CachedOracle` and :class:`ReplayOracle`.
 - :class:`AsyncOracle` / :class:`Delivered` — non-blocking queries with a sim or wall clock.
 - :func:`build_prompt`, :func:`load_profile`, :class:`RobotProfile`.
+- :func:`make_oracle` — the backend selected by ``oracle.backend`` (+ cache).
 - :func:`encode_image`, :func:`latency_stats`, :func:`plot_latency_histogram`.
 """
 
@@ -37,6 +38,7 @@ from zestnav.oracle.types import Oracle, OracleAnswer, OracleRequest
 if TYPE_CHECKING:  # the network backend and cache import the openai SDK lazily
     from zestnav.oracle.cache import CachedOracle, ReplayOracle, cache_key
     from zestnav.oracle.encode import encode_image, image_data_url
+    from zestnav.oracle.factory import make_oracle
     from zestnav.oracle.openai_backend import OpenAIOracle, resolve_endpoint
 
 _LAZY = {
@@ -47,6 +49,7 @@ _LAZY = {
     "cache_key": "zestnav.oracle.cache",
     "encode_image": "zestnav.oracle.encode",
     "image_data_url": "zestnav.oracle.encode",
+    "make_oracle": "zestnav.oracle.factory",
 }
 
 __all__ = [
@@ -76,6 +79,7 @@ __all__ = [
     "image_data_url",
     "latency_stats",
     "load_profile",
+    "make_oracle",
     "parse_traversability",
     "parse_traversability_detailed",
     "plot_latency_histogram",

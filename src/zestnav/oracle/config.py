@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Literal
 
+from pydantic import model_validator
+
 from zestnav.config_base import ConfigModel, field, paper
 
 __all__ = ["OracleConfig", "ImageEncodingConfig", "SimOracleConfig", "AsyncQueryConfig"]
@@ -70,6 +72,20 @@ class SimOracleConfig(ConfigModel):
         ge=0, le=1,
     )
 
+    @model_validator(mode="after")
+    def _check_ranges(self) -> SimOracleConfig:
+        lo, hi = self.latency_outlier_range_s
+        if not (0 <= lo <= hi):
+            raise ValueError(f"latency_outlier_range_s: expected 0 <= lower <= upper, got {self.latency_outlier_range_s}")
+        if self.latency_max_s < self.latency_min_s:
+            raise ValueError(
+                f"latency_max_s ({self.latency_max_s}) must be >= latency_min_s ({self.latency_min_s})"
+            )
+        for cid, b in self.class_bias.items():
+            if not -1.0 <= b <= 1.0:
+                raise ValueError(f"class_bias[{cid}]: expected an offset in [-1, 1], got {b}")
+        return self
+
 
 class AsyncQueryConfig(ConfigModel):
     """Asynchronous querying: how many requests run at once and what happens to the rest."""
@@ -108,6 +124,11 @@ class OracleConfig(ConfigModel):
     backoff_max_s: float = field(20.0, "Upper bound of one retry wait (also caps Retry-After)", ge=0)
     temperature: float = field(0.2, "Sampling temperature", ge=0, le=2)
     max_tokens: int = field(600, "Upper bound of the answer length, tokens", ge=1)
+    token_limit_param: Literal["max_tokens", "max_completion_tokens"] = field(
+        "max_tokens",
+        "Request field carrying max_tokens: 'max_tokens' (GPT-4o, vLLM, Ollama, llama.cpp) or "
+        "'max_completion_tokens' (newer OpenAI reasoning models reject max_tokens)",
+    )
     samples_per_query: int = field(
         1, "Answers per image; each answer is one oracle sample fused into the map", ge=1, le=32
     )

@@ -268,7 +268,7 @@ class OpenAIOracle:
             "model": cfg.model,
             "messages": messages,
             "temperature": cfg.temperature,
-            "max_tokens": cfg.max_tokens,
+            cfg.token_limit_param: cfg.max_tokens,
             "timeout": cfg.timeout_s,
         }
         if n > 1:
