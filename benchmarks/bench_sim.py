@@ -1,4 +1,4 @@
-"""Speed of the simulator's sensors: ``python -m zestnav.sim.bench [--repeats N] [--json PATH]``.
+"""Speed of the simulator's sensors: ``python benchmarks/bench_sim.py [--repeats N]``.
 
 Renders 320 x 240 frames (90° HFOV, the default mount pose) and VLP-16 scans (16 x 720 rays) of
 each generated world from its start pose, single-threaded, and prints a Markdown table of the
@@ -10,15 +10,13 @@ load) is timed separately and excluded.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["run", "main"]
+from common import print_table, write_json
 
 
 def _time(fn: Any, repeats: int) -> dict[str, float]:
@@ -73,19 +71,15 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry: print the table, optionally write JSON."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=20)
-    ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     res = run(args.repeats)
-    print("| world | sensor | best wall ms | median wall ms | best CPU ms |")
-    print("|---|---|---:|---:|---:|")
-    for r in res["rows"]:
-        print(f"| {r['world']} | {r['sensor']} | {r['best_wall_ms']:.1f} | {r['median_wall_ms']:.1f} | {r['best_cpu_ms']:.1f} |")
+    print_table("Simulator sensors (single-threaded)",
+                ["world", "sensor", "best wall ms", "median wall ms", "best CPU ms"],
+                [[r["world"], r["sensor"], r["best_wall_ms"], r["median_wall_ms"], r["best_cpu_ms"]]
+                 for r in res["rows"]])
     print(f"\nfirst calls (compile or cache load): render {res['first_call']['render_first_call_s']:.2f} s, "
           f"lidar {res['first_call']['lidar_first_call_s']:.2f} s; repeats {res['repeats']}")
-    if args.json is not None:
-        from zestnav.io import atomic_write_text
-
-        atomic_write_text(args.json, json.dumps(res, indent=2))
+    write_json("sim", res)
     return 0
 
 
