@@ -1,0 +1,99 @@
+"""The closed loop on small seeded worlds: goal reached, sim-clock latency respected, semantic traps.
+
+Each episode here is a full simulation (renderer, LiDAR, segmentation, simulated oracle, voxel map,
+RRT*, MPPI), on the smallest worlds and seeds that exercise the behaviour.
+"""
+
+import numpy as np
+import pytest
+
+from zestnav.config import ZestConfig
+from zestnav.errors import InputError
+from zestnav.navigation.episode import episode_seeds, make_scenario_world, pose_to_T, run_episode
+from zestnav.navigation.navigator import ZestNavigator
+
+
+def _cfg(**sim):
+    cfg = ZestConfig()
+    if sim:
+        cfg = cfg.replace(sim=cfg.sim.replace(**sim))
+    return cfg
+
+
+def test_zest_reaches_the_goal_in_an_easy_world_deterministically():
+    cfg = _cfg(episode_timeout_s=40.0)
+    r1, rec = run_episode("easy", "zest", seed=0, episode=0, config=cfg, record=True)
+    assert r1.outcome == "success", r1.message
+    assert r1.n_queries > 0 and r1.n_answers > 0 and r1.tokens > 0
+    assert r1.path_length_m > 0.8 * np.hypot(*(rec.world.goal[:2] - rec.world.start[:2]))
+    assert rec.grid is not None and float(np.max(rec.grid["count"])) > 0  # oracle values reached the map
+    r2, _ = run_episode("easy", "zest", seed=0, episode=0, config=cfg)
+    assert r1.to_dict() == r2.to_dict()  # same seed, same result (no wall clock in the loop)
+
+
+def _fixed_latency_config(latency_s):
+    cfg = ZestConfig()
+    sim = cfg.oracle.sim.replace(latency_median_s=latency_s, latency_sigma=0.0, latency_outlier_prob=0.0,
+                                 malformed_prob=0.0, missing_prob=0.0, latency_min_s=0.0)
+    return cfg.replace(oracle=cfg.oracle.replace(sim=sim))
+
+
+def test_an_answer_is_not_fused_before_its_arrival_time():
+    from zestnav.oracle import SimulatedOracle
+    from zestnav.sim.render import CameraRenderer, T_base_optical_from_config, camera_from_config
+
+    cfg = _fixed_latency_config(2.0)
+    world = make_scenario_world("easy", episode_seeds(0, "easy", 0)["world"], cfg)
+    cam = camera_from_config(cfg.sim.camera)
+    T_bo = T_base_optical_from_config(cfg.sim.camera)
+    oracle = SimulatedOracle(world.class_traversability(), cfg.oracle, seed=3)
+    nav = ZestNavigator(cfg, oracle, cam, T_bo, None, goal_xy=world.goal[:2], seed=1)
+    state = np.array(world.start)
+    T_mb = pose_to_T(state)
+    T_mo = T_mb @ T_bo
+    frame = CameraRenderer(cam, cfg.sim.camera).render(world, T_mo)
+    depth = np.where(frame.depth < 8.0, frame.depth, np.nan)
+    pts = cam.depth_to_points(depth, stride=4) @ T_mo[:3, :3].T + T_mo[:3, 3]
+    nav.on_scan(0.0, pts, T_mb, T_base_sensor=T_bo)
+    t_capture = 0.5
+    assert nav.on_image(t_capture, frame.rgb, T_mb, pts, frame.class_ids)
+    # a second image while the first is in flight is not sent (the paper's policy)
+    assert not nav.on_image(1.0, frame.rgb, T_mb, pts, frame.class_ids)
+    for t in np.arange(0.5, 2.45, 0.1):
+        nav.step(float(t), state)
+        assert nav.voxels.n_observed_voxels == 0, f"fused at t={t:.2f} before arrival {t_capture + 2.0}"
+        assert nav.stats.n_answers == 0
+    nav.step(2.5, state)
+    assert nav.stats.n_answers == 1
+    assert nav.voxels.n_observed_voxels > 0
+    rec = nav.stats.fusions[0]
+    assert rec.capture_time_s == t_capture
+    assert rec.arrival_time_s == pytest.approx(t_capture + 2.0)
+    assert rec.fused_time_s >= rec.arrival_time_s and rec.n_points > 0
+    nav.close()
+
+
+@pytest.mark.parametrize("scenario", ["mud_trap", "grass_passage"])
+def test_zest_handles_the_semantic_trap_where_geometry_fails(scenario):
+    cfg = _cfg(episode_timeout_s=80.0)
+    cfg = cfg.replace(navigation=cfg.navigation.replace(stuck_timeout_s=20.0))
+    z, _ = run_episode(scenario, "zest", seed=0, episode=0, config=cfg)
+    g, _ = run_episode(scenario, "geometric", seed=0, episode=0, config=cfg)
+    assert z.outcome == "success", z.message
+    assert g.outcome != "success"
+    if scenario == "mud_trap":
+        assert g.outcome == "hazard"  # geometry calls the flat mud/water free and drives in
+    else:
+        assert g.outcome == "timeout"  # geometry calls the tall grass an obstacle: no way through
+
+
+def test_navigator_rejects_missing_collaborators():
+    cfg = ZestConfig()
+    with pytest.raises(InputError, match="ground_truth_grid"):
+        ZestNavigator(cfg, method="ground_truth")
+    with pytest.raises(InputError, match="path_oracle"):
+        ZestNavigator(cfg, method="convoi")
+    with pytest.raises(InputError, match="camera"):
+        ZestNavigator(cfg, object(), method="zest")
+    with pytest.raises(InputError, match="bounds_xy"):
+        ZestNavigator(cfg, method="geometric", bounds_xy=(1, 0, 0, 1))
