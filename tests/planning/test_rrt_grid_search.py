@@ -167,7 +167,7 @@ def test_headings_follow_segments(maps):
 def test_grid_search_matches_scipy_dijkstra(maps, conn):
     """A* result equals a brute-force Dijkstra over the same graph (scipy.sparse.csgraph)."""
     g = maps.clutter_grid(12, h=18, w=18, n_blocks=4)
-    cfg = PlannerConfig(grid_connectivity=conn)
+    cfg = PlannerConfig(grid_connectivity=conn, step_m=0.05)   # start: only the ordinary moves
     f = CostField.from_grid(g, cfg)
     from zestnav.planning.grid_search import MOVES
     h, w = g.shape
@@ -202,3 +202,19 @@ def test_grid_search_uniform_map_near_straight_line(maps):
     r8 = grid_search(g, (0.25, 0.25, 0.0), (3.45, 1.85), PlannerConfig(grid_connectivity=8))
     assert r8.cost >= r.cost - 1e-12
     assert plan(g, (0.25, 0.25, 0.0), (3.45, 1.85), PlannerConfig(algorithm="grid_search")).algorithm == "grid_search"
+
+
+def test_start_heading_matters_in_a_tight_corridor(maps):
+    """A one-cell-wide corridor: the footprint fits along it (psi = 0) but not across it, so
+    the robot may leave it straight ahead but could not have been placed turned by 90 deg."""
+    occ = np.zeros((40, 60))
+    occ[18, 0:12] = 1.0
+    occ[20, 0:12] = 1.0                                  # corridor = row 19, x in [0, 1.2) m
+    g = maps.make_grid(40, 60, occupancy=occ)
+    start = (0.35, 1.95)
+    for fn in (plan, grid_search):
+        r = fn(g, (*start, 0.0), (4.5, 1.95))
+        assert r.status == "ok", r.message
+        assert_path_safe(g, r)
+        assert abs(r.path[0, 2]) < 0.2                   # leaves along the corridor
+        assert fn(g, (*start, math.pi / 2), (4.5, 1.95)).status == "start_invalid"

@@ -5,9 +5,11 @@ connectivity (4, 8, or 16 = 8 plus the knight moves (±1, ±2), (±2, ±1)). The
 same segment integral RRT* uses (:func:`~zestnav.planning.cost.CostField.segment_cost`:
 footprint aligned with the edge, validity along it), and every cell on the path must hold the
 footprint at every heading (node validity: the heading-independent *swept* footprint, so the
-robot can turn in place at each waypoint). The start pose connects to its own cell centre and
-that cell's neighbours by a rotation in place plus a segment, exactly like an RRT* root edge;
-the goal cell's centre connects to the exact goal.
+robot can turn in place at each waypoint). The start pose connects to every node-valid cell
+centre within ``step_m`` (and always to its own cell and that cell's neighbours) by a rotation
+in place plus a segment, exactly like an RRT* root edge — so a start squeezed into a passage
+where the robot cannot turn can still drive out straight; the goal cell's centre connects to
+the exact goal.
 
 Every grid path is therefore a feasible RRT* path with the same cost, and A* (heuristic
 ``c_min * euclidean distance``, consistent because every density is >= ``c_min``) returns the
@@ -116,7 +118,8 @@ def move_tables(conn: int, n_bins: int) -> tuple[np.ndarray, ...]:
 
 
 @numba.njit(cache=True)
-def _astar(ctx, prm, moves, mcells, mfrac, mncell, mkbin, mlen, sx, sy, spsi, giy, gix, gx, gy, c_min):
+def _astar(ctx, prm, moves, mcells, mfrac, mncell, mkbin, mlen, sx, sy, spsi, giy, gix, gx, gy, c_min,
+           root_radius):
     h, w = ctx[0].shape
     ox, oy, res = prm[0], prm[1], prm[2]
     n = h * w
@@ -127,25 +130,30 @@ def _astar(ctx, prm, moves, mcells, mfrac, mncell, mkbin, mlen, sx, sy, spsi, gi
     hv = np.empty(1024, dtype=np.int64)
     size = 0
     siy, six = K.cell_of(prm, sx, sy)
-    for t in range(-1, moves.shape[0]):
-        if t < 0:
-            iy, ix = siy, six
-        else:
-            iy, ix = siy + moves[t, 0], six + moves[t, 1]
-        if not K.node_valid_cell(ctx, iy, ix):
-            continue
-        cx = ox + (ix + 0.5) * res
-        cy = oy + (iy + 0.5) * res
-        c = K.root_edge_cost(ctx, prm, sx, sy, spsi, cx, cy)
-        if c < 0.0:
-            continue
-        v = iy * w + ix
-        if c < dist[v]:
-            dist[v] = c
-            prev[v] = -2  # from the start pose
-            hx = gx - cx
-            hy = gy - cy
-            hk, hv, size = _heap_push(hk, hv, size, c + c_min * math.sqrt(hx * hx + hy * hy), v)
+    rc = int(math.ceil(root_radius / res)) + 2
+    for iy in range(siy - rc, siy + rc + 1):
+        for ix in range(six - rc, six + rc + 1):
+            if iy < 0 or iy >= h or ix < 0 or ix >= w:
+                continue
+            dy0 = iy - siy
+            dx0 = ix - six
+            is_move = dx0 * dx0 + dy0 * dy0 <= 2 or (dx0 * dx0 + dy0 * dy0 == 5 and moves.shape[0] == 16)
+            cx = ox + (ix + 0.5) * res
+            cy = oy + (iy + 0.5) * res
+            if not is_move and math.hypot(cx - sx, cy - sy) > root_radius:
+                continue
+            if not K.node_valid_cell(ctx, iy, ix):
+                continue
+            c = K.root_edge_cost(ctx, prm, sx, sy, spsi, cx, cy)
+            if c < 0.0:
+                continue
+            v = iy * w + ix
+            if c < dist[v]:
+                dist[v] = c
+                prev[v] = -2  # from the start pose
+                hx = gx - cx
+                hy = gy - cy
+                hk, hv, size = _heap_push(hk, hv, size, c + c_min * math.sqrt(hx * hx + hy * hy), v)
     goal = giy * w + gix
     expanded = 0
     nflag = ctx[8]
@@ -253,7 +261,7 @@ def grid_search(
     giy, gix = (int(v) for v in grid.world_to_cell(g))
     tables = move_tables(conn, cf.model.n_bins)
     dist, prev, expanded = _astar(cf.ctx, cf.prm, *tables, float(s[0]), float(s[1]), float(s[2]),
-                                  giy, gix, float(g[0]), float(g[1]), cf.c_min)
+                                  giy, gix, float(g[0]), float(g[1]), cf.c_min, float(cf.config.step_m))
     h, w = grid.shape
     goal_v = giy * w + gix
     reached = int(np.isfinite(dist).sum())
