@@ -40,6 +40,12 @@ REAL_ANSWERS = [
      [0.9, 0.6, 0.2, 0.0], True),
     ("[0.9, 0.6 (grass), 0.2, 0.0]", [0.9, 0.6, 0.2, 0.0], True),
     ("[.9, 6e-1, +0.2, 0.]", [0.9, 0.6, 0.2, 0.0], True),
+    ("Region 1: 0.9, Region 2: 0.6, Region 3 (mud): 0.2, Region 4: 0", [0.9, 0.6, 0.2, 0.0], True),
+    ("Region 1 is 0.9; region 2 is 0.6; region 3 is 0.2; region 4 is 0.0", [0.9, 0.6, 0.2, 0.0], True),
+    ("My analysis:\n1. Region 1 (path): 0.9\n2. Region 2 (grass): 0.6\n3. Region 3 (mud): 0.2\n"
+     "4. Region 4 (tree): 0.0", [0.9, 0.6, 0.2, 0.0], True),
+    ("```python\ntraversability = [\n    0.9,  # Region 1: path, dry\n    0.6,  # Region 2: grass\n"
+     "    0.2,  # Region 3: mud\n    0.0,  # Region 4: tree\n]\n```", [0.9, 0.6, 0.2, 0.0], True),
     # flawed answers
     ("[0.9, 0.6, 0.2]", [0.9, 0.6, 0.2, NAN], False),
     ("[0.9, 0.6, 0.2, 0.0, 0.5]", [0.9, 0.6, 0.2, 0.0], False),
@@ -220,6 +226,9 @@ PATHOLOGICAL = [
     "[" + "1." * 70_000 + "]",
     "0" * 100 + "." + "0" * 100_000,
     "abc\n```python\n[" + ", ".join(["0.5"] * 30) + "]\n```\n" + " " * 50_000,
+    "Region 1: " * 20_000,
+    "region " + " " * 100_000 + "1 (" + "x" * 50_000,
+    "1. Region 1. Region 1. " * 5_000,
 ]
 
 

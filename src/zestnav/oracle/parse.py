@@ -12,7 +12,8 @@ Policy
 ------
 Interpretations found in the text (in order of preference when several exist): a bracketed
 list of exactly N elements (the last one; one inside a code fence wins over one in prose), a
-``{region: value}`` dict or ``Region k: value`` lines covering exactly regions 1..N, then the
+``{region: value}`` dict, ``Region k: value`` lines or ``Region 1: 0.8, Region 2: 0.5`` runs
+covering exactly regions 1..N, then the
 interpretation giving the most numbers (a list of the wrong length, partial keyed answers, a
 bare comma-separated run of numbers).
 
@@ -68,6 +69,11 @@ _RE_DICT = re.compile(r"\{([^{}]{0,%d})\}" % _MAX_LITERAL_CHARS)
 _RE_COMMENT = re.compile(r"#[^\n]*+")
 _RE_KEY = re.compile(r"(?:region|segment|area|mask|zone|id|r)?+[\s_#-]*+(\d{1,7})", re.I)
 _RE_LINE_HEAD = re.compile(r"(?:region|segment|area|mask|zone|id)?+[ \t]*+#?+[ \t]*+(\d{1,7})(?!\d)", re.I)
+_RE_INLINE = re.compile(
+    rf"\b(?:region|segment|area|mask|zone)[ \t]*+#?+[ \t]*+(\d{{1,7}})(?!\d)[ \t*_]*+"
+    rf"(?:\([^()\n]{{0,80}}\)[ \t*_]*+)?(?:[:=\u2013\u2014-]|is\b)[ \t*_]*+({_NUM})[ \t]*+(%?)(?![\d.])",
+    re.I,
+)
 _RE_FIRST_VALUE = re.compile(rf"({_NUM})[ \t]*+(%?)(?![\d.])")
 _RE_BARE_SPLIT = re.compile(r"[,;\s]++")
 _RE_REFUSAL = re.compile(
@@ -95,7 +101,8 @@ class ParseResult:
     issues : tuple of str
         Human-readable problems found (empty for a clean answer).
     source : str
-        Which interpretation was used: ``"list"``, ``"dict"``, ``"lines"``, ``"bare"`` or ``"none"``.
+        Which interpretation was used: ``"list"``, ``"dict"``, ``"lines"``, ``"inline"``, ``"bare"``
+        or ``"none"``.
     refusal : bool
         True when the text reads like a refusal and holds no usable list.
     """
@@ -213,6 +220,11 @@ def _line_interp(text: str, fenced: bool, offset: int) -> list[_Interp]:
         if keyed is None:
             continue
         key, rest = keyed
+        inner = _line_rest(rest)  # "1. Region 1 (sky): 0.0": the list number, then the key
+        if inner is not None and _RE_LINE_HEAD.match(rest.lstrip(" \t-*+>\u2022_")) and rest.lstrip(
+            " \t-*+>\u2022_"
+        )[:1].isalpha():
+            key, rest = inner
         vm = _RE_FIRST_VALUE.search(rest)
         if vm is not None:
             val, status = _parse_token(vm.group(1) + vm.group(2))
@@ -227,6 +239,19 @@ def _line_interp(text: str, fenced: bool, offset: int) -> list[_Interp]:
     if not toks or not any(s == "ok" for _, _, s in toks):
         return []
     return [_Interp("lines", toks, fenced, offset + (first or 0))]
+
+
+def _inline_interp(text: str, fenced: bool, offset: int) -> list[_Interp]:
+    """``Region 1: 0.8, Region 2: 0.5`` on one line (needs the word "region" or similar)."""
+    toks: list[tuple[int | None, float, str]] = []
+    first = None
+    for m in _RE_INLINE.finditer(text):
+        toks.append((int(m.group(1)), *_parse_token(m.group(2) + m.group(3))))
+        if first is None:
+            first = m.start()
+    if len(toks) < 2:
+        return []
+    return [_Interp("inline", toks, fenced, offset + (first or 0))]
 
 
 def _bare_interp(text: str) -> list[_Interp]:
@@ -300,9 +325,11 @@ def parse_traversability_detailed(text: Any, n_regions: int, strict: bool = Fals
     fences = list(_RE_FENCE.finditer(text))
     for fm in fences:
         body, off = fm.group(1), fm.start(1)
-        interps += _list_interps(body, True, off) + _dict_interps(body, True, off) + _line_interp(body, True, off)
+        interps += (_list_interps(body, True, off) + _dict_interps(body, True, off)
+                    + _line_interp(body, True, off) + _inline_interp(body, True, off))
     outside = _RE_FENCE.sub(lambda m: " " * len(m.group(0)), text) if fences else text
-    interps += _list_interps(outside, False, 0) + _dict_interps(outside, False, 0) + _line_interp(outside, False, 0)
+    interps += (_list_interps(outside, False, 0) + _dict_interps(outside, False, 0)
+                + _line_interp(outside, False, 0) + _inline_interp(outside, False, 0))
     if not interps:
         interps = _bare_interp(text)
 
