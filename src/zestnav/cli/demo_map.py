@@ -307,6 +307,7 @@ def run_map_demo(out_dir: Path, seed: int = 0, n_poses: int = 6) -> dict[str, An
     out_dir.mkdir(parents=True, exist_ok=True)
     vm, scene, poses, timing = build_demo_map(seed, n_poses)
     robot, risk = RobotConfig(), RiskConfig()
+    vm.to_grid(robot, risk, center_xy=(0.0, 0.0), size_m=1.0)  # warm-up: jit load + CVaR table build
     t0 = time.perf_counter()
     grid = vm.to_grid(robot, risk, center_xy=(0.0, 0.0), size_m=24.0)
     t_grid = time.perf_counter() - t0
