@@ -285,6 +285,8 @@ control:
   info_gamma: 0.0
   # Shift the optimal sequence by one step and use it as the next nominal sequence
   warm_start: true
+  # Time between step() calls; the warm start is shifted by max(1, round(call_period_s / dt_s)) steps. None = dt_s (one step)
+  call_period_s: null
   # Score the K samples with numba prange (multi-core); results are identical
   parallel: false
   # Lowest forward speed command, m/s (0 = never reverse)

@@ -255,3 +255,19 @@ def test_invalid_grid_and_constructor_arguments():
         MPPI({"num_samples": 3})
     with pytest.raises(InputError, match="seed"):
         MPPI(seed=-1)
+
+
+def test_warm_start_shift_follows_the_call_period():
+    grid = _open_grid()
+    path = np.array([[0.0, 0.0, 0.0], [2.0, 1.0, 0.0], [4.0, -1.0, 0.0]])
+    cfg = MPPIConfig(num_samples=64, horizon=20, call_period_s=0.15)  # 3 steps of 0.05 s
+    ctrl = MPPI(cfg, seed=1)
+    r = ctrl.step((0.0, 0.0, 0.0), grid, path)
+    np.testing.assert_array_equal(ctrl._u_nom[:17], r.controls[3:])
+    np.testing.assert_array_equal(ctrl._u_nom[17:], np.repeat(r.controls[-1:], 3, axis=0))
+    one = MPPI(cfg.replace(call_period_s=None), seed=1)
+    r1 = one.step((0.0, 0.0, 0.0), grid, path)
+    np.testing.assert_array_equal(one._u_nom[:19], r1.controls[1:])
+    st = r1.cost_stats
+    assert st["min"] == r1.cost_min and st["ess"] == r1.effective_sample_size
+    assert set(st) == {"min", "mean", "optimal", "ess", "lethal_fraction"}

@@ -40,6 +40,11 @@ class MPPIConfig(ConfigModel):
     warm_start: bool = field(
         True, "Shift the optimal sequence by one step and use it as the next nominal sequence"
     )
+    call_period_s: PositiveFloat | None = field(
+        None,
+        "Time between step() calls; the warm start is shifted by max(1, round(call_period_s / "
+        "dt_s)) steps. None = dt_s (one step)",
+    )
     parallel: bool = field(
         False, "Score the K samples with numba prange (multi-core); results are identical"
     )

@@ -16,7 +16,8 @@ One :meth:`MPPI.step`:
    (cost in :mod:`zestnav.control._kernels`);
 3. weights ``w_k = exp(-(S_k - min S) / lambda) / eta`` (baseline subtraction), optimal sequence
    ``u* = sum_k w_k u_k``;
-4. apply ``u*_0``; the next nominal sequence is ``u*`` shifted by one step (last repeated).
+4. apply ``u*_0``; the next nominal sequence is ``u*`` shifted by one step (last repeated),
+   or by ``round(call_period_s / dt_s)`` steps when the controller runs slower than ``dt_s``.
    Within ``goal_tolerance_m`` of the path's end ``u*`` is replaced by braking to (0, 0):
    MPPI's clamped noise (``v >= v_min = 0``) biases the average forward and would creep on.
 
@@ -125,6 +126,12 @@ class ControlResult:
     at_goal: bool
     noise_seed: int
     compute_time_s: float
+
+    @property
+    def cost_stats(self) -> dict[str, float]:
+        """``min``, ``mean``, ``optimal`` cost, ``ess`` and ``lethal_fraction`` in one dict."""
+        return {"min": self.cost_min, "mean": self.cost_mean, "optimal": self.cost_optimal,
+                "ess": self.effective_sample_size, "lethal_fraction": self.lethal_fraction}
 
     @property
     def all_samples_lethal(self) -> bool:
@@ -236,6 +243,8 @@ class MPPI:
             accel_max_mps2=float(c.accel_max_mps2),
             alpha_max_radps2=float(c.alpha_max_radps2),
         )
+        period = c.call_period_s if c.call_period_s is not None else c.dt_s
+        self._shift_steps = max(1, int(round(period / c.dt_s)))
         self._rng = np.random.default_rng(self.seed)
         self._u_nom: NDArray[np.float64] | None = None
         self._u_last = np.zeros(2)
@@ -437,10 +446,11 @@ class MPPI:
         cost_opt = K.simulate(x0, u_new, ref_x, ref_u, cvar, count, lethal, fp.offsets, fp.n_cells,
                               prm, states, cv_o, n_o, bad_o, f_o)
 
-        # warm start: shift by one, repeat the last control
+        # warm start: shift by the call period (one step by default), repeat the last control
+        shift = min(self._shift_steps, n_steps)
         nxt = np.empty_like(u_new)
-        nxt[:-1] = u_new[1:]
-        nxt[-1] = u_new[-1]
+        nxt[: n_steps - shift] = u_new[shift:]
+        nxt[n_steps - shift:] = u_new[-1]
         self._u_nom = nxt
         self._u_last = u_new[0].copy()
 
