@@ -249,3 +249,13 @@ def test_hash_path_batches_rays_without_changing_the_result(monkeypatch):
         vm.insert_scan(pts, [0.1, 0.2, 0.3])
         vm.insert_scan(pts * 0.8, [0.5, -0.4, 0.1])
     assert counts_by_key(a) == counts_by_key(b)
+
+
+def test_memory_grows_with_observed_volume_not_extent():
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(-2, 2, size=(300, 3))
+    near, far = VoxelMap(), VoxelMap()
+    near.insert_scan(pts, [0.05, 0.05, 0.05])
+    far.insert_scan(pts + 5000.0, [5000.05, 5000.05, 5000.05])
+    assert near.n_voxels == far.n_voxels and near.nbytes == far.nbytes
+    np.testing.assert_array_equal(np.sort(near.voxel_keys(), axis=0) + 50000, np.sort(far.voxel_keys(), axis=0))

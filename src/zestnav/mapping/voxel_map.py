@@ -355,6 +355,8 @@ class VoxelMap:
         Used when an oracle answer arrives for points captured earlier with its image: each
         voxel holding at least one point with a finite value gets ONE NIG observation, the
         mean of those values (DESIGN §3). Voxels are created if absent (prior occupancy).
+        There is no origin, hence no max-range limit: callers pass the points that were
+        inserted (or are meant to be labelled) with the image.
 
         Parameters
         ----------
