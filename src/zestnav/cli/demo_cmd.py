@@ -1,8 +1,14 @@
 """``zest demo``: runnable demonstrations.
 
-``zest demo --out DIR`` (``--kind map``, the default for now) builds a voxel map from a
-synthetic labelled scene (:mod:`zestnav.cli.demo_map`), prints a summary and writes
-``DIR/map_layers.png`` (the grid layers) and ``DIR/voxel_map.npz`` (the map).
+``zest demo --out DIR`` (default ``--kind nav``) runs one simulated outdoor episode of the full
+ZeST loop with the simulated oracle (:func:`zestnav.navigation.demo.run_demo`), prints the
+outcome and writes ``DIR/episode.png`` (marked camera image, CVaR and count layers with the
+planned path and the driven trajectory, true terrain). It exits 0 when the robot reached the
+goal, 1 otherwise.
+
+``zest demo --kind map`` builds a voxel map from a synthetic labelled scene
+(:mod:`zestnav.cli.demo_map`), prints a summary and writes ``DIR/map_layers.png`` (the grid
+layers) and ``DIR/voxel_map.npz`` (the map).
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ import typer
 __all__ = ["register", "DEMO_KINDS"]
 
 #: Demo kinds accepted by ``--kind``.
-DEMO_KINDS = ("map",)
+DEMO_KINDS = ("nav", "map")
 
 
 def _print_map_summary(summary: dict) -> None:
@@ -45,20 +51,74 @@ def _print_map_summary(summary: dict) -> None:
     console.print(f"wrote [bold]{summary['png']}[/bold] and [bold]{summary['npz']}[/bold]")
 
 
+def _run_nav_demo(out: Path, seed: int, scenario: str, method: str, config: Path | None, backend: str | None,
+                  animation: bool) -> int:
+    import time
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from zestnav.config import load_config
+    from zestnav.errors import ConfigError, ZestError
+    from zestnav.navigation.demo import run_demo
+
+    console = Console()
+    try:
+        cfg = load_config(config)
+        console.print(f"[bold]ZeST-Nav demo[/bold]: one simulated [bold]{scenario}[/bold] episode, method "
+                      f"[bold]{method}[/bold], oracle backend [bold]{backend or cfg.oracle.backend}[/bold], seed {seed}")
+        t0 = time.perf_counter()
+        result, files = run_demo(out, scenario=scenario, method=method, seed=seed, config=cfg, backend=backend,
+                                 animation=animation)
+        wall = time.perf_counter() - t0
+    except (ConfigError, ZestError, ValueError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        return 2
+    t = Table(show_header=False, title="episode")
+    t.add_column("item")
+    t.add_column("value", justify="right")
+    colour = "green" if result.success else "red"
+    t.add_row("outcome", f"[{colour}]{result.outcome}[/{colour}]" + (f" ({result.message})" if result.message else ""))
+    t.add_row("simulated time", f"{result.time_s:.1f} s")
+    t.add_row("distance driven", f"{result.path_length_m:.1f} m")
+    t.add_row("oracle queries / answers", f"{result.n_queries} / {result.n_answers}")
+    t.add_row("tokens (estimated where the backend reports none)", f"{result.tokens:,}")
+    t.add_row("replans", str(result.n_replans))
+    t.add_row("wall time", f"{wall:.1f} s")
+    console.print(t)
+    for f in files:
+        console.print(f"wrote [bold]{f}[/bold]")
+    return 0 if result.success else 1
+
+
 def register(app: typer.Typer) -> None:
     """Attach ``zest demo`` to ``app``."""
 
     @app.command("demo")
     def demo(
         out: Path = typer.Option(Path("out/demo"), "--out", "-o", help="Output directory (created if missing)."),
-        kind: str = typer.Option("map", "--kind", help="Which demo: 'map' (synthetic scene -> voxel map -> grid PNG)."),
-        seed: int = typer.Option(0, "--seed", help="Seed of the synthetic sensor noise."),
+        kind: str = typer.Option("nav", "--kind", help="Which demo: 'nav' (a simulated episode of the full loop) "
+                                 "or 'map' (synthetic scene -> voxel map -> grid PNG)."),
+        seed: int = typer.Option(0, "--seed", help="Seed: picks the world and every random stream."),
+        scenario: str = typer.Option("outdoor", "--scenario", help="nav demo: world kind (outdoor, indoor, "
+                                     "mud_trap, grass_passage, easy)."),
+        method: str = typer.Option("zest", "--method", help="nav demo: zest, geometric, convoi, ground_truth, "
+                                   "zest_last_value, zest_no_count, zest_no_speed."),
+        backend: str | None = typer.Option(None, "--backend", help="nav demo: oracle backend (sim, openai, replay); "
+                                           "default from the config (sim)."),
+        config: Path | None = typer.Option(None, "--config", "-c", help="nav demo: YAML config over the defaults."),
+        animation: bool = typer.Option(False, "--animation", help="nav demo: also write episode.gif."),
         poses: int = typer.Option(6, "--poses", min=1, max=50, help="Map demo: number of scan poses along the path."),
     ) -> None:
-        """Run a demo and write its outputs into OUT."""
+        """Run a demo and write its outputs into OUT (nav: exit 0 when the goal was reached)."""
         if kind not in DEMO_KINDS:
             raise typer.BadParameter(f"unknown demo kind {kind!r}; choose from {', '.join(DEMO_KINDS)}",
                                      param_hint="--kind")
+        if kind == "nav":
+            code = _run_nav_demo(out, seed, scenario, method, config, backend, animation)
+            if code:
+                raise typer.Exit(code)
+            return
         from zestnav.cli.demo_map import run_map_demo
 
         summary = run_map_demo(out, seed=seed, n_poses=poses)

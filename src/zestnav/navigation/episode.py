@@ -128,25 +128,12 @@ class EpisodeRecord:
 
 
 def _make_oracle(config: Any, world: Any, seed: int, backend: str | None) -> Any:
-    from zestnav.oracle import SimulatedOracle
+    """The region oracle of ``config.oracle`` (``backend`` overrides its choice); non-sim backends
+    answer on the rendered marked images exactly as the simulated one does."""
+    from zestnav.oracle import make_oracle
 
-    backend = backend or config.oracle.backend
-    if backend == "sim":
-        return SimulatedOracle(world.class_traversability(), config.oracle, seed=seed)
-    if backend == "openai":
-        from zestnav.oracle import OpenAIOracle
-
-        try:
-            return OpenAIOracle(config.oracle)
-        except TypeError:
-            from zestnav.oracle import load_profile  # type: ignore[attr-defined]
-
-            return OpenAIOracle(config.oracle, load_profile(None))
-    if backend == "replay":
-        from zestnav.oracle import ReplayOracle
-
-        return ReplayOracle(config.oracle.cache_dir)
-    raise InputError(f"oracle backend: unknown backend {backend!r} (sim, openai, replay)")
+    ocfg = config.oracle if backend is None else config.oracle.replace(backend=backend)
+    return make_oracle(ocfg, class_traversability=world.class_traversability(), seed=seed)
 
 
 def run_episode(
@@ -315,7 +302,8 @@ def run_episode(
         if rec.camera_rgb is None:
             rec.camera_rgb = renderer.render(world, pose_to_T(state) @ T_base_optical).rgb
         rec.trajectory = np.array(traj)
-        rec.grid = navigator.grid
+        full = navigator.full_grid()
+        rec.grid = full if full is not None else navigator.grid
         rec.marked_image = navigator.last_marked_image
         rec.answer_values = navigator.last_answer_values
         rec.labels = navigator.last_labels

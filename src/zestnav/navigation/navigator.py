@@ -530,12 +530,23 @@ class ZestNavigator:
                 changed = True
         return g.with_layers(occupancy=occ) if changed else g
 
-    def _build_grid_layers(self, state: NDArray[np.float64]) -> GridMap:
+    def full_grid(self) -> GridMap | None:
+        """The method's grid over everything mapped so far (for figures; not used by the loop)."""
+        if self.method.grid == "ground_truth":
+            return self.ground_truth_grid
+        if self.voxels.n_voxels == 0:
+            return None
+        return self._build_grid_layers(None)
+
+    def _build_grid_layers(self, state: NDArray[np.float64] | None) -> GridMap:
         size = self.nav.window_size_m
         m = self.method
         if m.grid == "ground_truth":
             return crop_grid(self.ground_truth_grid, state[:2], size)
-        g = self.voxels.to_grid(self.config.robot, self.config.risk, center_xy=state[:2], size_m=size)
+        if state is None:
+            g = self.voxels.to_grid(self.config.robot, self.config.risk)
+        else:
+            g = self.voxels.to_grid(self.config.robot, self.config.risk, center_xy=state[:2], size_m=size)
         if m.grid in ("geometric", "convoi"):
             return g.with_layers(cvar=np.ones(g.shape), count=np.full(g.shape, SATURATED_COUNT),
                                  mean=np.ones(g.shape), variance=np.zeros(g.shape))
