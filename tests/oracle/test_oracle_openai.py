@@ -220,3 +220,42 @@ def test_max_completion_tokens_param(server, req, monkeypatch):
     OpenAIOracle(_cfg(server.base_url, token_limit_param="max_completion_tokens", max_tokens=55)).query(req)
     body = server.requests[0]["body"]
     assert body["max_completion_tokens"] == 55 and "max_tokens" not in body
+
+
+def test_key_absent_from_debug_logs(server, req, monkeypatch, caplog):
+    """Even with every logger at DEBUG (ours, the SDK's, the HTTP client's) the key never shows."""
+    import logging
+
+    monkeypatch.setenv("OPENAI_API_KEY", SECRET)
+    server.script(Reply(status=429), Reply(status=401))
+    import contextlib
+
+    import openai  # noqa: F401 - imported before DEBUG is switched on (keeps the test fast)
+
+    with contextlib.ExitStack() as stack:
+        for name in ("openai", "httpx", "httpx2", "httpcore", "zestnav"):
+            stack.enter_context(caplog.at_level(logging.DEBUG, logger=name))
+        with pytest.raises(OracleBackendError) as info:
+            OpenAIOracle(_cfg(server.base_url), sleep=lambda s: None).query(req)
+    assert caplog.records  # the SDK did log at DEBUG
+    for rec in caplog.records:
+        assert SECRET not in rec.getMessage()
+        assert SECRET not in str(rec.args)
+    assert SECRET not in str(info.value) and SECRET not in repr(info.value)
+
+
+def test_async_wall_clock_with_http_backend(server, req, monkeypatch):
+    import time as _time
+
+    from zestnav.oracle import AsyncOracle
+
+    monkeypatch.setenv("OPENAI_API_KEY", SECRET)
+    server.script(Reply(delay_s=0.2))
+    with AsyncOracle(OpenAIOracle(_cfg(server.base_url)), clock="wall") as ao:
+        t0 = _time.monotonic()
+        assert ao.submit(req, 10.0, context={"pose": (1.0, 2.0, 0.3)})
+        assert ao.poll(10.0) == []  # not blocking, not there yet
+        (d,) = ao.drain(timeout_s=10)
+    assert d.context == {"pose": (1.0, 2.0, 0.3)} and d.capture_time_s == 10.0
+    assert d.answer.latency_s >= 0.2 and d.arrival_time_s >= 10.0 + 0.2 - 0.02
+    assert _time.monotonic() - t0 >= 0.2
