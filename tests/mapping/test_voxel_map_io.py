@@ -98,6 +98,11 @@ def test_garbage_missing_and_foreign_files(tmp_path):
         VoxelMap.load(g)
     with pytest.raises(MapFileError, match="no such"):
         VoxelMap.load(tmp_path / "missing.npz")
+    npy = tmp_path / "array.npz"
+    with open(npy, "wb") as fh:
+        np.save(fh, np.arange(3))  # a plain .npy under an .npz name
+    with pytest.raises(MapFileError):
+        VoxelMap.load(npy)
     f = tmp_path / "foreign.npz"
     np.savez(f, a=np.arange(3))
     with pytest.raises(MapFileError, match="missing"):

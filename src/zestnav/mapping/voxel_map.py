@@ -595,7 +595,7 @@ class VoxelMap:
             inconsistent contents. Nothing is returned unless the whole map checks out.
         """
         try:
-            with np.load(path, allow_pickle=False) as z:
+            with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
                 data = {k: z[k] for k in z.files}
         except FileNotFoundError:
             raise MapFileError(f"{path}: no such map file") from None
