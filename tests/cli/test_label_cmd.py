@@ -163,3 +163,14 @@ def test_label_backend_failure_exit_1(tmp_path, monkeypatch):
         srv.script(Reply(status=500), Reply(status=502))
         res = runner.invoke(app, ["label", str(img), "--config", str(cfg), "--out", str(tmp_path / "o")])
     assert res.exit_code == 1 and "HTTP 502" in res.output
+
+
+def test_label_unwritable_out(tmp_path, monkeypatch):
+    _clean_env(monkeypatch)
+    img = _write_image(tmp_path / "photo.png")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with FakeChatServer(default_text=_answer(4)) as srv:
+        res = runner.invoke(app, ["label", str(img), "--out", str(blocker / "sub"), "--base-url", srv.base_url,
+                                  "--max-regions", "4"])
+    assert res.exit_code == 2 and "error:" in res.output

@@ -303,7 +303,7 @@ def register(app: typer.Typer) -> None:
         max_regions: int = typer.Option(None, "--max-regions", min=1, help="Upper bound on the number of regions."),
         cache_dir: Path = typer.Option(None, "--cache-dir", help="Answer cache directory (records; replay reads it)."),
         class_image: Path = typer.Option(None, "--class-image", help="sim backend: PNG of ground-truth class ids."),
-        class_table: Path = typer.Option(None, "--class-table", help="sim backend: YAML {id: [mean, std]} or terrain file."),
+        class_table: Path = typer.Option(None, "--class-table", help="sim backend: YAML mapping id -> (mean, std), or a simulator terrain file."),
         seed: int = typer.Option(0, "--seed", help="Seed of the simulated oracle."),
         strict: bool = typer.Option(False, "--strict", help="Strict parse policy (a flawed answer counts as failed)."),
         sam_checkpoint: Path = typer.Option(None, "--sam-checkpoint", help="SAM checkpoint file (with --segmenter sam)."),
@@ -333,6 +333,9 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(1) from None
         except (ConfigError, ZestError, ValueError) as exc:
             typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2) from None
+        except OSError as exc:  # e.g. an unwritable --out
+            typer.echo(f"error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), err=True)
             raise typer.Exit(2) from None
         n_valid = sum(v is not None for v in payload["values"])
         typer.echo(
