@@ -150,7 +150,8 @@ def _dump_model(model: BaseModel, indent: int, out: list[str]) -> None:
             _dump_model(value, indent + 1, out)
             continue
         if desc or tag:
-            out.append(f"{pad}# {desc}{tag}")
+            text = " ".join(desc.split()) + tag
+            out.append(f"{pad}# {text.strip()}")
         if isinstance(value, BaseModel | dict) or (
             isinstance(value, list | tuple) and value and isinstance(value[0], BaseModel | dict)
         ):
