@@ -7,6 +7,8 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from zestnav.errors import InputError
 from zestnav.oracle import AsyncOracle, OracleAnswer, OracleConfig, SimulatedOracle
@@ -219,3 +221,49 @@ def test_from_config(request_factory):
         for k in range(4):
             ao.submit(request_factory(f"q{k}"), 0.0)
         assert ao.in_flight == 3 and ao.counters().rejected == 1
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    gaps=st.lists(st.floats(0.0, 2.0), min_size=1, max_size=25),
+    lats=st.lists(st.floats(0.0, 5.0), min_size=25, max_size=25),
+    max_in_flight=st.integers(1, 3),
+    backlog=st.sampled_from(["newest", "drop", "queue"]),
+    poll_dt=st.floats(0.05, 1.5),
+)
+def test_sim_clock_invariants_property(gaps, lats, max_in_flight, backlog, poll_dt):
+    """Random schedules: never early, never more than max_in_flight at once, each answer once."""
+    from zestnav.oracle import OracleRequest
+
+    from .conftest import make_scene
+
+    image, labels, classes = make_scene(6, 8)
+    oracle = FixedLatencyOracle({f"q{i}": lats[i] for i in range(25)})
+    ao = AsyncOracle(oracle, max_in_flight=max_in_flight, backlog=backlog, clock="sim", max_queue=4)
+    times = np.cumsum(gaps)
+    accepted, delivered = set(), []
+    t_poll = 0.0
+    for i, t in enumerate(times):
+        while t_poll + poll_dt <= t:
+            t_poll += poll_dt
+            delivered += [(t_poll, d) for d in ao.poll(t_poll)]
+        req = OracleRequest(image=image, labels=labels, n_regions=4, class_image=classes, request_id=f"q{i}")
+        if ao.submit(req, float(t), context=i):
+            accepted.add(i)
+    delivered += [(np.inf, d) for d in ao.drain()]
+    ids = [d.context for _, d in delivered]
+    assert len(ids) == len(set(ids)) and set(ids) <= accepted
+    counters = ao.counters()
+    assert len(ids) + counters.dropped == len(accepted)
+    for t_seen, d in delivered:
+        assert d.start_time_s >= d.capture_time_s - 1e-12
+        assert d.arrival_time_s == pytest.approx(d.start_time_s + d.answer.latency_s)
+        assert d.arrival_time_s <= t_seen + 1e-9
+    # at most max_in_flight intervals [start, arrival) overlap at any instant
+    events = sorted([(d.start_time_s, 1) for _, d in delivered] + [(d.arrival_time_s, -1) for _, d in delivered],
+                    key=lambda e: (e[0], e[1]))
+    running = 0
+    for _, step in events:
+        running += step
+        assert running <= max_in_flight
+    ao.close()
