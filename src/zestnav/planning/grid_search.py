@@ -46,46 +46,59 @@ MOVES = {4: np.array(_M4, dtype=np.int64), 8: np.array(_M8, dtype=np.int64), 16:
 
 
 @numba.njit(cache=True)
-def _heap_push(hk, hv, size, key, val):
-    if size >= hk.shape[0]:
-        nk = np.empty(hk.shape[0] * 2)
-        nv = np.empty(hv.shape[0] * 2, dtype=np.int64)
-        nk[: hk.shape[0]] = hk
-        nv[: hv.shape[0]] = hv
-        hk, hv = nk, nv
-    i = size
-    hk[i] = key
-    hv[i] = val
+def _sift_up(hk, hv, pos, i):
     while i > 0:
         p = (i - 1) // 2
         if hk[p] <= hk[i]:
             break
         hk[p], hk[i] = hk[i], hk[p]
         hv[p], hv[i] = hv[i], hv[p]
+        pos[hv[p]] = p
+        pos[hv[i]] = i
         i = p
-    return hk, hv, size + 1
 
 
 @numba.njit(cache=True)
-def _heap_pop(hk, hv, size):
-    key = hk[0]
-    val = hv[0]
+def _heap_set(hk, hv, pos, size, key, v):
+    """Insert cell ``v`` with ``key`` or lower its key (indexed binary heap); returns the size."""
+    i = pos[v]
+    if i < 0:
+        i = size
+        hk[i] = key
+        hv[i] = v
+        pos[v] = i
+        size += 1
+    else:
+        hk[i] = key
+    _sift_up(hk, hv, pos, i)
+    return size
+
+
+@numba.njit(cache=True)
+def _heap_pop(hk, hv, pos, size):
+    """Remove the minimum; returns ``(v, new_size)``."""
+    v = hv[0]
+    pos[v] = -2  # popped
     size -= 1
-    hk[0] = hk[size]
-    hv[0] = hv[size]
-    i = 0
-    while True:
-        a = 2 * i + 1
-        if a >= size:
-            break
-        b = a + 1
-        c = a if (b >= size or hk[a] <= hk[b]) else b
-        if hk[i] <= hk[c]:
-            break
-        hk[c], hk[i] = hk[i], hk[c]
-        hv[c], hv[i] = hv[i], hv[c]
-        i = c
-    return key, val, size
+    if size > 0:
+        hk[0] = hk[size]
+        hv[0] = hv[size]
+        pos[hv[0]] = 0
+        i = 0
+        while True:
+            a = 2 * i + 1
+            if a >= size:
+                break
+            b = a + 1
+            c = a if (b >= size or hk[a] <= hk[b]) else b
+            if hk[i] <= hk[c]:
+                break
+            hk[c], hk[i] = hk[i], hk[c]
+            hv[c], hv[i] = hv[i], hv[c]
+            pos[hv[c]] = c
+            pos[hv[i]] = i
+            i = c
+    return v, size
 
 
 def move_tables(conn: int, n_bins: int) -> tuple[np.ndarray, ...]:
@@ -125,9 +138,9 @@ def _astar(ctx, prm, moves, mcells, mfrac, mncell, mkbin, mlen, sx, sy, spsi, gi
     n = h * w
     dist = np.full(n, np.inf)
     prev = np.full(n, -1, dtype=np.int64)
-    closed = np.zeros(n, dtype=np.uint8)
-    hk = np.empty(1024)
-    hv = np.empty(1024, dtype=np.int64)
+    hk = np.empty(n)
+    hv = np.empty(n, dtype=np.int64)
+    pos = np.full(n, -1, dtype=np.int64)  # heap slot of a cell; -1 never queued, -2 closed
     size = 0
     siy, six = K.cell_of(prm, sx, sy)
     rc = int(math.ceil(root_radius / res)) + 2
@@ -153,17 +166,14 @@ def _astar(ctx, prm, moves, mcells, mfrac, mncell, mkbin, mlen, sx, sy, spsi, gi
                 prev[v] = -2  # from the start pose
                 hx = gx - cx
                 hy = gy - cy
-                hk, hv, size = _heap_push(hk, hv, size, c + c_min * math.sqrt(hx * hx + hy * hy), v)
+                size = _heap_set(hk, hv, pos, size, c + c_min * math.sqrt(hx * hx + hy * hy), v)
     goal = giy * w + gix
     expanded = 0
     nflag = ctx[8]
     dflag = ctx[7]
     dcache = ctx[6]
     while size > 0:
-        key, v, size = _heap_pop(hk, hv, size)
-        if closed[v] != 0:
-            continue
-        closed[v] = 1
+        v, size = _heap_pop(hk, hv, pos, size)
         expanded += 1
         if v == goal:
             break
@@ -176,7 +186,7 @@ def _astar(ctx, prm, moves, mcells, mfrac, mncell, mkbin, mlen, sx, sy, spsi, gi
             if jy < 0 or jy >= h or jx < 0 or jx >= w:
                 continue
             u = jy * w + jx
-            if closed[u] != 0:
+            if pos[u] == -2:
                 continue
             nf = nflag[jy, jx]
             if nf == 2 or (nf == 0 and not K.node_valid_cell(ctx, jy, jx)):
@@ -210,7 +220,7 @@ def _astar(ctx, prm, moves, mcells, mfrac, mncell, mkbin, mlen, sx, sy, spsi, gi
                 prev[u] = v
                 hx = gx - (ox + (jx + 0.5) * res)
                 hy = gy - (oy + (jy + 0.5) * res)
-                hk, hv, size = _heap_push(hk, hv, size, nd + c_min * math.sqrt(hx * hx + hy * hy), u)
+                size = _heap_set(hk, hv, pos, size, nd + c_min * math.sqrt(hx * hx + hy * hy), u)
     return dist, prev, expanded
 
 
