@@ -30,13 +30,13 @@ def register(app: typer.Typer) -> None:
         seed: int = typer.Option(0, "--seed", help="Picks the worlds and every random stream (same seed, same results)."),
         workers: int = typer.Option(1, "--workers", "-w", min=1, help="Parallel worker processes."),
         out: Path | None = typer.Option(None, "--out", help="Directory for table.md, results.csv, episodes.csv, "
-                                        "results.json."),
+                                        "results.json (and episodes.jsonl, written as episodes finish)."),
         json_path: Path | None = typer.Option(None, "--json", help="Also write the JSON document here."),
         config: Path | None = typer.Option(None, "--config", "-c", help="YAML config merged over the defaults."),
         query_policy: str | None = typer.Option(None, "--query-policy", help="Override navigation.query_policy.kind: "
                                                 "every_image or information."),
         backend: str | None = typer.Option(None, "--backend", help="Oracle backend (default: config, 'sim')."),
-        no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
+        no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar; one line per episode on stderr."),
     ) -> None:
         """Run seeded episodes of every scenario x method and print the paper's Table I (successes/runs)."""
         from zestnav.config import load_config
@@ -49,8 +49,13 @@ def register(app: typer.Typer) -> None:
                 qp = cfg.navigation.query_policy.replace(kind=query_policy)
                 cfg = cfg.replace(navigation=cfg.navigation.replace(query_policy=qp))
             sc, me = _split(scenarios), _split(methods)
+            def log(r) -> None:
+                typer.echo(f"{r.scenario}/{r.method}#{r.episode}: {r.outcome} t={r.time_s:.1f}s "
+                           f"q={r.n_queries} wall={r.wall_s:.1f}s {r.message}", err=True)
+
             results = run_benchmark(sc, me, episodes, seed, workers=workers, config=cfg, oracle_backend=backend,
-                                    progress=not no_progress)
+                                    progress=not no_progress, on_result=log if no_progress else None,
+                                    journal=None if out is None else out / "episodes.jsonl")
             meta = {"scenarios": sc, "methods": me, "episodes": episodes, "seed": seed, "workers": workers,
                     "backend": backend or cfg.oracle.backend, "query_policy": cfg.navigation.query_policy.kind}
             _, md = write_outputs(results, cfg, meta, out, json_path)

@@ -27,7 +27,7 @@ from zestnav.navigation.episode import SCENARIOS, EpisodeResult, run_episode
 from zestnav.navigation.methods import get_method
 
 __all__ = ["BenchTask", "run_benchmark", "aggregate", "table_markdown", "rows_csv", "episodes_csv",
-           "results_json", "write_outputs", "RESULT_KEYS"]
+           "results_json", "write_outputs", "load_journal", "RESULT_KEYS"]
 
 #: Keys of each row of ``results`` in the JSON output (the public interface).
 RESULT_KEYS = ("scenario", "method", "episodes", "successes", "collisions", "hazard_entries", "timeouts",
@@ -70,8 +70,13 @@ def run_benchmark(
     oracle_backend: str | None = None,
     progress: bool = True,
     on_result: Callable[[EpisodeResult], None] | None = None,
+    journal: Path | None = None,
 ) -> list[EpisodeResult]:
     """Run ``episodes`` episodes of each scenario x method; returns results sorted by (scenario, method, episode).
+
+    Tasks are submitted episode-major. With ``journal``, each finished episode is appended to that
+    JSON-lines file as it completes (``load_journal`` reads it back), so a run that is stopped
+    early still leaves its finished episodes.
 
     Raises
     ------
@@ -91,7 +96,8 @@ def run_benchmark(
         raise InputError(f"workers: need at least 1, got {workers}")
     cfg = config if config is not None else ZestConfig()
     data = cfg.model_dump(mode="json")
-    tasks = [BenchTask(s, m, e, int(seed)) for s in scenarios for m in methods for e in range(episodes)]
+    # episode-major order: a run stopped early still covers every (scenario, method) cell evenly
+    tasks = [BenchTask(s, m, e, int(seed)) for e in range(episodes) for s in scenarios for m in methods]
     out: list[EpisodeResult] = []
 
     bar = None
@@ -104,9 +110,17 @@ def run_benchmark(
         bar.start()
         tid = bar.add_task("", total=len(tasks))
 
+    jf = None
+    if journal is not None:
+        Path(journal).parent.mkdir(parents=True, exist_ok=True)
+        jf = open(journal, "w", encoding="utf-8")  # noqa: SIM115 - closed in the finally below
+
     def done(d: dict[str, Any]) -> None:
         r = _result_from_dict(d)
         out.append(r)
+        if jf is not None:
+            jf.write(json.dumps(d) + "\n")
+            jf.flush()
         if on_result is not None:
             on_result(r)
         if bar is not None:
@@ -127,9 +141,24 @@ def run_benchmark(
     finally:
         if bar is not None:
             bar.stop()
+        if jf is not None:
+            jf.close()
     order_s = {s: i for i, s in enumerate(scenarios)}
     order_m = {m: i for i, m in enumerate(methods)}
     out.sort(key=lambda r: (order_s[r.scenario], order_m[r.method], r.episode))
+    return out
+
+
+def load_journal(path: str | Path) -> list[EpisodeResult]:
+    """Episodes written by ``run_benchmark(..., journal=path)`` (complete lines only)."""
+    out = []
+    for line in Path(path).read_text(encoding="utf-8").splitlines():
+        line = line.strip()
+        if line:
+            try:
+                out.append(_result_from_dict(json.loads(line)))
+            except (ValueError, KeyError):
+                continue
     return out
 
 

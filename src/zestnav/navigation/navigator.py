@@ -508,23 +508,30 @@ class ZestNavigator:
             return g
         occ = np.array(g["occupancy"], dtype=np.float64)
         h, w = g.shape
-        c = g.cell_center(*np.mgrid[0:h, 0:w])
+        r = g.resolution_m
+        xs = g.origin_xy[0] + (np.arange(w) + 0.5) * r
+        ys = g.origin_xy[1] + (np.arange(h) + 0.5) * r
         changed = False
         if self.method.grid != "ground_truth" and self.nav.clear_own_footprint:
             # the robot stands there, so nothing geometric blocks those cells (Nav2's footprint clearing):
             # an unlabelled LiDAR hit around the robot (tall grass it drives through) must not trap it
-            dx, dy = c[..., 0] - state[0], c[..., 1] - state[1]
-            cs, sn = np.cos(state[2]), np.sin(state[2])
-            xr, yr = cs * dx + sn * dy, -sn * dx + cs * dy
-            half_l = 0.5 * self.config.robot.length_m * self.nav.footprint_scale + g.resolution_m
-            half_w = 0.5 * self.config.robot.width_m * self.nav.footprint_scale + g.resolution_m
-            own = (np.abs(xr) <= half_l) & (np.abs(yr) <= half_w)
-            if own.any():
-                occ[own] = 0.0
-                changed = True
+            half_l = 0.5 * self.config.robot.length_m * self.nav.footprint_scale + r
+            half_w = 0.5 * self.config.robot.width_m * self.nav.footprint_scale + r
+            rad = float(np.hypot(half_l, half_w))
+            jx = np.nonzero(np.abs(xs - state[0]) <= rad)[0]
+            jy = np.nonzero(np.abs(ys - state[1]) <= rad)[0]
+            if jx.size and jy.size:
+                dx = xs[jx][None, :] - state[0]
+                dy = ys[jy][:, None] - state[1]
+                cs, sn = np.cos(state[2]), np.sin(state[2])
+                own = (np.abs(cs * dx + sn * dy) <= half_l) & (np.abs(-sn * dx + cs * dy) <= half_w)
+                if own.any():
+                    sub = occ[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1]
+                    sub[own] = 0.0
+                    changed = True
         if self.bounds_xy is not None:
             x0, x1, y0, y1 = self.bounds_xy
-            out = (c[..., 0] < x0) | (c[..., 0] > x1) | (c[..., 1] < y0) | (c[..., 1] > y1)
+            out = ((xs < x0) | (xs > x1))[None, :] | ((ys < y0) | (ys > y1))[:, None]
             if out.any():
                 occ[out] = 1.0
                 changed = True
