@@ -267,3 +267,20 @@ def test_sim_clock_invariants_property(gaps, lats, max_in_flight, backlog, poll_
         running += step
         assert running <= max_in_flight
     ao.close()
+
+
+def test_wall_mode_capture_older_than_now(request_factory):
+    """An image captured 5 s before it is submitted: arrival is in the caller's clock, not capture-based."""
+    oracle = FixedLatencyOracle({"old": 0.05})
+    with AsyncOracle(oracle, clock="wall") as ao:
+        t0 = time.monotonic()
+        assert ao.poll(100.0) == []  # caller clock: 100 s now
+        ao.submit(request_factory("old"), 95.0, "ctx")
+        out = []
+        while not out and time.monotonic() - t0 < 5:
+            out = ao.poll(100.0 + (time.monotonic() - t0))
+            time.sleep(0.01)
+    (d,) = out
+    assert d.capture_time_s == 95.0
+    assert d.start_time_s >= 100.0 - 1e-6
+    assert 100.05 - 0.02 <= d.arrival_time_s <= 100.0 + (time.monotonic() - t0) + 1e-6

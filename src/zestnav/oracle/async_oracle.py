@@ -20,7 +20,8 @@ Clocks
     Real time. An answer is available when the backend has returned *and* at least its
     reported ``latency_s`` has elapsed since it started (so the simulated oracle can be used
     for real-time demos without sleeping in a worker). ``arrival_time_s`` is expressed in the
-    caller's clock, using the ``now_s`` given to :meth:`poll`.
+    caller's clock, using the ``now_s`` given to :meth:`poll` (between polls the caller's clock
+    is extrapolated from the last one; ``capture_time_s`` may be older than "now").
 
 Backlog (all slots busy): ``"newest"`` keeps only the newest waiting request (an older waiting
 one is dropped), ``"drop"`` rejects the new request, ``"queue"`` keeps a FIFO of at most
@@ -158,7 +159,7 @@ class AsyncOracle:
         self._latencies: list[float] = []
         self._ages: list[float] = []
         self._n = collections.Counter()
-        self._wall_offset = 0.0
+        self._wall_offset: float | None = None
 
     @classmethod
     def from_config(cls, oracle: Oracle, config: Any) -> AsyncOracle:
@@ -258,9 +259,18 @@ class AsyncOracle:
         self._n["submitted"] += 1
         self._seq += 1
         job = _Job(request=request, capture_time_s=t, context=context, seq=self._seq)
-        self._advance(t)
+        if self._clock == "wall":
+            # the caller's "now": extrapolated from the last poll (the capture time may be older)
+            if self._wall_offset is None:
+                self._wall_offset = t - time.monotonic()
+            now = time.monotonic() + self._wall_offset
+            self._advance(now)
+            start = max(now, t)
+        else:
+            self._advance(t)
+            start = t
         if len(self._running) < self._max_in_flight:
-            self._start(job, t)
+            self._start(job, start)
             return True
         if self._backlog == "newest":
             if self._waiting:
@@ -290,6 +300,8 @@ class AsyncOracle:
             raise InputError(f"now_s: expected a finite number, got {now_s!r}")
         if self._closed:
             return []
+        if self._clock == "wall":
+            self._wall_offset = t - time.monotonic()
         self._advance(t)
         out = sorted(self._ready, key=lambda d: (d.arrival_time_s, d.answer.sample_index))
         self._ready = []
@@ -310,7 +322,7 @@ class AsyncOracle:
             return out
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         out = []
-        offset = self._wall_offset  # caller clock = monotonic + offset (from the last call)
+        offset = self._wall_offset or 0.0  # caller clock = monotonic + offset (from the last poll)
         while self._running or self._waiting:
             out += self.poll(time.monotonic() + offset)
             if deadline is not None and time.monotonic() > deadline:
@@ -424,8 +436,6 @@ class AsyncOracle:
             )
 
     def _advance(self, t: float) -> None:
-        if self._clock == "wall":
-            self._wall_offset = t - time.monotonic()
         if self._clock == "sim":
             while self._running:
                 job = min(self._running, key=lambda j: (self._result_of(j)[1], j.seq))
