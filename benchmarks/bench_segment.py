@@ -301,9 +301,9 @@ def main(argv: list[str]) -> int:
     ):
         small = cv2.resize(fig_src, (320, 240), interpolation=cv2.INTER_AREA)
         p = draw_marks(small, fn(small), config=marks_cfg)
-        cv2.putText(p, title, (6, 232), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(p, title, (6, 232), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
-        panels.append(p)
+        head = np.full((22, p.shape[1], 3), 255, np.uint8)
+        cv2.putText(head, title, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+        panels.append(np.concatenate([head, p], axis=0))
     save_png_small(np.concatenate(panels, axis=1), FIG.with_name("segmenters_compare.png"))
 
     write_json("segment", {

@@ -149,3 +149,39 @@ def test_font_scales_with_image() -> None:
 
     small, large = ink(300, 400), ink(1200, 1600)  # digit height 12 px vs 48 px
     assert large > 8 * small  # area of the mark grows ~ quadratically with the side
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (3, 5), (7, 2)])
+def test_draw_marks_tiny_images(shape) -> None:
+    img = np.full(shape + (3,), 90, np.uint8)
+    labels = np.ones(shape, np.int32)
+    if shape[1] > 1:
+        labels[:, -1] = 2
+    out = draw_marks(img, labels)
+    assert out.shape == shape + (3,) and out.dtype == np.uint8
+    assert (out != img).any()
+
+
+def test_marks_config_validation() -> None:
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError):
+        MarksConfig(text_color=(300, 0, 0))
+    with pytest.raises(ValidationError):
+        MarksConfig(box_alpha=1.5)
+    with pytest.raises(ValidationError):
+        MarksConfig(font_height_fraction=0)
+    with pytest.raises(ValidationError):
+        SegmentationConfig(max_regions=0)
+    with pytest.raises(ValidationError):
+        SegmentationConfig(method="watershed")
+    assert MarksConfig(text_color=[1, 2, 3]).text_color == (1, 2, 3)
+
+
+def test_segmentation_config_round_trips_through_yaml(tmp_path) -> None:
+    import yaml
+
+    cfg = SegmentationConfig(max_regions=17, marks=MarksConfig(outline_color=(1, 2, 3)))
+    text = yaml.safe_dump(cfg.model_dump(mode="json"))
+    again = SegmentationConfig.model_validate(yaml.safe_load(text))
+    assert again == cfg
