@@ -11,7 +11,9 @@ distance, which with this convention is the metric of the state space.
 Algorithm 1 steps, all inside one numba kernel run in batches of iterations:
 
 - Sample: the goal with probability ``goal_bias``, else uniform over the map extent.
-- Nearest / Near: spatial hashing (grid buckets over the map); no O(n) Python loop.
+- Nearest: a compiled linear scan while the tree has fewer nodes than there are buckets, then
+  spatial hashing (grid buckets over the map, ring search); Near: the buckets within r (at
+  most 1024 neighbours are considered). No Python loop per node.
 - Steer: at most ``step_m`` towards the sample; the new node must be node-valid.
 - Choose parent: minimum ``J(start, x) + J(x, x_new)`` over the near set (the nearest node is
   always a candidate), edges checked by footprint along the segment.
@@ -20,6 +22,7 @@ Algorithm 1 steps, all inside one numba kernel run in batches of iterations:
 - Radius: fixed ``rewire_radius_m`` or ``min(rewire_radius_m, gamma sqrt(log n / n))``.
 - Goal region: a node within ``goal_tolerance_m`` of the goal; the best such node is kept
   (anytime). ``stop_at_first_solution`` returns at the first one as printed in Algorithm 1.
+  ``goal_connect`` (off by default) keeps extending towards a goal sample until blocked.
 - Branch and bound: with ``c_min`` the smallest possible density, candidates that cannot
   improve (``J + c_min * distance >= best``) are skipped; this changes no result, only speed.
 
