@@ -218,3 +218,18 @@ def test_start_heading_matters_in_a_tight_corridor(maps):
         assert_path_safe(g, r)
         assert abs(r.path[0, 2]) < 0.2                   # leaves along the corridor
         assert fn(g, (*start, math.pi / 2), (4.5, 1.95)).status == "start_invalid"
+
+
+def test_origin_offset_shifts_everything(maps):
+    from zestnav.mapping.grid import GridMap
+    g0 = maps.clutter_grid(5)
+    off = np.array([-3.0, 2.0])
+    g1 = GridMap.from_arrays(0.1, off, **{k: g0[k] for k in ("cvar", "count", "occupancy")})
+    a = grid_search(g0, (0.5, 0.5, 0.3), (5.5, 5.5))
+    b = grid_search(g1, (0.5 + off[0], 0.5 + off[1], 0.3), (5.5 + off[0], 5.5 + off[1]))
+    assert a.status == b.status == "ok"
+    assert b.cost == pytest.approx(a.cost, rel=1e-9)
+    assert np.allclose(b.path[:, :2] - off, a.path[:, :2])
+    r = plan(g1, (0.5 + off[0], 0.5 + off[1], 0.3), (5.5 + off[0], 5.5 + off[1]), FAST)
+    assert r.status == "ok"
+    assert_path_safe(g1, r)
