@@ -51,3 +51,25 @@ def test_atomic_write_leaves_old_file_on_error(tmp_path):
             raise RuntimeError("crash")
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["f.txt"]
+
+
+def test_atomic_write_uses_normal_file_permissions(tmp_path):
+    import os
+    import stat
+
+    target = tmp_path / "g.txt"
+    atomic_write_text(target, "x")
+    mode = stat.S_IMODE(os.stat(target).st_mode)
+    assert mode & 0o044, f"result must be group/other readable under a 022 umask, got {oct(mode)}"
+    os.chmod(target, 0o600)
+    atomic_write_text(target, "y")
+    assert stat.S_IMODE(os.stat(target).st_mode) == 0o600, "replacing keeps the old file's mode"
+
+
+def test_config_dump_keeps_long_strings_valid_yaml():
+    import yaml
+
+    from zestnav.config import _yaml_scalar
+
+    long = "word " * 60
+    assert yaml.safe_load(f"key: {_yaml_scalar(long)}")["key"] == long

@@ -129,7 +129,7 @@ def load_config(path: str | os.PathLike[str] | None = None, **overrides: Any) ->
 
 
 def _yaml_scalar(value: Any) -> str:
-    text = yaml.safe_dump(value, default_flow_style=True, sort_keys=False).strip()
+    text = yaml.safe_dump(value, default_flow_style=True, sort_keys=False, width=10**9).strip()
     if text.endswith("\n..."):
         text = text[: -len("\n...")]
     return text.removesuffix("...").strip()
@@ -158,7 +158,7 @@ def _dump_model(model: BaseModel, indent: int, out: list[str]) -> None:
             plain = value.model_dump() if isinstance(value, BaseModel) else value
             if isinstance(plain, list | tuple):
                 plain = [v.model_dump() if isinstance(v, BaseModel) else v for v in plain]
-            block = yaml.safe_dump({name: plain}, sort_keys=False, default_flow_style=False)
+            block = yaml.safe_dump({name: plain}, sort_keys=False, default_flow_style=False, width=10**9)
             out.extend(pad + line for line in block.rstrip("\n").splitlines())
         else:
             if isinstance(value, tuple):
