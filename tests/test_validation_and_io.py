@@ -59,8 +59,9 @@ def test_atomic_write_uses_normal_file_permissions(tmp_path):
 
     target = tmp_path / "g.txt"
     atomic_write_text(target, "x")
-    mode = stat.S_IMODE(os.stat(target).st_mode)
-    assert mode & 0o044, f"result must be group/other readable under a 022 umask, got {oct(mode)}"
+    umask = os.umask(0o022)
+    os.umask(umask)
+    assert stat.S_IMODE(os.stat(target).st_mode) == 0o666 & ~umask, "not mkstemp's 0600"
     os.chmod(target, 0o600)
     atomic_write_text(target, "y")
     assert stat.S_IMODE(os.stat(target).st_mode) == 0o600, "replacing keeps the old file's mode"
