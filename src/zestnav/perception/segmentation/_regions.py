@@ -194,7 +194,9 @@ def finalize_labels(
     raw : ndarray, shape (H, W), integer
         Any labelling (equal value = same segment); not modified.
     min_size : int
-        Regions with fewer pixels are merged into the neighbour sharing the longest boundary.
+        Regions with fewer pixels are merged away: fragments are first absorbed into the
+        neighbour left of (or above) their first pixel, what remains below the size is merged
+        into the neighbour sharing the longest boundary.
     max_regions : int
         Upper bound on the number of regions (>= 1).
     image : ndarray, shape (H, W, 3), uint8, optional
