@@ -80,6 +80,8 @@ segmentation:
     box_color: [0, 0, 0]
     # Opacity of the box behind each number (0 = no box)
     box_alpha: 0.85
+    # Move a number's box (by one or two box sizes, staying inside its region) when it would overlap another region's box
+    avoid_overlap: true
     # Draw region boundaries
     draw_outlines: true
     # RGB colour of the region boundaries

@@ -185,3 +185,50 @@ def test_segmentation_config_round_trips_through_yaml(tmp_path) -> None:
     text = yaml.safe_dump(cfg.model_dump(mode="json"))
     again = SegmentationConfig.model_validate(yaml.safe_load(text))
     assert again == cfg
+
+
+def _strips() -> np.ndarray:
+    """Two thin horizontal strips (12 px) above a large region: their anchors are 12 rows apart,
+    closer than a box is tall, so boxes at the anchors would overlap."""
+    labels = np.full((200, 300), 3, np.int32)
+    labels[:12, :] = 1
+    labels[12:24, :] = 2
+    return labels
+
+
+def _pairwise_overlap(boxes: np.ndarray) -> bool:
+    for i in range(len(boxes)):
+        for j in range(i + 1, len(boxes)):
+            a, b = boxes[i], boxes[j]
+            if a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]:
+                return True
+    return False
+
+
+def test_mark_boxes_avoid_overlap() -> None:
+    from zestnav.perception import mark_boxes
+
+    labels = _strips()
+    plain = mark_boxes(labels, config=MarksConfig(avoid_overlap=False))
+    assert _pairwise_overlap(plain)
+    boxes = mark_boxes(labels)
+    assert boxes.shape == (3, 4)
+    assert not _pairwise_overlap(boxes)
+    for i, (x0, y0, bw, bh) in enumerate(boxes):
+        assert 0 <= x0 and x0 + bw <= 300 and 0 <= y0 and y0 + bh <= 200
+        assert labels[y0 + bh // 2, x0 + bw // 2] == i + 1  # the box centre stays in its region
+    # and the drawing follows the boxes: ink inside every box
+    img = np.full((200, 300, 3), 120, np.uint8)
+    out = draw_marks(img, labels, config=MarksConfig(draw_outlines=False))
+    for x0, y0, bw, bh in boxes:
+        assert (out[y0 : y0 + bh, x0 : x0 + bw] != 120).any()
+
+
+def test_mark_boxes_bad_anchors() -> None:
+    from zestnav.perception import mark_boxes
+
+    labels = _strips()
+    with pytest.raises(InputError, match="anchors"):
+        mark_boxes(labels, anchors=np.array([[0, 0], [500, 0], [50, 50]]))
+    with pytest.raises(InputError, match="anchors"):
+        mark_boxes(labels, anchors=np.zeros((3, 2)))

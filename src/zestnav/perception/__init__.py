@@ -14,7 +14,7 @@ from zestnav.perception.config import (
     SegmentationConfig,
     SlicConfig,
 )
-from zestnav.perception.marks import draw_marks, region_anchor_points, region_boundaries
+from zestnav.perception.marks import draw_marks, mark_boxes, region_anchor_points, region_boundaries
 from zestnav.perception.segmentation import (
     FelzenszwalbSegmenter,
     SamSegmenter,
@@ -37,6 +37,7 @@ __all__ = [
     "SegmentationConfig",
     "SlicConfig",
     "draw_marks",
+    "mark_boxes",
     "region_anchor_points",
     "region_boundaries",
     "FelzenszwalbSegmenter",

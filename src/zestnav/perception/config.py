@@ -99,6 +99,11 @@ class MarksConfig(ConfigModel):
     text_color: RGBColor = field((255, 255, 255), "RGB colour of the numbers")
     box_color: RGBColor = field((0, 0, 0), "RGB colour of the filled box behind each number")
     box_alpha: float = field(0.85, "Opacity of the box behind each number (0 = no box)", ge=0, le=1)
+    avoid_overlap: bool = field(
+        True,
+        "Move a number's box (by one or two box sizes, staying inside its region) when it would "
+        "overlap another region's box",
+    )
     draw_outlines: bool = field(True, "Draw region boundaries")
     outline_color: RGBColor = field((255, 255, 0), "RGB colour of the region boundaries")
     outline_alpha: float = field(0.7, "Opacity of the region boundaries", ge=0, le=1)

@@ -16,7 +16,7 @@ from zestnav.errors import InputError
 from zestnav.perception.config import MarksConfig
 from zestnav.perception.segmentation._image import as_rgb_image
 
-__all__ = ["region_anchor_points", "region_boundaries", "draw_marks", "validate_labels"]
+__all__ = ["region_anchor_points", "region_boundaries", "draw_marks", "mark_boxes", "validate_labels"]
 
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
 
@@ -150,6 +150,82 @@ def _font_scale_for_height(height_px: float, thickness: int) -> float:
     return float(height_px) / float(h)
 
 
+def _overlaps(rect: tuple[int, int, int, int], placed: NDArray[np.int64], k: int) -> bool:
+    if k == 0:
+        return False
+    x0, y0, bw, bh = rect
+    p = placed[:k]
+    return bool(np.any((p[:, 0] < x0 + bw) & (x0 < p[:, 0] + p[:, 2]) & (p[:, 1] < y0 + bh) & (y0 < p[:, 1] + p[:, 3])))
+
+
+def _text_metrics(h: int, w: int, cfg: MarksConfig) -> tuple[float, int, int]:
+    """(font scale, thickness, padding) for an image of h x w pixels."""
+    text_h = max(float(cfg.min_font_height_px), cfg.font_height_fraction * min(h, w))
+    thickness = max(1, int(round(text_h / 8.0)))
+    return _font_scale_for_height(text_h, thickness), thickness, max(1, int(round(text_h * 0.25)))
+
+
+def mark_boxes(
+    labels: ArrayLike, *, config: MarksConfig | None = None, anchors: ArrayLike | None = None
+) -> NDArray[np.int64]:
+    """Where :func:`draw_marks` puts each number's box: ``(N, 4)`` int64 ``(x0, y0, width, height)``.
+
+    Each box is centred on the region's anchor (:func:`region_anchor_points`) and shifted to
+    stay inside the image. With ``config.avoid_overlap``, regions are placed tightest first (by
+    the inscribed-disc radius at the anchor); a box that would overlap one already placed is
+    moved by one or two box sizes (8 directions) to the first position whose centre is still
+    inside its region and that overlaps nothing; if there is none, it stays at the anchor.
+
+    Raises
+    ------
+    InputError
+        On an invalid label image or anchors of the wrong shape.
+    """
+    return _mark_boxes(validate_labels(labels), config if config is not None else MarksConfig(), anchors)
+
+
+def _mark_boxes(lab: NDArray[np.int32], cfg: MarksConfig, anchors: ArrayLike | None) -> NDArray[np.int64]:
+    """:func:`mark_boxes` on an already validated label image."""
+    h, w = lab.shape
+    n = int(lab.max())
+    dist = _inner_distance(lab)
+    if anchors is None:
+        pts = _argmax_per_label(lab, dist, n)
+    else:
+        pts = np.asarray(anchors)
+        if pts.shape != (n, 2) or not np.issubdtype(pts.dtype, np.integer):
+            raise InputError(f"anchors: expected an integer array of shape ({n}, 2), got {pts.dtype} {pts.shape}")
+        if (pts[:, 0] < 0).any() or (pts[:, 0] >= h).any() or (pts[:, 1] < 0).any() or (pts[:, 1] >= w).any():
+            raise InputError(f"anchors: (row, col) must lie inside the {h}x{w} image")
+    scale, thickness, pad = _text_metrics(h, w, cfg)
+
+    def rect_at(r: int, c: int, bw: int, bh: int) -> tuple[int, int, int, int]:
+        return (min(max(c - bw // 2, 0), max(w - bw, 0)), min(max(r - bh // 2, 0), max(h - bh, 0)), bw, bh)
+
+    out = np.zeros((n, 4), dtype=np.int64)
+    order = np.argsort(dist[pts[:, 0], pts[:, 1]], kind="stable") if cfg.avoid_overlap else np.arange(n)
+    for k, i in enumerate(order.tolist()):
+        (tw, th), _ = cv2.getTextSize(str(i + 1), _FONT, scale, thickness)
+        bw, bh = tw + 2 * pad, th + 2 * pad
+        r, c = int(pts[i, 0]), int(pts[i, 1])
+        rect = rect_at(r, c, bw, bh)
+        if cfg.avoid_overlap and _overlaps(rect, out[order[:k]], k):
+            for step in (1, 2):
+                found = False
+                for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)):
+                    rr, cc = r + dy * step * bh, c + dx * step * bw
+                    if not (0 <= rr < h and 0 <= cc < w) or lab[rr, cc] != i + 1:
+                        continue
+                    cand = rect_at(rr, cc, bw, bh)
+                    if not _overlaps(cand, out[order[:k]], k):
+                        rect, found = cand, True
+                        break
+                if found:
+                    break
+        out[i] = rect
+    return out
+
+
 def draw_marks(
     image: ArrayLike,
     labels: ArrayLike,
@@ -168,7 +244,8 @@ def draw_marks(
     config : MarksConfig, optional
         Font size, colours, outlines.
     anchors : array_like, shape (N, 2), optional
-        ``(row, col)`` per region; default :func:`region_anchor_points`.
+        ``(row, col)`` per region; default :func:`region_anchor_points`. Boxes are placed
+        as :func:`mark_boxes` says (moved off an anchor only to avoid overlapping boxes).
 
     Returns
     -------
@@ -184,38 +261,20 @@ def draw_marks(
     rgb = as_rgb_image(image)
     h, w = rgb.shape[:2]
     lab = validate_labels(labels, shape=(h, w))
-    n = int(lab.max())
-    if anchors is None:
-        pts = _argmax_per_label(lab, _inner_distance(lab), n)
-    else:
-        pts = np.asarray(anchors)
-        if pts.shape != (n, 2) or not np.issubdtype(pts.dtype, np.integer):
-            raise InputError(f"anchors: expected an integer array of shape ({n}, 2), got {pts.dtype} {pts.shape}")
+    boxes = _mark_boxes(lab, cfg, anchors)
     out = rgb.copy()
 
     if cfg.draw_outlines and cfg.outline_alpha > 0:
         _blend_boundaries(out, lab, np.asarray(cfg.outline_color, dtype=np.float64), float(cfg.outline_alpha))
 
-    text_h = max(float(cfg.min_font_height_px), cfg.font_height_fraction * min(h, w))
-    thickness = max(1, int(round(text_h / 8.0)))
-    scale = _font_scale_for_height(text_h, thickness)
-    pad = max(1, int(round(text_h * 0.25)))
-    boxes = []
-    for i in range(n):
-        txt = str(i + 1)
-        (tw, th), base = cv2.getTextSize(txt, _FONT, scale, thickness)
-        bw, bh = tw + 2 * pad, th + 2 * pad
-        r, c = int(pts[i, 0]), int(pts[i, 1])
-        x0 = min(max(c - bw // 2, 0), max(w - bw, 0))
-        y0 = min(max(r - bh // 2, 0), max(h - bh, 0))
-        boxes.append((txt, x0, y0, bw, bh, th))
     if cfg.box_alpha > 0:
         box = np.asarray(cfg.box_color, dtype=np.float32) * np.float32(cfg.box_alpha)
         keep = np.float32(1.0 - cfg.box_alpha)
-        for _, x0, y0, bw, bh, _ in boxes:
+        for x0, y0, bw, bh in boxes.tolist():
             roi = out[y0 : y0 + bh, x0 : x0 + bw]
             roi[...] = np.clip(roi.astype(np.float32) * keep + box + 0.5, 0, 255).astype(np.uint8)
+    scale, thickness, pad = _text_metrics(h, w, cfg)
     color = tuple(int(v) for v in cfg.text_color)
-    for txt, x0, y0, bw, bh, th in boxes:
-        cv2.putText(out, txt, (x0 + pad, y0 + pad + th), _FONT, scale, color, thickness, cv2.LINE_AA)
+    for i, (x0, y0, bw, bh) in enumerate(boxes.tolist()):
+        cv2.putText(out, str(i + 1), (x0 + pad, y0 + bh - pad), _FONT, scale, color, thickness, cv2.LINE_AA)
     return out
