@@ -9,7 +9,7 @@ The defaults are chosen so that one simulated episode costs a few seconds of CPU
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, Optional
 
 from zestnav.config_base import ConfigModel, field
 
@@ -96,8 +96,18 @@ class NavigatorConfig(ConfigModel):
         "plans with half the robot (planning.footprint_scale = 0.5); here the first contact ends an episode, so "
         "the loop plans with the whole robot plus a margin", gt=0
     )
+    cvar_margin_m: float = field(
+        0.15, "Safety margin: each cell's CVaR is lowered to the worst CVaR within this radius (a min filter, "
+        "the pillar compression's worst case extended sideways), so paths keep this far from lethal ground", ge=0
+    )
     clear_own_footprint: bool = field(
-        True, "Clear geometric obstacles under the robot's own footprint in each grid (the robot stands there)"
+        True, "Under the robot's own footprint, clear geometric obstacles and lift CVaR above the lethal "
+        "threshold in each grid (the robot stands there and is not stuck)"
+    )
+    veto_min_observations: Optional[float] = field(
+        2.0, "Inside the loop, overrides mapping.obstacle_min_observations: an occupied voxel needs this many "
+        "oracle observations before its CVaR, not the geometric veto, decides (null: keep the mapping value)",
+        ge=0,
     )
     goal_tolerance_m: float = field(0.5, "Plan to within this of the goal, metres", gt=0)
     query_policy: QueryPolicyConfig = QueryPolicyConfig()

@@ -159,6 +159,26 @@ def _clamp_goal_to_grid(grid: GridMap, goal_xy: NDArray[np.float64], margin_m: f
     return np.array([np.clip(goal_xy[0], x0 + m, x1 - m), np.clip(goal_xy[1], y0 + m, y1 - m)])
 
 
+def _cvar_margin(cvar: NDArray[np.float64], observed: NDArray[np.bool_], radius_m: float,
+                 resolution_m: float) -> NDArray[np.float64]:
+    """Min filter of the CVaR of *observed* cells over a disc of ``radius_m``.
+
+    Never-observed cells hold the prior's CVaR (low, since the prior is wide) and are not
+    lethal by CVaR; they neither spread into nor receive the margin. NaN cells are ignored.
+    """
+    from scipy import ndimage
+
+    k = int(np.floor(radius_m / resolution_m + 1e-9))
+    if k < 1:
+        return cvar
+    yy, xx = np.mgrid[-k:k + 1, -k:k + 1]
+    disc = (xx * xx + yy * yy) <= k * k
+    use = observed & np.isfinite(cvar)
+    filled = np.where(use, cvar, np.inf)
+    out = ndimage.minimum_filter(filled, footprint=disc, mode="nearest")
+    return np.where(use, np.minimum(cvar, out), cvar)
+
+
 class ZestNavigator:
     """The ZeST navigation loop: oracle → NIG voxel map → grid → RRT* → MPPI.
 
@@ -244,7 +264,10 @@ class ZestNavigator:
                 raise InputError(f"bounds_xy: expected finite (x_min, x_max, y_min, y_max), got {bounds_xy!r}")
             self.bounds_xy = b
         self.path_oracle = path_oracle
-        self.voxels = VoxelMap(config.mapping)
+        mcfg = config.mapping
+        if self.nav.veto_min_observations is not None:
+            mcfg = mcfg.replace(obstacle_min_observations=self.nav.veto_min_observations)
+        self.voxels = VoxelMap(mcfg)
         self.last_values = LastValueLayer(config.mapping.resolution_m) if m.fusion == "last_value" else None
         self._async = None
         if m.fusion != "none":
@@ -504,9 +527,15 @@ class ZestNavigator:
     # ------------------------------------------------------------------ grid and plan
     def _build_grid(self, state: NDArray[np.float64]) -> GridMap:
         g = self._build_grid_layers(state)
+        if self.nav.cvar_margin_m > 0 and "cvar" in g and self.method.grid not in ("geometric", "convoi"):
+            observed = np.asarray(g["count"]) > 0 if "count" in g else np.ones(g.shape, bool)
+            g = g.with_layers(cvar=_cvar_margin(np.asarray(g["cvar"]), observed, self.nav.cvar_margin_m,
+                                                g.resolution_m))
         if "occupancy" not in g:
             return g
         occ = np.array(g["occupancy"], dtype=np.float64)
+        cvar = np.array(g["cvar"], dtype=np.float64) if "cvar" in g else None
+        cvar_changed = False
         h, w = g.shape
         r = g.resolution_m
         xs = g.origin_xy[0] + (np.arange(w) + 0.5) * r
@@ -529,12 +558,20 @@ class ZestNavigator:
                     sub = occ[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1]
                     sub[own] = 0.0
                     changed = True
+                    if cvar is not None:
+                        # and the robot is not stuck there, so that ground is not lethal either
+                        floor = self.planner_config.cvar_lethal + 0.05
+                        csub = cvar[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1]
+                        csub[own] = np.maximum(csub[own], floor)
+                        cvar_changed = True
         if self.bounds_xy is not None:
             x0, x1, y0, y1 = self.bounds_xy
             out = ((xs < x0) | (xs > x1))[None, :] | ((ys < y0) | (ys > y1))[:, None]
             if out.any():
                 occ[out] = 1.0
                 changed = True
+        if cvar_changed:
+            return g.with_layers(occupancy=occ, cvar=cvar)
         return g.with_layers(occupancy=occ) if changed else g
 
     def full_grid(self) -> GridMap | None:
@@ -549,7 +586,7 @@ class ZestNavigator:
         size = self.nav.window_size_m
         m = self.method
         if m.grid == "ground_truth":
-            return crop_grid(self.ground_truth_grid, state[:2], size)
+            return self.ground_truth_grid  # the upper bound plans on the whole true map
         if state is None:
             g = self.voxels.to_grid(self.config.robot, self.config.risk)
         else:
@@ -599,11 +636,48 @@ class ZestNavigator:
         # leaving the window is not a reason to replan; a lethal cell on the way is
         return not bool(np.asarray(fs.lethal).any())
 
+    def _reachable_goal(self, grid: GridMap, goal_xy: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The goal, or when it lies outside the window or on a lethal cell, the valid point nearest to it.
+
+        Candidates lie on a 0.25 m lattice within 4 m of the goal clamped into the window; a
+        candidate is valid when the footprint (heading towards the goal) is inside and not lethal.
+        """
+        from zestnav.planning.footprint import evaluate_footprints
+
+        g = _clamp_goal_to_grid(grid, goal_xy, self.nav.goal_in_window_margin_m)
+        pc = self.planner_config
+        model = self._footprint_model(grid)
+
+        def valid(points: NDArray[np.float64]) -> NDArray[np.bool_]:
+            psi = np.arctan2(goal_xy[1] - points[:, 1], goal_xy[0] - points[:, 0])
+            psi = np.where(np.hypot(goal_xy[0] - points[:, 0], goal_xy[1] - points[:, 1]) < 1e-6, 0.0, psi)
+            fs = evaluate_footprints(grid, np.column_stack([points, psi]), model, pc.cvar_lethal,
+                                     occupancy_lethal=pc.occupancy_lethal, unknown_cvar_lethal=pc.unknown_cvar_lethal)
+            return np.asarray(fs.inside) & ~np.asarray(fs.lethal)
+
+        if valid(g[None, :])[0]:
+            return g
+        r = np.arange(-4.0, 4.0 + 1e-9, 0.25)
+        X, Y = np.meshgrid(g[0] + r, g[1] + r)
+        cand = np.column_stack([X.ravel(), Y.ravel()])
+        x0, x1, y0, y1 = grid.extent_xy
+        inside = (cand[:, 0] > x0 + 0.5) & (cand[:, 0] < x1 - 0.5) & (cand[:, 1] > y0 + 0.5) & (cand[:, 1] < y1 - 0.5)
+        cand = cand[inside & (np.hypot(cand[:, 0] - g[0], cand[:, 1] - g[1]) <= 4.0)]
+        if cand.shape[0] == 0:
+            return g
+        ok = valid(cand)
+        if not ok.any():
+            return g
+        cand = cand[ok]
+        d = np.hypot(cand[:, 0] - goal_xy[0], cand[:, 1] - goal_xy[1]) + 0.25 * np.hypot(cand[:, 0] - g[0],
+                                                                                           cand[:, 1] - g[1])
+        return cand[int(np.argmin(d))]
+
     def _replan(self, time_s: float, state: NDArray[np.float64]) -> bool:
         from zestnav.planning import grid_search, plan
 
         grid = self.grid
-        goal = _clamp_goal_to_grid(grid, self.goal_xy, self.nav.goal_in_window_margin_m)
+        goal = self._reachable_goal(grid, self.goal_xy)
         res = plan(grid, state, goal, self.planner_config, seed=self.seed * 100003 + self.stats.n_replans)
         self.stats.n_replans += 1
         self.stats.plan_statuses[res.status] = self.stats.plan_statuses.get(res.status, 0) + 1
