@@ -75,6 +75,8 @@ def test_range_noise_is_seeded():
 def test_lidar_rejects_bad_pose():
     with pytest.raises(InputError, match="T_map_lidar"):
         Lidar().scan(wall_world(), np.eye(3))
+    with pytest.raises(InputError, match="world: expected a zestnav.sim.World"):
+        Lidar().scan(None, np.eye(4))
 
 
 def test_odometry_drift():

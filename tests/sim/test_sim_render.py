@@ -102,6 +102,8 @@ def test_bad_input():
     R = CameraRenderer(CAM)
     with pytest.raises(InputError, match="T_map_optical"):
         R.render(corridor(), np.eye(4)[:3])
+    with pytest.raises(InputError, match="world: expected a zestnav.sim.World, got str"):
+        R.render("corridor", np.eye(4))
 
     class Broken:
         width, height = 4, 3

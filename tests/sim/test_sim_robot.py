@@ -90,3 +90,9 @@ def test_goal_check_and_bad_input():
         robot.step(w.start, (np.nan, 0.0), 0.1, w)
     with pytest.raises(InputError, match="state"):
         robot.step((1.0, 2.0), (1.0, 0.0), 0.1, w)
+    with pytest.raises(InputError, match="world: expected a zestnav.sim.World"):
+        robot.step(w.start, (1.0, 0.0), 0.1, None)
+    with pytest.raises(InputError, match="world"):
+        robot.footprint_status(w.start, w.class_map)
+    with pytest.raises(InputError, match="world"):
+        reached_goal(w.start, {"goal": (0.0, 0.0, 1.0)})

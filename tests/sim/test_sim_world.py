@@ -23,6 +23,9 @@ def test_world_lookups_and_cell_convention():
     assert w.class_at([0.55, 3.0]) == 10  # cell ix 31 -> x in origin + [1.55, 1.6)
     assert w.class_at([0.49, 3.0]) == 1  # ix 29
     assert w.class_at([10.0, 10.0]) == 0
+    iy, ix = w.world_to_cell([[0.55, 3.0], [-1.01, 1.99]])
+    assert iy.tolist() == [20, -1] and ix.tolist() == [31, -1]  # may lie outside
+    np.testing.assert_allclose(w.cell_center(20, 31), (0.575, 3.025))
     assert w.height_map[0, 30] == pytest.approx(2.0) and w.height_map[0, 0] == 0.0
     assert w.true_traversability(6) == (0.05, 0.03)
     ct = w.class_traversability()

@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from zestnav.errors import InputError
 from zestnav.sim.config import LidarConfig, OdometryConfig
 from zestnav.sim.raycast import cast_rays
-from zestnav.sim.world import World
+from zestnav.sim.world import World, as_world
 from zestnav.validation import as_pose2d, as_transform
 
 __all__ = ["Lidar", "LidarScan", "lidar_directions", "Odometry", "pose_from_xyz_rpy", "planar_to_transform"]
@@ -129,9 +129,10 @@ class Lidar:
         Raises
         ------
         InputError
-            Invalid transform.
+            Invalid transform, or ``world`` not a :class:`World`.
         """
         T = as_transform(T_map_lidar, "T_map_lidar")
+        world = as_world(world)
         cfg = self.config
         d_map = np.ascontiguousarray(self.directions @ T[:3, :3].T)
         origin = np.ascontiguousarray(T[:3, 3])

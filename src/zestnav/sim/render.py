@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from zestnav.errors import InputError
 from zestnav.sim.config import SimCameraConfig
 from zestnav.sim.raycast import cast_ray
-from zestnav.sim.world import World
+from zestnav.sim.world import World, as_world
 from zestnav.validation import as_transform
 
 __all__ = ["CameraRenderer", "Frame", "camera_from_config", "T_base_optical_from_config"]
@@ -209,9 +209,10 @@ class CameraRenderer:
         Raises
         ------
         InputError
-            Invalid transform.
+            Invalid transform, or ``world`` not a :class:`World`.
         """
         T = as_transform(T_map_optical, "T_map_optical")
+        world = as_world(world)
         h, w = self._rays.shape[:2]
         rgb = np.empty((h, w, 3), np.uint8)
         depth = np.empty((h, w), np.float32)

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from zestnav.errors import InputError
 from zestnav.robot import RobotConfig
 from zestnav.sim.config import SimRobotConfig
-from zestnav.sim.world import World, footprint_samples
+from zestnav.sim.world import World, as_world, footprint_samples
 from zestnav.validation import as_float_array, as_pose2d
 
 __all__ = ["Robot", "StepResult", "Event", "reached_goal", "footprint_classes", "unicycle_step"]
@@ -91,6 +91,7 @@ def footprint_classes(world: World, pose: ArrayLike, samples: NDArray[np.float64
 def reached_goal(state: ArrayLike, world: World) -> bool:
     """Whether the robot's position lies inside the goal disc ``(x, y, radius)``."""
     s = as_pose2d(state, "state")
+    world = as_world(world)
     return bool(np.hypot(s[0] - world.goal[0], s[1] - world.goal[1]) <= world.goal[2])
 
 
@@ -121,7 +122,7 @@ class Robot:
         hazard share of the samples exceeds ``hazard_min_fraction``. ``speed_factor``: mean or
         min (config) of the samples' class speed factors.
         """
-        collides, in_hazard, sf, _ = self._status(as_pose2d(state, "state"), world)
+        collides, in_hazard, sf, _ = self._status(as_pose2d(state, "state"), as_world(world))
         return collides, in_hazard, sf
 
     def _status(self, pose: NDArray[np.float64], world: World) -> tuple[bool, bool, float, int]:
@@ -171,9 +172,10 @@ class Robot:
         Raises
         ------
         InputError
-            Wrong shapes, non-finite values or ``dt_s <= 0``.
+            Wrong shapes, non-finite values, ``dt_s <= 0`` or ``world`` not a :class:`World`.
         """
         s = as_pose2d(state, "state")
+        world = as_world(world)
         cmd = as_float_array(command, "command", shape=(2,))
         if not np.isfinite(dt_s) or dt_s <= 0:
             raise InputError(f"dt_s: must be a positive finite number, got {dt_s!r}")

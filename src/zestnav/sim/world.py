@@ -23,7 +23,7 @@ from zestnav.errors import InputError
 from zestnav.mapping.grid import GridMap
 from zestnav.sim.terrain import TerrainSet, default_terrains
 
-__all__ = ["World", "footprint_samples", "reachable", "passable_mask", "clearance_m"]
+__all__ = ["World", "as_world", "footprint_samples", "reachable", "passable_mask", "clearance_m"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,20 +162,10 @@ class World:
         """Goal radius, metres."""
         return float(self.goal[2])
 
-    def world_to_cell(self, xy: ArrayLike) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-        """Map-frame ``(..., 2)`` positions → cell indices ``(iy, ix)`` (may be outside)."""
-        p = np.asarray(xy, dtype=np.float64)
-        if p.shape[-1] != 2:
-            raise InputError(f"xy: last dimension must be 2, got shape {p.shape}")
-        ix = np.floor((p[..., 0] - self.origin_xy[0]) / self.resolution_m).astype(np.intp)
-        iy = np.floor((p[..., 1] - self.origin_xy[1]) / self.resolution_m).astype(np.intp)
-        return iy, ix
-
-    def cell_center(self, iy: ArrayLike, ix: ArrayLike) -> NDArray[np.float64]:
-        """Cell indices → map-frame centres ``(..., 2)``."""
-        x = self.origin_xy[0] + (np.asarray(ix, dtype=np.float64) + 0.5) * self.resolution_m
-        y = self.origin_xy[1] + (np.asarray(iy, dtype=np.float64) + 0.5) * self.resolution_m
-        return np.stack([x, y], axis=-1)
+    # The cell convention is GridMap's (DESIGN §2); both use only ``origin_xy`` and
+    # ``resolution_m``, so the world shares GridMap's functions instead of a copy.
+    world_to_cell = GridMap.world_to_cell
+    cell_center = GridMap.cell_center
 
     def class_at(self, xy: ArrayLike) -> NDArray[np.int32]:
         """Terrain class id at map-frame positions ``(..., 2)``; 0 outside the world."""
@@ -309,6 +299,19 @@ class World:
 
 
 # ---------------------------------------------------------------------- footprint helpers
+def as_world(world: Any, name: str = "world") -> World:
+    """``world`` itself if it is a :class:`World`.
+
+    Raises
+    ------
+    InputError
+        ``world`` is not a :class:`World` (the message names ``name`` and the type).
+    """
+    if not isinstance(world, World):
+        raise InputError(f"{name}: expected a zestnav.sim.World, got {type(world).__name__}")
+    return world
+
+
 def footprint_samples(length_m: float, width_m: float, spacing_m: float) -> NDArray[np.float64]:
     """Sample points ``(K, 2)`` covering a ``length x width`` rectangle centred on base_link.
 
@@ -333,7 +336,7 @@ def footprint_samples(length_m: float, width_m: float, spacing_m: float) -> NDAr
 def passable_mask(world: World, *, hazard_ok: bool = False, blocked: tuple[str, ...] = ()) -> NDArray[np.bool_]:
     """``(H, W)`` cells the robot may drive on: not solid, not a hazard (unless ``hazard_ok``),
     and not one of the classes named in ``blocked``."""
-    T = world.terrains
+    T = as_world(world).terrains
     ok = ~np.asarray(T.lut("solid"))[world.class_map]
     if not hazard_ok:
         ok &= ~np.asarray(T.lut("hazard"))[world.class_map]
@@ -375,6 +378,7 @@ def reachable(
     start_xy, goal_xy, goal_radius_m : optional
         Override the world's start position and goal region.
     """
+    world = as_world(world)
     if mask is None:
         mask = passable_mask(world)
     free = clearance_m(mask, world.resolution_m) >= radius_m
