@@ -58,133 +58,10 @@ def cast_ray_simple(ox: float, oy: float, oz: float, dx: float, dy: float, dz: f
         Range along the ray (``inf`` on a miss), the hit cell and the face code.
     """
     H, W = heights.shape
-    x1 = x0 + W * res
-    y1 = y0 + H * res
-    t0 = 0.0
-    t1 = max_t
-    face0 = -1  # -1: origin inside the map's xy extent
-    # slabs in x and y
-    if abs(dx) < _EPS:
-        if ox < x0 or ox >= x1:
-            return math.inf, -1, -1, 0
-    else:
-        ta = (x0 - ox) / dx
-        tb = (x1 - ox) / dx
-        if ta > tb:
-            ta, tb = tb, ta
-        if ta > t0:
-            t0 = ta
-            face0 = 2
-        if tb < t1:
-            t1 = tb
-    if abs(dy) < _EPS:
-        if oy < y0 or oy >= y1:
-            return math.inf, -1, -1, 0
-    else:
-        ta = (y0 - oy) / dy
-        tb = (y1 - oy) / dy
-        if ta > tb:
-            ta, tb = tb, ta
-        if ta > t0:
-            t0 = ta
-            face0 = 3
-        if tb < t1:
-            t1 = tb
-    # vertical band [0, hmax]
-    if dz < -_EPS:
-        tg = -oz / dz  # ground plane
-        if tg < 0.0:
-            return math.inf, -1, -1, 0
-        if tg + 1e-6 < t1:
-            t1 = tg + 1e-6
-        if oz > hmax:
-            ttop = (hmax - oz) / dz
-            if ttop > t0:
-                t0 = ttop
-                face0 = 1
-    elif dz > _EPS:
-        if oz > hmax:
-            return math.inf, -1, -1, 0
-        ttop = (hmax - oz) / dz
-        if ttop < t1:
-            t1 = ttop
-    else:
-        if oz > hmax or oz < 0.0:
-            return math.inf, -1, -1, 0
+    t0, t1, face0 = _clip_ray(ox, oy, oz, dx, dy, dz, x0, y0, x0 + W * res, y0 + H * res, max_t, hmax)
     if t0 > t1:
         return math.inf, -1, -1, 0
-    px = ox + dx * t0
-    py = oy + dy * t0
-    ix = int(math.floor((px - x0) / res))
-    iy = int(math.floor((py - y0) / res))
-    if ix < 0:
-        ix = 0
-    elif ix >= W:
-        ix = W - 1
-    if iy < 0:
-        iy = 0
-    elif iy >= H:
-        iy = H - 1
-    if dx > _EPS:
-        sx = 1
-        tmx = (x0 + (ix + 1) * res - ox) / dx
-        tdx = res / dx
-    elif dx < -_EPS:
-        sx = -1
-        tmx = (x0 + ix * res - ox) / dx
-        tdx = -res / dx
-    else:
-        sx = 0
-        tmx = math.inf
-        tdx = math.inf
-    if dy > _EPS:
-        sy = 1
-        tmy = (y0 + (iy + 1) * res - oy) / dy
-        tdy = res / dy
-    elif dy < -_EPS:
-        sy = -1
-        tmy = (y0 + iy * res - oy) / dy
-        tdy = -res / dy
-    else:
-        sy = 0
-        tmy = math.inf
-        tdy = math.inf
-    t_in = t0
-    face = face0
-    first = True
-    while True:
-        t_out = tmx if tmx < tmy else tmy
-        if t_out > t1:
-            t_out = t1
-        h = heights[iy, ix]
-        z_in = oz + dz * t_in
-        skip = first and face0 == -1 and oz <= h
-        if not skip:
-            if z_in <= h:
-                if face == -1 or face == 1:
-                    return t_in, iy, ix, 1
-                return t_in, iy, ix, face
-            z_out = oz + dz * t_out
-            if z_out <= h and dz < 0.0:
-                t_hit = (h - oz) / dz
-                if t_hit < t_in:
-                    t_hit = t_in
-                return t_hit, iy, ix, 1
-        first = False
-        if t_out >= t1:
-            return math.inf, -1, -1, 0
-        if tmx < tmy:
-            ix += sx
-            t_in = tmx
-            tmx += tdx
-            face = 2
-        else:
-            iy += sy
-            t_in = tmy
-            tmy += tdy
-            face = 3
-        if ix < 0 or ix >= W or iy < 0 or iy >= H:
-            return math.inf, -1, -1, 0
+    return _fine(ox, oy, oz, dx, dy, dz, heights, x0, y0, res, t0, t1, face0, face0 == -1, 0, H - 1, 0, W - 1)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -211,6 +88,69 @@ def block_max(heights: NDArray[np.float64], block: int = BLOCK) -> NDArray[np.fl
     padded = np.zeros((hc * block, wc * block))
     padded[:h, :w] = heights
     return np.ascontiguousarray(padded.reshape(hc, block, wc, block).max(axis=(1, 3)))
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _clip_ray(ox: float, oy: float, oz: float, dx: float, dy: float, dz: float, x0: float, y0: float,
+              x1: float, y1: float, max_t: float, hmax: float) -> tuple[float, float, int]:
+    """Clip the ray to the box ``[x0, x1) x [y0, y1) x [0, hmax]`` and ``t <= max_t``.
+
+    Returns ``(t0, t1, face0)``: the ray's part inside the box (``t0 > t1``: a miss) and the
+    face it enters by (-1: the origin lies inside the xy extent, 1: the top, 2/3: a side along
+    x/y). Shared by :func:`cast_ray_simple` and :func:`cast_ray`.
+    """
+    t0 = 0.0
+    t1 = max_t
+    face0 = -1  # -1: origin inside the map's xy extent
+    # slabs in x and y
+    if abs(dx) < _EPS:
+        if ox < x0 or ox >= x1:
+            return math.inf, -math.inf, 0
+    else:
+        ta = (x0 - ox) / dx
+        tb = (x1 - ox) / dx
+        if ta > tb:
+            ta, tb = tb, ta
+        if ta > t0:
+            t0 = ta
+            face0 = 2
+        if tb < t1:
+            t1 = tb
+    if abs(dy) < _EPS:
+        if oy < y0 or oy >= y1:
+            return math.inf, -math.inf, 0
+    else:
+        ta = (y0 - oy) / dy
+        tb = (y1 - oy) / dy
+        if ta > tb:
+            ta, tb = tb, ta
+        if ta > t0:
+            t0 = ta
+            face0 = 3
+        if tb < t1:
+            t1 = tb
+    # vertical band [0, hmax]
+    if dz < -_EPS:
+        tg = -oz / dz  # ground plane
+        if tg < 0.0:
+            return math.inf, -math.inf, 0
+        if tg + 1e-6 < t1:
+            t1 = tg + 1e-6
+        if oz > hmax:
+            ttop = (hmax - oz) / dz
+            if ttop > t0:
+                t0 = ttop
+                face0 = 1
+    elif dz > _EPS:
+        if oz > hmax:
+            return math.inf, -math.inf, 0
+        ttop = (hmax - oz) / dz
+        if ttop < t1:
+            t1 = ttop
+    else:
+        if oz > hmax or oz < 0.0:
+            return math.inf, -math.inf, 0
+    return t0, t1, face0
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -281,57 +221,7 @@ def cast_ray(ox: float, oy: float, oz: float, dx: float, dy: float, dz: float,
     column.
     """
     H, W = heights.shape
-    x1 = x0 + W * res
-    y1 = y0 + H * res
-    t0 = 0.0
-    t1 = max_t
-    face0 = -1
-    if abs(dx) < _EPS:
-        if ox < x0 or ox >= x1:
-            return math.inf, -1, -1, 0
-    else:
-        ta = (x0 - ox) / dx
-        tb = (x1 - ox) / dx
-        if ta > tb:
-            ta, tb = tb, ta
-        if ta > t0:
-            t0 = ta
-            face0 = 2
-        if tb < t1:
-            t1 = tb
-    if abs(dy) < _EPS:
-        if oy < y0 or oy >= y1:
-            return math.inf, -1, -1, 0
-    else:
-        ta = (y0 - oy) / dy
-        tb = (y1 - oy) / dy
-        if ta > tb:
-            ta, tb = tb, ta
-        if ta > t0:
-            t0 = ta
-            face0 = 3
-        if tb < t1:
-            t1 = tb
-    if dz < -_EPS:
-        tg = -oz / dz
-        if tg < 0.0:
-            return math.inf, -1, -1, 0
-        if tg + 1e-6 < t1:
-            t1 = tg + 1e-6
-        if oz > hmax:
-            ttop = (hmax - oz) / dz
-            if ttop > t0:
-                t0 = ttop
-                face0 = 1
-    elif dz > _EPS:
-        if oz > hmax:
-            return math.inf, -1, -1, 0
-        ttop = (hmax - oz) / dz
-        if ttop < t1:
-            t1 = ttop
-    else:
-        if oz > hmax or oz < 0.0:
-            return math.inf, -1, -1, 0
+    t0, t1, face0 = _clip_ray(ox, oy, oz, dx, dy, dz, x0, y0, x0 + W * res, y0 + H * res, max_t, hmax)
     if t0 > t1:
         return math.inf, -1, -1, 0
     B = BLOCK
