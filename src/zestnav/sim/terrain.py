@@ -346,15 +346,26 @@ def load_terrains(path: str | os.PathLike[str] | None = None) -> TerrainSet:
     if path is None:
         return default_terrains()
     p = Path(path)
+    return parse_terrains(read_yaml(p, "terrain file", ConfigError), str(p))
+
+
+def read_yaml(path: Path, what: str, error: type[Exception]) -> Any:
+    """The parsed YAML content of ``path`` (a terrain or world file).
+
+    Raises
+    ------
+    error
+        The file cannot be read (``"<path>: cannot read <what> (...)"``) or is not valid YAML
+        (``"<path>: invalid YAML (...)"``).
+    """
     try:
-        text = p.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot read terrain file ({exc.strerror or exc})") from None
+        raise error(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: invalid YAML ({exc})") from None
-    return parse_terrains(data, str(p))
+        raise error(f"{path}: invalid YAML ({exc})") from None
 
 
 @lru_cache(maxsize=1)

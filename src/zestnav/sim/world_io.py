@@ -38,7 +38,7 @@ from PIL import Image
 
 from zestnav.errors import ConfigError, InputError, MapFileError
 from zestnav.io import atomic_write_bytes, atomic_write_text
-from zestnav.sim.terrain import TerrainSet, default_terrains, load_terrains, parse_terrains
+from zestnav.sim.terrain import TerrainSet, default_terrains, load_terrains, parse_terrains, read_yaml
 from zestnav.sim.world import World
 
 __all__ = ["WorldFileError", "load_world", "save_world", "example_world", "example_world_path"]
@@ -163,14 +163,7 @@ def load_world(path: str | os.PathLike[str]) -> World:
     """
     p = Path(path)
     where = str(p)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise WorldFileError(f"{where}: cannot read world file ({exc.strerror or exc})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise WorldFileError(f"{where}: invalid YAML ({exc})") from None
+    data = read_yaml(p, "world file", WorldFileError)
     if not isinstance(data, Mapping):
         raise WorldFileError(f"{where}: expected a mapping at the top level")
     missing = [k for k in _KEYS_REQUIRED if k not in data]
