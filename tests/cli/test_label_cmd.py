@@ -76,6 +76,43 @@ def test_label_openai_writes_outputs_and_never_the_key(tmp_path, monkeypatch):
     assert SECRET not in res.output
 
 
+def test_label_openai_via_environment_base_url(tmp_path, monkeypatch):
+    """OPENAI_BASE_URL and OPENAI_API_KEY from the environment, as the SDK reads them."""
+    _clean_env(monkeypatch)
+    img = _write_image(tmp_path / "photo.png", 61, 97, 4)
+    out = tmp_path / "out"
+    with FakeChatServer(default_text=_answer(6)) as srv:
+        monkeypatch.setenv("OPENAI_BASE_URL", srv.base_url)
+        monkeypatch.setenv("OPENAI_API_KEY", SECRET)
+        res = runner.invoke(app, ["label", str(img), "--backend", "openai", "--out", str(out), "--max-regions", "6"])
+        assert res.exit_code == 0, res.output
+        assert len(srv.requests) == 1 and srv.requests[0]["path"] == "/v1/chat/completions"
+        assert srv.headers[0]["authorization"] == f"Bearer {SECRET}"
+    data = json.loads((out / "result.json").read_text())
+    assert data["endpoint"] == srv.base_url and data["model"] == "fake-vlm-1"
+    assert len(data["values"]) == data["n_regions"] and data["latency_s"] > 0
+    assert data["raw_answer"] == _answer(6)
+    assert data["tokens"] == {"prompt": 321, "completion": 7, "total": 328}
+    for p in out.iterdir():
+        assert b"LABEL-SECRET" not in p.read_bytes(), p
+    assert "LABEL-SECRET" not in res.output
+
+
+def test_label_null_for_missing_values(tmp_path, monkeypatch):
+    _clean_env(monkeypatch)
+    img = _write_image(tmp_path / "photo.png")
+    out = tmp_path / "out"
+    with FakeChatServer(default_text="[0.25, None, 0.75, 'N/A']") as srv:
+        res = runner.invoke(app, ["label", str(img), "--out", str(out), "--base-url", srv.base_url,
+                                  "--max-regions", "6"])
+    assert res.exit_code == 0, res.output
+    data = json.loads((out / "result.json").read_text())
+    n = data["n_regions"]
+    assert n >= 4
+    assert data["values"] == [0.25, None, 0.75] + [None] * (n - 3)
+    assert "partial" in data["error"]
+
+
 def test_label_replay_after_recording_and_miss(tmp_path, monkeypatch):
     _clean_env(monkeypatch)
     img = _write_image(tmp_path / "photo.png")
@@ -95,7 +132,7 @@ def test_label_replay_after_recording_and_miss(tmp_path, monkeypatch):
     res = runner.invoke(app, ["label", str(img), "--out", str(tmp_path / "c"), "--backend", "replay",
                               "--base-url", url, "--model", "other", "--max-regions", "8", "--cache-dir", str(cache)])
     assert res.exit_code == 1
-    assert "no recorded answer" in res.output
+    assert "no recorded answer" in res.output and f"endpoint {url}" in res.output
     res = runner.invoke(app, ["label", str(img), "--backend", "replay", "--out", str(tmp_path / "d")])
     assert res.exit_code == 2 and "--cache-dir" in res.output
 

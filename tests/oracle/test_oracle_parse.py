@@ -118,6 +118,53 @@ def test_non_str_and_bad_n():
         parse_traversability("[0.1]", 0)
     with pytest.raises(InputError):
         parse_traversability("[0.1]", True)  # type: ignore[arg-type]
+    # a bad n_regions is also an OracleParseError: the parser raises nothing else, ever
+    for bad_n in (0, -3, 2.0, None, "3", 10**9):
+        with pytest.raises(OracleParseError, match="n_regions"):
+            parse_traversability("[0.1]", bad_n)  # type: ignore[arg-type]
+
+
+# (text, n, lenient result, strict result or None when strict must raise)
+ADVERSARIAL = [
+    ("[[0.1, 0.2], [0.3]]", 3, [0.1, 0.2, NAN], None),  # nested lists: the inner one that fits best
+    ("[[[[[[0.4, 0.6]]]]]]", 2, [0.4, 0.6], [0.4, 0.6]),
+    ("[nan, inf, -inf]", 3, [NAN] * 3, None),
+    ("[NaN, Infinity, 0.5]", 3, [NAN, NAN, 0.5], None),
+    ("[float('nan'), 0.5]", 2, [NAN, 0.5], None),
+    ("[-0.5, -1, 0.2]", 3, [0.0, 0.0, 0.2], None),
+    ("[-0, +0.5]", 2, [0.0, 0.5], [0.0, 0.5]),
+    ("[80%, 50 %, 120%]", 3, [0.8, 0.5, 1.0], None),
+    ("[0x1, 0b1, 1_0]", 3, [NAN] * 3, None),  # Python literal syntax is not a number here
+    ("[True, False]", 2, [NAN, NAN], None),
+    ("[\uff10.\uff15, \u0661]", 2, [0.5, 1.0], [0.5, 1.0]),  # Unicode decimal digits, as float() reads them
+    ('{"values": [0.8, 0.5]}', 2, [0.8, 0.5], [0.8, 0.5]),
+    ('{"traversability": {"1": 0.8, "2": 0.5}}', 2, [0.8, 0.5], [0.8, 0.5]),
+    ('{"1": 0.8, "3": 0.5}', 2, [0.8, NAN], None),
+    ("__import__('os').getcwd()", 2, [NAN, NAN], None),
+    ("[__import__('os').getcwd(), 0.5]", 2, [NAN, 0.5], None),
+]
+
+
+@pytest.mark.parametrize(("text", "n", "lenient", "strict"), ADVERSARIAL)
+def test_adversarial_answers(text, n, lenient, strict):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        got = parse_traversability(text, n)
+    np.testing.assert_allclose(got, lenient, equal_nan=True)
+    assert not np.signbit(got[np.isfinite(got)]).any()  # no -0.0
+    if strict is None:
+        with pytest.raises(OracleParseError):
+            parse_traversability(text, n, strict=True)
+    else:
+        np.testing.assert_allclose(parse_traversability(text, n, strict=True), strict)
+
+
+def test_deeply_nested_and_huge_inputs():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        np.testing.assert_allclose(parse_traversability("[" * 90_000 + "0.5" + "]" * 90_000, 1), [0.5])
+        assert np.isnan(parse_traversability("{" * 150_000, 2)).all()
+        np.testing.assert_allclose(parse_traversability("[0.5, 0.6]" * 15_000, 2), [0.5, 0.6])
 
 
 def test_never_executes(tmp_path):

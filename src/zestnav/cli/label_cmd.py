@@ -12,7 +12,8 @@ Outputs in ``--out`` (default ``out/label``):
 ``result.json``
     ``n_regions``, ``values`` (per-region mean over samples, ``null`` where missing),
     ``model``, ``backend``, ``latency_s`` (max over samples), ``raw_answer`` (first sample),
-    ``error``, ``prompt_tokens``/``completion_tokens`` (summed), ``samples`` (every answer),
+    ``error``, ``prompt_tokens``/``completion_tokens`` (summed; also ``tokens``:
+    ``{prompt, completion, total}``), ``samples`` (every answer),
     ``regions`` (id, anchor, pixel count, value), ``prompt``, ``endpoint``, timings.
 
 Backends (default ``openai``; with ``--config``, that file's ``oracle.backend``): ``openai`` (any OpenAI-compatible endpoint: ``$OPENAI_API_KEY``, ``$OPENAI_BASE_URL``
@@ -222,6 +223,11 @@ def _run(
         "error": first.error,
         "prompt_tokens": sum(tokens_p) if tokens_p else None,
         "completion_tokens": sum(tokens_c) if tokens_c else None,
+        "tokens": {
+            "prompt": sum(tokens_p) if tokens_p else None,
+            "completion": sum(tokens_c) if tokens_c else None,
+            "total": sum(tokens_p) + sum(tokens_c) if tokens_p or tokens_c else None,
+        },
         "cached": all(a.cached for a in answers),
         "samples": [a.to_dict() for a in answers],
         "regions": [

@@ -252,11 +252,13 @@ class ReplayOracle:
             except (ValueError, OSError) as exc:
                 raise ReplayMissError(f"replay: cache entry {path} is unreadable ({exc})") from None
             if entry is None:
+                endpoint = fp.get("base_url") if isinstance(fp, dict) else None
+                keyed = f"endpoint {endpoint}, " if endpoint else ""
                 raise ReplayMissError(
                     f"replay: no recorded answer for request {request.request_id!r} (sample {k}, key "
                     f"{key[:16]}...) in {self._dir}; record it first by running the same command with "
                     "a live backend and the same cache directory (oracle.cache_dir / --cache-dir), "
-                    "with identical model, prompt, image and parameters"
+                    f"with identical {keyed}model, prompt, image and parameters"
                 )
             out.append(_answer_from_entry(entry, request.n_regions, strict, k))
         return out

@@ -84,10 +84,19 @@ _RE_REFUSAL = re.compile(
 _LINE_SEPARATORS = ":=)]\u2013\u2014-"
 _MISSING_WORDS = frozenset({"none", "null", "nan", "n/a", "na", "unknown", "?", "-", "", "nil", "undefined"})
 _QUOTES = "'\"`\u2018\u2019\u201c\u201d"
+_INFINITY_WORDS = frozenset({"inf", "infinity", "\u221e"})
 
 
 class OracleParseWarning(UserWarning):
     """Emitted by the lenient parser when it had to repair an answer."""
+
+
+class _RegionCountError(InputError, OracleParseError):
+    """A bad ``n_regions``: an :class:`InputError` that is also an :class:`OracleParseError`.
+
+    The parser's guarantee "it raises nothing but :class:`OracleParseError`" then holds for
+    every argument, while callers catching :class:`InputError` still see a caller bug.
+    """
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,7 +136,11 @@ class _Interp:
 
 
 def _parse_token(tok: str) -> tuple[float, str]:
-    """One element -> (value, status) with status in {"ok", "missing", "bad", "nonfinite"}."""
+    """One element -> (value, status) with status in {"ok", "missing", "bad", "nonfinite"}.
+
+    Numbers are ASCII or any Unicode decimal digits (``float`` accepts both, e.g. full-width
+    ``\uff10.\uff15``); ``inf``/``infinity`` and numbers overflowing float64 are "nonfinite".
+    """
     t = tok.strip().strip(_QUOTES).strip()
     if t.endswith(")"):  # "0.6 (grass)": drop a trailing note
         i = t.rfind("(")
@@ -135,6 +148,8 @@ def _parse_token(tok: str) -> tuple[float, str]:
             t = t[:i].strip().strip(_QUOTES).strip()
     if t.lower() in _MISSING_WORDS:
         return math.nan, "missing"
+    if t.lower().lstrip("+-") in _INFINITY_WORDS:
+        return math.nan, "nonfinite"
     m = _RE_NUMBER_TOKEN.fullmatch(t)
     if m is None:
         return math.nan, "bad"
@@ -300,13 +315,14 @@ def parse_traversability_detailed(text: Any, n_regions: int, strict: bool = Fals
         ``text`` is not a str; or, with ``strict=True``, the answer is not exactly N numbers in
         [0, 1].
     InputError
-        ``n_regions`` is not an int in [1, MAX_REGIONS] (a caller bug, not a model answer).
+        ``n_regions`` is not an int in [1, MAX_REGIONS] (a caller bug, not a model answer);
+        the exception is also an :class:`OracleParseError`, so nothing else is ever raised.
     """
     if isinstance(n_regions, bool) or not isinstance(n_regions, int | np.integer):
-        raise InputError(f"n_regions: expected an int, got {type(n_regions).__name__}")
+        raise _RegionCountError(f"n_regions: expected an int, got {type(n_regions).__name__}")
     n = int(n_regions)
     if not 1 <= n <= MAX_REGIONS:
-        raise InputError(f"n_regions: must be in [1, {MAX_REGIONS}], got {n}")
+        raise _RegionCountError(f"n_regions: must be in [1, {MAX_REGIONS}], got {n}")
     if not isinstance(text, str):
         raise OracleParseError(f"answer: expected text (str), got {type(text).__name__}")
 
@@ -384,7 +400,7 @@ def parse_traversability_detailed(text: Any, n_regions: int, strict: bool = Fals
     if n_missing:
         fail(f"{n_missing} element(s) of the answer are None/N/A (region left out)")
     if n_nonfinite:
-        fail(f"{n_nonfinite} element(s) of the answer overflow to infinity")
+        fail(f"{n_nonfinite} element(s) of the answer are infinite (or overflow float64)")
     finite = np.isfinite(values)
     outside_mask = finite & ((values < 0.0) | (values > 1.0))
     if outside_mask.any():
@@ -393,6 +409,7 @@ def parse_traversability_detailed(text: Any, n_regions: int, strict: bool = Fals
             f"{int(outside_mask.sum())} value(s) outside [0, 1] (e.g. {float(bad[0]):g}); clipped"
         )
         values = np.where(finite, np.clip(values, 0.0, 1.0), np.nan)
+    values += 0.0  # "-0" -> +0.0
     return ParseResult(values, tuple(issues), best.kind, False)
 
 
@@ -420,7 +437,7 @@ def parse_traversability(text: str, n_regions: int, strict: bool = False) -> NDA
     OracleParseError
         ``text`` is not a str, or (``strict=True``) the answer is not exactly N numbers in [0, 1].
     InputError
-        ``n_regions`` is not an int in [1, MAX_REGIONS].
+        ``n_regions`` is not an int in [1, MAX_REGIONS] (also an :class:`OracleParseError`).
 
     Examples
     --------
