@@ -113,6 +113,12 @@ def test_nan_layer_and_bad_arguments(maps):
         plan(bad, (0.5, 0.5, 0.0), (1.5, 1.5))
     with pytest.raises(ValueError, match="count"):
         grid_search(bad, (0.5, 0.5, 0.0), (1.5, 1.5))
+    for layer in ("cvar", "occupancy"):              # one NaN cell is enough, far from the query
+        arr = g[layer].copy()
+        arr[19, 19] = np.nan
+        for fn in (plan, grid_search):
+            with pytest.raises(ValueError, match=layer):
+                fn(g.with_layers(**{layer: arr}), (0.5, 0.5, 0.0), (1.5, 1.5))
     with pytest.raises(InputError, match="start"):
         plan(g, (0.5, 0.5), (1.5, 1.5))
     with pytest.raises(InputError, match="goal"):
@@ -155,6 +161,22 @@ def test_smoothing_never_increases_cost(maps):
     zig = np.array([[0.5, 0.5], [1.0, 1.5], [1.5, 0.5], [2.0, 1.5], [2.5, 0.5]])
     path, cost = smooth_path(CostField.from_grid(maps.make_grid(20, 30)), zig, 0.0, 10)
     assert len(path) == 2 and cost < CostField.from_grid(maps.make_grid(20, 30)).path_cost(zig)
+
+
+def test_smooth_path_rejects_invalid_paths_and_arguments(maps):
+    occ = np.zeros((20, 30))
+    occ[:, 15] = 1.0                                  # a wall across the map at x = 1.5 m
+    f = CostField.from_grid(maps.make_grid(20, 30, occupancy=occ))
+    through_wall = np.array([[0.5, 1.0], [1.0, 1.0], [2.5, 1.0]])
+    with pytest.raises(InputError, match="segment"):
+        smooth_path(f, through_wall, 0.0, 10)
+    ok = np.array([[0.5, 1.0], [1.0, 1.0]])
+    with pytest.raises(InputError, match="start_psi"):
+        smooth_path(f, ok, np.nan, 10)
+    with pytest.raises(InputError, match="iterations"):
+        smooth_path(f, ok, 0.0, -1)
+    path, cost = smooth_path(f, ok, 0.0, 0)
+    assert path.shape == (2, 3) and cost == pytest.approx(f.path_cost(ok, start_psi=0.0))
 
 
 def test_headings_follow_segments(maps):

@@ -300,19 +300,42 @@ def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead
 
 
 @numba.njit(cache=True)
+def _shortcut_cost(ctx, prm, x, y, spsi, a, b):
+    """Cost of the straight segment from waypoint ``a`` to waypoint ``b`` (from the start,
+    ``a == 0``, with the start's turn in place, as an RRT* root edge); -1.0 if invalid."""
+    if a == 0:
+        return K.root_edge_cost(ctx, prm, x[0], y[0], spsi, x[b], y[b])
+    return K.segment_cost(ctx, prm, x[a], y[a], x[b], y[b])
+
+
+@numba.njit(cache=True)
+def _drop_between(x, y, e, m, a, b, c):
+    """Remove waypoints ``a+1 .. b-1`` of the first ``m`` (edge costs ``e``), joining ``a`` and
+    ``b`` by an edge of cost ``c``; returns the new number of waypoints."""
+    shift = b - a - 1
+    for t in range(a + 1, m - shift):
+        x[t] = x[t + shift]
+        y[t] = y[t + shift]
+    e[a] = c
+    for t in range(a + 1, m - 1 - shift):
+        e[t] = e[t + shift]
+    return m - shift
+
+
+@numba.njit(cache=True)
 def _smooth(ctx, prm, px, py, spsi, rand):
     """Shortcut smoothing: replace a sub-path by a straight segment whenever that is valid and
     strictly cheaper. A greedy pass (farthest cheaper shortcut from each waypoint) then random
-    pairs drawn from ``rand (K, 2)``. The cost never increases."""
+    pairs drawn from ``rand (K, 2)``. The cost never increases. Returns ``(x, y, cost)``;
+    ``cost = -1.0`` (and the input unchanged) if a segment of the input path is invalid."""
     m = px.shape[0]
     x = px.copy()
     y = py.copy()
     e = np.empty(max(m - 1, 1))
     for i in range(m - 1):
-        if i == 0:
-            e[i] = K.root_edge_cost(ctx, prm, x[0], y[0], spsi, x[1], y[1])
-        else:
-            e[i] = K.segment_cost(ctx, prm, x[i], y[i], x[i + 1], y[i + 1])
+        e[i] = _shortcut_cost(ctx, prm, x, y, spsi, i, i + 1)
+        if e[i] < 0.0:
+            return x, y, -1.0
     i = 0
     while i < m - 2:
         acc = 0.0
@@ -320,20 +343,9 @@ def _smooth(ctx, prm, px, py, spsi, rand):
             acc += e[t]
         j = m - 1
         while j >= i + 2:
-            if i == 0:
-                c = K.root_edge_cost(ctx, prm, x[0], y[0], spsi, x[j], y[j])
-            else:
-                c = K.segment_cost(ctx, prm, x[i], y[i], x[j], y[j])
+            c = _shortcut_cost(ctx, prm, x, y, spsi, i, j)
             if c >= 0.0 and c < acc - 1e-12:
-                # remove waypoints i+1 .. j-1
-                shift = j - i - 1
-                for t in range(i + 1, m - shift):
-                    x[t] = x[t + shift]
-                    y[t] = y[t + shift]
-                e[i] = c
-                for t in range(i + 1, m - 1 - shift):
-                    e[t] = e[t + shift]
-                m -= shift
+                m = _drop_between(x, y, e, m, i, j, c)
                 break
             acc -= e[j - 1]
             j -= 1
@@ -350,19 +362,9 @@ def _smooth(ctx, prm, px, py, spsi, rand):
         acc = 0.0
         for t in range(a, b):
             acc += e[t]
-        if a == 0:
-            c = K.root_edge_cost(ctx, prm, x[0], y[0], spsi, x[b], y[b])
-        else:
-            c = K.segment_cost(ctx, prm, x[a], y[a], x[b], y[b])
+        c = _shortcut_cost(ctx, prm, x, y, spsi, a, b)
         if c >= 0.0 and c < acc - 1e-12:
-            shift = b - a - 1
-            for t in range(a + 1, m - shift):
-                x[t] = x[t + shift]
-                y[t] = y[t + shift]
-            e[a] = c
-            for t in range(a + 1, m - 1 - shift):
-                e[t] = e[t + shift]
-            m -= shift
+            m = _drop_between(x, y, e, m, a, b, c)
     tot = 0.0
     for t in range(m - 1):
         tot += e[t]
@@ -409,15 +411,23 @@ def smooth_path(
     Raises
     ------
     InputError
-        ``path`` is not an ``(M, 2|3)`` finite array.
+        ``path`` is not an ``(M, 2|3)`` finite array or one of its segments is invalid (see
+        :meth:`CostField.path_cost`), ``start_psi`` is not finite, ``iterations`` is negative.
     """
     p = as_float_array(path, "path")
     if p.ndim != 2 or p.shape[0] < 1 or p.shape[1] < 2:
         raise InputError(f"path: expected an (M, 2) or (M, 3) array, got shape {p.shape}")
+    if not math.isfinite(start_psi):
+        raise InputError(f"start_psi: expected a finite heading, got {start_psi!r}")
+    if int(iterations) != iterations or iterations < 0:
+        raise InputError(f"iterations: expected a non-negative integer, got {iterations!r}")
     rng = np.random.default_rng(seed)
     rand = rng.random((int(iterations), 2))
     x, y, tot = _smooth(field.ctx, field.prm, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
                         float(start_psi), rand)
+    if tot < 0.0:
+        raise InputError("path: a segment leaves the map or crosses a lethal cell (or the start cannot "
+                         "turn to the first segment); smoothing needs a valid path")
     return _with_headings(np.stack([x, y], axis=1), float(start_psi)), float(tot)
 
 
