@@ -90,7 +90,10 @@ def as_points(points: ArrayLike, name: str = "points") -> NDArray[np.float64]:
     InputError
         Wrong shape, non-numeric dtype, NaN or inf.
     """
-    arr = np.asarray(points) if not isinstance(points, np.ndarray) else points
+    try:
+        arr = np.asarray(points) if not isinstance(points, np.ndarray) else points
+    except Exception as exc:  # ragged lists and the like
+        raise InputError(f"{name}: cannot be converted to an array ({exc})") from None
     if arr.ndim == 1 and arr.size == 0:
         arr = arr.reshape(0, 3)
     return as_float_array(arr, name, shape=(None, 3))

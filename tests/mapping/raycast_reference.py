@@ -22,7 +22,8 @@ def ref_ray_voxels(o, p):
             continue
         a, b = sorted((o[ax], p[ax]))
         for k in range(math.floor(a), math.floor(b) + 2):
-            t = (k - o[ax]) / d[ax]
+            with np.errstate(over="ignore"):  # a subnormal d[ax] gives t = inf, outside (0, 1)
+                t = (k - o[ax]) / d[ax]
             if 0.0 < t < 1.0:
                 ts.append(t)
     ts = np.unique(ts)

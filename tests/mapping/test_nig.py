@@ -133,6 +133,8 @@ def test_count_and_uncertainty():
         nig.count(0.5, 1.0)
     ale, epi = nig.uncertainty(0.5, np.array([1.0, 4.0]), np.array([0.8, 3.0]), 0.5)
     assert np.isinf(ale[0]) and ale[1] == pytest.approx(0.25) and epi[1] == pytest.approx(0.0625)
+    with pytest.raises(InputError, match="broadcast"):
+        nig.uncertainty(np.zeros(3), np.ones(2), 1.0, 0.1)
 
 
 def test_scalar_kernel_matches_update():

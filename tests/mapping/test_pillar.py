@@ -140,6 +140,16 @@ def test_to_grid_argument_errors():
         vm.to_grid(center_xy=(0, 0))
     with pytest.raises(InputError, match="size_m"):
         vm.to_grid(center_xy=(0, 0), size_m=-1.0)
+    with pytest.raises(InputError, match="size_m"):
+        vm.to_grid(center_xy=(0, 0), size_m="big")
+    with pytest.raises(InputError, match="size_m"):
+        vm.to_grid(center_xy=(0, 0), size_m=(1.0, 2.0, 3.0))
+    with pytest.raises(InputError, match="center_xy"):
+        vm.to_grid(center_xy=(0, np.nan), size_m=1.0)
+    with pytest.raises(InputError, match="index range"):  # not a MemoryError deep in numpy
+        vm.to_grid(center_xy=(0, 0), size_m=1e7)
+    with pytest.raises(InputError, match="ground_z"):
+        vm.to_grid(center_xy=(0, 0), size_m=1.0, ground_z=np.nan)
     g = vm.to_grid(center_xy=(0, 0), size_m=1.0)
     assert g.shape == (10, 10) and (g["known"] == 0).all()
 

@@ -49,6 +49,25 @@ def test_diagonal_known_case():
     assert cells[0] == (0, 0, 0) and (2, 1, 0) not in cells
 
 
+def test_diagonal_3d_generic_and_through_voxel_corners():
+    # generic 3-D diagonal: exactly the voxels the segment meets, in order
+    o, p = [0.2, 0.7, 0.4], [3.9, -2.3, 2.6]
+    cells = dda_cells(o, p)
+    assert set(cells) == ref_ray_voxels(o, p)
+    assert _is_connected_walk(cells, (0, 0, 0), (3, -3, 2)) and len(cells) == 3 + 3 + 2
+    # the main diagonal crosses every voxel exactly at a corner (a three-way tie): the walk
+    # steps x, then y, then z at each corner (lower axis first) and contains every voxel the
+    # segment runs through for a positive length
+    cells = dda_cells([0.5, 0.5, 0.5], [3.5, 3.5, 3.5])
+    assert cells[:4] == [(0, 0, 0), (1, 0, 0), (1, 1, 0), (1, 1, 1)]
+    assert len(cells) == 9 and _is_connected_walk(cells, (0, 0, 0), (3, 3, 3))
+    assert {(0, 0, 0), (1, 1, 1), (2, 2, 2)} <= set(cells)
+    # negative directions through corners of voxels with negative indices
+    cells = dda_cells([-0.5, -0.5, 0.5], [-3.5, -3.5, 0.5])
+    assert _is_connected_walk(cells, (-1, -1, 0), (-4, -4, 0)) and len(cells) == 6
+    assert {(-1, -1, 0), (-2, -2, 0), (-3, -3, 0)} <= set(cells)
+
+
 def _is_connected_walk(cells, start, end):
     seq = [*cells, end]
     if not cells:

@@ -145,6 +145,11 @@ BAD_SCANS = [
     ({"points_map": np.array([["a", "b", "c"]])}, "points_map"),
     ({"points_map": np.ones((2, 3), dtype=bool)}, "points_map"),
     ({"points_map": [[1e9, 0, 0]]}, "points_map"),
+    ({"points_map": [[0, 0, 0], [1, 2]]}, "points_map"),             # ragged
+    ({"points_map": np.zeros((1, 2, 3))}, "points_map"),
+    ({"points_map": np.ones((2, 3), dtype=complex)}, "points_map"),
+    ({"points_map": np.zeros((0, 3)), "values": np.zeros(0)}, "empty"),
+    ({"points_map": [], "values": None}, "empty"),
     ({"origin_map": [0, 0]}, "origin_map"),
     ({"origin_map": [0, np.nan, 0]}, "origin_map"),
     ({"values": [0.5, 1.5]}, "values"),
@@ -152,6 +157,8 @@ BAD_SCANS = [
     ({"values": [0.5, np.inf]}, "values"),
     ({"values": [0.5]}, "values"),
     ({"values": [True, False]}, "values"),
+    ({"values": [[0.5, 0.5]]}, "values"),
+    ({"values": ["a", "b"]}, "values"),
 ]
 
 
@@ -164,9 +171,12 @@ def test_bad_inputs_raise_and_change_nothing(bad, name):
     args.update(bad)
     with pytest.raises(InputError, match=name):
         vm.insert_scan(**args)
-    if "values" in bad:
+    if "origin_map" not in bad:  # points are checked before values, so bad points name points_map
         with pytest.raises(InputError, match=name):
-            vm.insert_values(args["points_map"], args["values"])
+            vm.insert_values(args["points_map"], [0.5, 0.5] if args["values"] is None else args["values"])
+    if "points_map" in bad:  # the same points in the sensor frame, identity pose
+        with pytest.raises(InputError, match="empty" if name == "empty" else "points_sensor"):
+            vm.insert_scan_from_sensor(args["points_map"], np.eye(4), args["values"])
     after = (counts_by_key(vm), vm.nig_params())
     assert before[0] == after[0]
     for x, y in zip(before[1], after[1]):
@@ -174,21 +184,48 @@ def test_bad_inputs_raise_and_change_nothing(bad, name):
     assert isinstance(InputError("x"), ValueError)
 
 
-def test_non_rigid_pose_rejected():
-    vm = VoxelMap()
+def _bad_pose(kind):
     T = np.eye(4)
-    T[0, 0] = 2.0
-    with pytest.raises(InputError, match="T_map_sensor"):
-        vm.insert_scan_from_sensor([[1.0, 0.0, 0.0]], T)
-    assert vm.n_voxels == 0
+    T[:3, 3] = [0.5, 0.2, 0.4]
+    if kind == "scale":
+        T[0, 0] = 2.0
+    elif kind == "shear":
+        T[0, 1] = 0.3
+    elif kind == "reflection":
+        T[2, 2] = -1.0
+    elif kind == "bottom row":
+        T[3, 0] = 1.0
+    elif kind == "nan":
+        T[1, 3] = np.nan
+    elif kind == "shape":
+        T = T[:3]
+    return T
 
 
-def test_empty_cloud_is_a_no_op():
+@pytest.mark.parametrize("kind, match", [("scale", "orthonormal"), ("shear", "orthonormal"),
+                                         ("reflection", "reflection"), ("bottom row", "bottom row"),
+                                         ("nan", "non-finite"), ("shape", "shape")])
+def test_non_rigid_pose_rejected_and_map_unchanged(kind, match):
     vm = VoxelMap()
-    assert vm.insert_scan(np.zeros((0, 3)), [0, 0, 0]).n_points == 0
-    assert vm.insert_scan([], [0, 0, 0]).n_points == 0
-    assert vm.insert_values(np.zeros((0, 3)), np.zeros(0)).n_value_voxels == 0
-    assert vm.n_voxels == 0
+    vm.insert_scan([[2.0, 0.0, 0.0]], [0.0, 0.0, 0.5], values=[0.5])
+    before = (counts_by_key(vm), vm.nig_params())
+    with pytest.raises(InputError, match=f"T_map_sensor: .*{match}"):
+        vm.insert_scan_from_sensor([[1.0, 0.0, 0.0], [0.0, 2.0, 0.1]], _bad_pose(kind), values=[0.3, 0.7])
+    assert counts_by_key(vm) == before[0]
+    for x, y in zip(before[1], vm.nig_params()):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_empty_cloud_is_rejected():
+    vm = VoxelMap()
+    with pytest.raises(InputError, match="points_map: empty point cloud"):
+        vm.insert_scan(np.zeros((0, 3)), [0, 0, 0])
+    with pytest.raises(InputError, match="points_map: empty point cloud"):
+        vm.insert_values(np.zeros((0, 3)), np.zeros(0))
+    with pytest.raises(InputError, match="points_sensor: empty point cloud"):
+        vm.insert_scan_from_sensor([], np.eye(4))
+    assert vm.n_voxels == 0 and vm.n_observed_voxels == 0
+    assert vm.query(np.zeros((0, 3)))["known"].shape == (0,)  # queries may be empty
 
 
 def test_growth_keeps_every_voxel():

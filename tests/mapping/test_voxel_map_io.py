@@ -57,6 +57,24 @@ def test_save_is_atomic_and_leaves_no_temp(tmp_path):
     assert sorted(os.listdir(path.parent)) == ["m.npz"]
 
 
+def test_failed_save_keeps_the_old_file(tmp_path, monkeypatch):
+    path = tmp_path / "m.npz"
+    old = _map()
+    old.save(path)
+    new = VoxelMap(MapConfig(resolution_m=0.2, max_range_m=6.0, kappa0=0.7))
+    new.insert_scan([[1.0, 0.0, 0.0]], [0.0, 0.0, 0.0])
+
+    def crash(fh, **arrays):  # writes part of an archive, then the "disk fills up"
+        fh.write(b"PK\x03\x04 partial")
+        raise OSError("No space left on device")
+
+    monkeypatch.setattr(np, "savez_compressed", crash)
+    with pytest.raises(OSError, match="No space"):
+        new.save(path)
+    assert sorted(os.listdir(tmp_path)) == ["m.npz"]  # no temporary file left behind
+    _same(old, VoxelMap.load(path))                    # readers still see the old, whole map
+
+
 def test_empty_map_round_trip(tmp_path):
     vm = VoxelMap()
     vm.save(tmp_path / "e.npz")

@@ -378,10 +378,13 @@ def uncertainty(
     Raises
     ------
     InputError
-        Invalid parameters (see :func:`update`).
+        Invalid parameters (see :func:`update`) or shapes that do not broadcast.
     """
     g, k, aa, bb = _check_params(gamma, kappa, a, b)
-    shape = np.broadcast_shapes(g.shape, k.shape, aa.shape, bb.shape)
+    try:
+        shape = np.broadcast_shapes(g.shape, k.shape, aa.shape, bb.shape)
+    except ValueError as exc:
+        raise InputError(f"gamma, kappa, a, b: shapes do not broadcast ({exc})") from None
     with np.errstate(divide="ignore", invalid="ignore"):
         ale = np.where(aa > 1.0, bb / np.where(aa > 1.0, aa - 1.0, 1.0), np.inf)
         epi = ale / k

@@ -92,6 +92,16 @@ class InsertStats:
     dense_scratch: bool = False
 
 
+def _reject_bool(x: ArrayLike, name: str, what: str) -> None:
+    """Raise if ``x`` is a boolean array (valid numbers to numpy, but never coordinates or values)."""
+    try:
+        dtype = np.asarray(x).dtype
+    except (TypeError, ValueError):
+        return  # ragged and the like: the shape check that follows names the problem
+    if dtype == np.bool_:
+        raise InputError(f"{name}: expected {what}, got dtype bool")
+
+
 def _next_pow2(n: int) -> int:
     return 1 << max(4, int(n - 1).bit_length())
 
@@ -203,11 +213,11 @@ class VoxelMap:
             self._nig = arr
 
     # ------------------------------------------------------------------ validation
-    def _check_points(self, points: ArrayLike, name: str) -> NDArray[np.float64]:
-        arr = np.asarray(points) if not isinstance(points, np.ndarray) else points
-        if isinstance(arr, np.ndarray) and arr.dtype == np.bool_:
-            raise InputError(f"{name}: expected float coordinates, got dtype bool")
+    def _check_points(self, points: ArrayLike, name: str, *, allow_empty: bool = True) -> NDArray[np.float64]:
+        _reject_bool(points, name, "float coordinates")
         pts = as_points(points, name)
+        if not allow_empty and pts.shape[0] == 0:
+            raise InputError(f"{name}: empty point cloud (N = 0), nothing to insert")
         self._check_extent(pts, name)
         return pts
 
@@ -220,9 +230,7 @@ class VoxelMap:
     def _check_values(self, values: ArrayLike | None, n: int) -> NDArray[np.float64] | None:
         if values is None:
             return None
-        v = np.asarray(values) if not isinstance(values, np.ndarray) else values
-        if isinstance(v, np.ndarray) and v.dtype == np.bool_:
-            raise InputError("values: expected float values in [0, 1], got dtype bool")
+        _reject_bool(values, "values", "float values in [0, 1]")
         v = as_float_array(values, "values", shape=(n,), allow_nan=True)
         check_unit_interval(v, "values", allow_nan=True)
         return v
@@ -239,7 +247,7 @@ class VoxelMap:
         Parameters
         ----------
         points_map : (N, 3) array_like
-            End points in the map frame, metres (N may be 0).
+            End points in the map frame, metres (N >= 1).
         origin_map : (3,) array_like
             Sensor origin in the map frame, metres.
         values : (N,) array_like, optional
@@ -253,17 +261,15 @@ class VoxelMap:
         Raises
         ------
         InputError
-            Wrong shapes or dtypes, NaN/inf coordinates or origin, values outside [0, 1] or
-            inf, coordinates beyond the index range. Validation is complete before the map is
-            touched, so a rejected call changes nothing.
+            An empty cloud (N = 0), wrong shapes or dtypes, NaN/inf coordinates or origin,
+            values outside [0, 1] or inf, coordinates beyond the index range. Validation is
+            complete before the map is touched, so a rejected call changes nothing.
         """
-        pts = self._check_points(points_map, "points_map")
+        pts = self._check_points(points_map, "points_map", allow_empty=False)
         origin = as_float_array(origin_map, "origin_map", shape=(3,))
         self._check_extent(origin[None, :], "origin_map")
         vals = self._check_values(values, pts.shape[0])
         n = pts.shape[0]
-        if n == 0:
-            return InsertStats()
         r = self.resolution_m
         R = float(self._config.max_range_m)
         d = pts - origin
@@ -296,7 +302,7 @@ class VoxelMap:
         Parameters
         ----------
         points_sensor : (N, 3) array_like
-            Points in the sensor frame, metres.
+            Points in the sensor frame, metres (N >= 1).
         T_map_sensor : (4, 4) array_like
             Rigid pose of the sensor in the map frame; its translation is the ray origin.
         values : (N,) array_like, optional
@@ -308,7 +314,7 @@ class VoxelMap:
             As :meth:`insert_scan`, and a pose that is not a rigid transform.
         """
         T = as_transform(T_map_sensor, "T_map_sensor")
-        pts = self._check_points(points_sensor, "points_sensor")
+        pts = self._check_points(points_sensor, "points_sensor", allow_empty=False)
         pts_map = pts @ T[:3, :3].T + T[:3, 3]
         return self.insert_scan(pts_map, T[:3, 3], values)
 
@@ -361,7 +367,7 @@ class VoxelMap:
         Parameters
         ----------
         points_map : (N, 3) array_like
-            Points in the map frame, metres.
+            Points in the map frame, metres (N >= 1).
         values : (N,) array_like
             Values in [0, 1]; NaN = none.
 
@@ -375,7 +381,7 @@ class VoxelMap:
         InputError
             As :meth:`insert_scan`; nothing is fused when any input is invalid.
         """
-        pts = self._check_points(points_map, "points_map")
+        pts = self._check_points(points_map, "points_map", allow_empty=False)
         if values is None:
             raise InputError("values: required (one value per point, NaN = none)")
         vals = self._check_values(values, pts.shape[0])
@@ -523,8 +529,8 @@ class VoxelMap:
         Raises
         ------
         InputError
-            Only one of ``center_xy``/``size_m``, non-positive size, non-finite values, or an
-            empty map without a window.
+            Only one of ``center_xy``/``size_m``, non-positive size, non-finite values, a window
+            beyond the index range, or an empty map without a window.
         """
         robot = robot or RobotConfig()
         risk = risk or RiskConfig()
@@ -539,11 +545,17 @@ class VoxelMap:
             w, h = int(ix_max - ix_min + 1), int(iy_max - iy_min + 1)
         else:
             c = as_float_array(center_xy, "center_xy", shape=(2,))
-            s = as_float_array(np.broadcast_to(np.asarray(size_m, dtype=float), (2,)) if np.ndim(size_m) == 0
-                               else size_m, "size_m", shape=(2,))
+            s = as_float_array(size_m, "size_m")
+            if s.ndim == 0:
+                s = np.full(2, float(s))
+            if s.shape != (2,):
+                raise InputError(f"size_m: expected a number or shape (2,), got shape {s.shape}")
             if (s <= 0).any():
                 raise InputError(f"size_m: must be positive, got {s.tolist()}")
             lo = c - s / 2.0
+            lim = (K.INDEX_MAX - 1) * r
+            if np.abs(lo).max() >= lim or np.abs(c + s / 2.0).max() >= lim:
+                raise InputError(f"center_xy, size_m: window beyond the map's index range (|x| < {lim:g} m)")
             ix0 = math.floor(lo[0] / r + 1e-9)
             iy0 = math.floor(lo[1] / r + 1e-9)
             w = max(1, math.ceil(s[0] / r - 1e-9))

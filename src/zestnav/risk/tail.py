@@ -70,7 +70,7 @@ def _validate(g, k, a, b) -> None:
 
     def bad(name: str, mask: NDArray[np.bool_], arr: NDArray[np.float64], rule: str) -> None:
         if mask.any():
-            first = arr[mask].ravel()[0]
+            first = float(arr[mask].ravel()[0])
             raise InputError(
                 f"{name}: {int(mask.sum())} of {arr.size} value(s) invalid, {rule} "
                 f"(first bad value {first!r})"
