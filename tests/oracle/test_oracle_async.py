@@ -284,3 +284,32 @@ def test_wall_mode_capture_older_than_now(request_factory):
     assert d.capture_time_s == 95.0
     assert d.start_time_s >= 100.0 - 1e-6
     assert 100.05 - 0.02 <= d.arrival_time_s <= 100.0 + (time.monotonic() - t0) + 1e-6
+
+
+class BlockingOracle:
+    """Blocks in query until released; answers with latency 0."""
+
+    name = "blocking"
+
+    def __init__(self):
+        self.release = threading.Event()
+        self.entered = threading.Event()
+
+    def query(self, request):
+        self.entered.set()
+        assert self.release.wait(5.0)
+        return [OracleAnswer(values=np.full(request.n_regions, 0.25), raw_text="[..]", model="b", latency_s=0.0)]
+
+
+@pytest.mark.parametrize("clock", ["wall", "sim"])
+def test_cancel_discards_a_running_call_that_finishes_later(request_factory, clock):
+    oracle = BlockingOracle()
+    with AsyncOracle(oracle, max_in_flight=1, clock=clock) as ao:
+        ao.submit(request_factory("slow"), 0.0, "cancelled")
+        assert oracle.entered.wait(5.0)  # the backend call is running
+        assert ao.cancel_all() == 1 and ao.in_flight == 0
+        oracle.release.set()  # it finishes after the cancellation
+        assert ao.submit(request_factory("next"), 1.0, "kept")
+        out = ao.drain(timeout_s=5.0) if clock == "wall" else ao.drain()
+    assert [d.context for d in out] == ["kept"]
+    assert ao.counters().cancelled == 1
