@@ -168,6 +168,8 @@ def test_empty_points():
         (dict(labels=np.full((10, 10), 3, np.int32)), r"labels: ids must lie in 0\.\.2"),
         (dict(labels=np.full((10, 10), -1, np.int32)), "labels"),
         (dict(values=np.array([0.5, np.inf])), "region_values"),
+        (dict(values=np.array([0.5, 1.2])), r"region_values: values must lie in \[0, 1\]"),
+        (dict(values=np.array([-0.1, np.nan])), r"region_values: values must lie in \[0, 1\]"),
         (dict(values=np.ones((2, 1))), "region_values"),
         (dict(depth=np.ones((3, 3))), "depth"),
         (dict(tol=-0.1), "depth_tol_m"),

@@ -3,8 +3,8 @@
 The scene (all analytic, no simulator): a ground plane with rectangular patches of different
 traversability (pavement, grass, gravel, mud, water), a wall, a box and a table whose top is
 an overhang the robot passes under. A VLP-16-like LiDAR (16 rings over ±15°, 0.5 m above
-ground) scans it from a few poses along a path; a forward camera (±60° around the heading,
-up to 8 m) labels the points it sees with the true traversability plus noise, as a
+ground) scans it from a few poses along a path; a forward depth camera (90°, ±45° around the
+heading, up to 8 m) labels the points it sees with the true traversability plus noise, as a
 multimodal LLM would. The points, their values and the sensor origins go into a
 :class:`~zestnav.mapping.VoxelMap`, which is pillar-compressed into a grid; the demo prints a
 summary and writes ``map_layers.png`` and ``voxel_map.npz``.

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from zestnav.errors import InputError
-from zestnav.validation import as_float_array, as_points, as_transform
+from zestnav.validation import as_float_array, as_points, as_transform, check_unit_interval
 
 __all__ = [
     "PinholeCamera",
@@ -348,7 +348,8 @@ def point_values_from_labels(
     ------
     InputError
         Non-rigid ``T_map_optical``; wrong shapes; NaN/inf points; non-integer labels or
-        labels outside 0..R; region values with inf; bad ``depth`` or ``depth_tol_m``.
+        labels outside 0..R; region values outside [0, 1] or inf; bad ``depth`` or
+        ``depth_tol_m``.
     """
     if not isinstance(camera, PinholeCamera):
         raise InputError(f"camera: expected a PinholeCamera, got {type(camera).__name__}")
@@ -360,6 +361,7 @@ def point_values_from_labels(
     vals = as_float_array(region_values, "region_values", allow_nan=True)
     if vals.ndim != 1:
         raise InputError(f"region_values: expected shape (R,), got {vals.shape}")
+    check_unit_interval(vals, "region_values", allow_nan=True)
     n_regions = vals.shape[0]
     if lab.size:
         lo, hi = int(lab.min()), int(lab.max())
