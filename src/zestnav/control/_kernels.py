@@ -270,13 +270,7 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
             # ---- stage cost at x_i (same formula as _stage_cost)
             ex = x - ref_x[i, 0]
             ey = y - ref_x[i, 1]
-            ep = psi - ref_x[i, 2]
-            if ep >= 3.0 * _PI or ep < -3.0 * _PI:
-                ep = (ep + _PI) % _TWO_PI - _PI
-            while ep >= _PI:
-                ep -= _TWO_PI
-            while ep < -_PI:
-                ep += _TWO_PI
+            ep = wrap_angle(psi - ref_x[i, 2])
             dv = v - ref_u[i, 0] * f
             dw = w - ref_u[i, 1] * f
             a = rv * dv * dv + rw * dw * dw
@@ -364,13 +358,7 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
         # ---- terminal cost at x_N
         ex = x - ref_x[n_steps, 0]
         ey = y - ref_x[n_steps, 1]
-        ep = psi - ref_x[n_steps, 2]
-        if ep >= 3.0 * _PI or ep < -3.0 * _PI:
-            ep = (ep + _PI) % _TWO_PI - _PI
-        while ep >= _PI:
-            ep -= _TWO_PI
-        while ep < -_PI:
-            ep += _TWO_PI
+        ep = wrap_angle(psi - ref_x[n_steps, 2])
         cost += prm[P_QNX] * ex * ex + prm[P_QNY] * ey * ey + prm[P_QNPSI] * ep * ep - w1 * cv
         if bad:
             cost += pen

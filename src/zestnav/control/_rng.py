@@ -22,7 +22,6 @@ __all__ = [
     "ziggurat_tables",
     "splitmix_next",
     "stream_seed",
-    "std_normal",
     "fill_std_normal_row",
     "fill_std_normal",
 ]
@@ -133,29 +132,11 @@ def _zig_reject(state, r, idx, x, ki, wi, fi):
 
 
 @numba.njit(cache=True)
-def std_normal(state, ki, wi, fi):
-    """One N(0, 1) draw by the ziggurat. Returns ``(new_state, value)``.
-
-    ``ki`` is the int64 acceptance table of :func:`ziggurat_tables`. This per-draw form is
-    slow when called from a loop (~45 ns: the tuple return defeats inlining); kernels use
-    :func:`fill_std_normal_row`, whose fast path runs in the loop body.
-    """
-    state, r = splitmix_next(state)
-    idx = np.int64(r & _MASK8)
-    rabs = np.int64((r >> _S9) & _MASK52)
-    x = float(rabs) * wi[idx]
-    if ((r >> _S8) & _ONE) == _ONE:
-        x = -x
-    if rabs < ki[idx]:
-        return state, x
-    return _zig_reject(state, r, idx, x, ki, wi, fi)
-
-
-@numba.njit(cache=True)
 def fill_std_normal_row(buf, state, ki, wi, fi):
     """Fill the 1-D array ``buf`` with N(0, 1) draws from the stream ``state``; returns the new state.
 
-    ~3.5 ns per draw (the ziggurat's fast path inline, the ~1 % rest out of line).
+    ~3.5 ns per draw (the ziggurat's fast path inline, the ~1 % rest out of line: a per-draw
+    helper returning ``(state, value)`` measured ~45 ns, the tuple return defeats inlining).
     """
     for j in range(buf.shape[0]):
         state, r = splitmix_next(state)
