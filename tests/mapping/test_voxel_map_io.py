@@ -141,6 +141,7 @@ def test_incompatible_or_inconsistent_contents(tmp_path):
     n = vm.n_voxels
     cases = {
         "version": dict(version=np.array(99)),
+        "header": dict(n_voxels=np.arange(3)),
         "format": dict(format=np.array("octomap")),
         "configuration": dict(config_json=np.array('{"resolution_m": -1}')),
         "shapes": dict(alpha=np.ones(n - 1, np.float32)),
@@ -153,3 +154,7 @@ def test_incompatible_or_inconsistent_contents(tmp_path):
         _rewrite(path, bad, **change)
         with pytest.raises(MapFileError, match=name):
             VoxelMap.load(bad)
+    bad = tmp_path / "n_text.npz"
+    _rewrite(path, bad, n_voxels=np.array("many"))
+    with pytest.raises(MapFileError, match="bad header"):
+        VoxelMap.load(bad)

@@ -622,6 +622,7 @@ class VoxelMap:
         try:
             fmt = str(data["format"][()])
             version = int(data["version"][()])
+            n = int(data["n_voxels"][()])
         except (TypeError, ValueError) as exc:
             raise MapFileError(f"{path}: bad header ({exc})") from None
         if fmt != MAP_FILE_FORMAT:
@@ -634,7 +635,6 @@ class VoxelMap:
             raise MapFileError(f"{path}: invalid map configuration ({exc})") from None
         keys, alpha, beta = data["keys"], data["alpha"], data["beta"]
         obs, nig = data["obs_slots"], data["nig"]
-        n = int(data["n_voxels"][()])
         if (keys.dtype != np.int64 or keys.shape != (n,) or alpha.shape != (n,) or beta.shape != (n,)
                 or obs.ndim != 1 or obs.dtype != np.int64 or nig.shape != (4, obs.shape[0])
                 or not np.issubdtype(alpha.dtype, np.floating) or not np.issubdtype(beta.dtype, np.floating)
