@@ -92,6 +92,10 @@ def test_mismatched_lengths_raise():
     with pytest.raises(InputError, match="shape"):
         compress_pillars(np.zeros((0, 3), int), [], [], [], [], [], ix0=0, iy0=0, shape=(0, 1),
                          resolution_m=0.1)
+    for bad in (np.zeros((3, 2), int), np.zeros((2, 3)) + 0.5):  # wrong width, float indices
+        with pytest.raises(InputError, match="ixyz"):
+            compress_pillars(bad, [0.9] * 3, [0.5] * 3, [1] * 3, [1] * 3, [1] * 3,
+                             ix0=0, iy0=0, shape=(1, 1), resolution_m=0.1)
 
 
 def _scene_map():

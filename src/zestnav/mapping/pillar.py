@@ -159,7 +159,8 @@ def compress_pillars(
     Raises
     ------
     InputError
-        Mismatched lengths, a bad shape, invalid NIG parameters (from :func:`zestnav.risk.cvar`).
+        ``ixyz`` not integer ``(M, 3)``, mismatched lengths, a bad shape, invalid NIG parameters
+        (from :func:`zestnav.risk.cvar`).
     """
     robot = robot or RobotConfig()
     risk = risk or RiskConfig()
@@ -170,7 +171,12 @@ def compress_pillars(
     h, w = (int(shape[0]), int(shape[1]))
     if h <= 0 or w <= 0:
         raise InputError(f"shape: expected positive (H, W), got {shape!r}")
-    idx = np.asarray(ixyz, dtype=np.int64).reshape(-1, 3)
+    raw = np.asarray(ixyz)
+    if raw.size == 0:
+        raw = raw.reshape(0, 3)
+    if raw.ndim != 2 or raw.shape[1] != 3 or not (np.issubdtype(raw.dtype, np.integer) or raw.size == 0):
+        raise InputError(f"ixyz: expected integer voxel indices of shape (M, 3), got {raw.dtype} {raw.shape}")
+    idx = raw.astype(np.int64, copy=False)
     arrays = [np.asarray(v, dtype=np.float64).reshape(-1) for v in (p_occ, gamma, kappa, a, b)]
     m = idx.shape[0]
     for name, arr in zip(("p_occ", "gamma", "kappa", "a", "b"), arrays):
