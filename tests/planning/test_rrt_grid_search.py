@@ -125,6 +125,21 @@ def test_nan_layer_and_bad_arguments(maps):
         plan(g, (0.5, 0.5, 0.0), (np.nan, 1.5))
     with pytest.raises(InputError, match="config"):
         plan(g, (0.5, 0.5, 0.0), (1.5, 1.5), config={"step_m": 1.0})
+    for seed in (-1, 1.5, "0", True):
+        with pytest.raises(InputError, match="seed"):
+            plan(g, (0.5, 0.5, 0.0), (1.5, 1.5), seed=seed)
+    other = CostField.from_grid(maps.make_grid(20, 20))
+    for fn in (plan, grid_search):
+        with pytest.raises(InputError, match="another grid"):
+            fn(g, (0.5, 0.5, 0.0), (1.5, 1.5), field=other)
+        with pytest.raises(InputError, match="field: expected a CostField"):
+            fn(g, (0.5, 0.5, 0.0), (1.5, 1.5), field="cached")
+        with pytest.raises(InputError, match="differs from field.config"):
+            fn(g, (0.5, 0.5, 0.0), (1.5, 1.5), PlannerConfig(w1=3.0), field=CostField.from_grid(g))
+    own = CostField.from_grid(g, FAST)
+    assert plan(g, (0.5, 0.5, 0.0), (1.5, 1.5), FAST, field=own).ok      # the same config is fine
+    r = grid_search(g, (0.5, 0.5, 0.0), (9.0, 1.0))
+    assert r.status == "goal_invalid" and "[0, 2) x [0, 2)" in r.message
 
 
 def test_start_in_goal_region(maps):

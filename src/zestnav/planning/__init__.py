@@ -67,7 +67,8 @@ def plan(
     Raises
     ------
     InputError
-        Bad start/goal, missing ``cvar``/``count`` layer, NaN in a used layer, bad config type.
+        Bad start/goal, missing ``cvar``/``count`` layer, NaN in a used layer, bad config type,
+        a negative or non-integer seed, a ``field`` built from another grid.
     """
     cfg = PlannerConfig() if config is None else config
     if not isinstance(cfg, PlannerConfig):

@@ -33,7 +33,7 @@ from zestnav.planning.config import PlannerConfig
 from zestnav.planning.cost import CostField
 from zestnav.planning.footprint import heading_bin
 from zestnav.planning.result import PlanResult
-from zestnav.planning.rrt import _fail, _with_headings, check_endpoints, parse_query
+from zestnav.planning.rrt import _fail, _with_headings, check_endpoints, parse_query, prepare_field
 from zestnav.robot import RobotConfig
 
 __all__ = ["grid_search", "MOVES"]
@@ -259,11 +259,12 @@ def grid_search(
     Raises
     ------
     InputError
-        Bad start/goal, missing layers, NaN in a used layer.
+        Bad start/goal, missing layers, NaN in a used layer, wrong config type, a ``field`` of
+        another grid (see :func:`~zestnav.planning.rrt.prepare_field`).
     """
     t0 = time.perf_counter()
     s, g = parse_query(start, goal)
-    cf = CostField.from_grid(grid, config, robot) if field is None else field
+    cf = prepare_field(grid, config, robot, field)
     bad = check_endpoints(cf, s, g, t0, "grid_search")
     if bad is not None:
         return bad

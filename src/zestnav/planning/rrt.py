@@ -412,7 +412,8 @@ def smooth_path(
     ------
     InputError
         ``path`` is not an ``(M, 2|3)`` finite array or one of its segments is invalid (see
-        :meth:`CostField.path_cost`), ``start_psi`` is not finite, ``iterations`` is negative.
+        :meth:`CostField.path_cost`), ``start_psi`` is not finite, ``iterations`` or ``seed`` is
+        negative or not an integer.
     """
     p = as_float_array(path, "path")
     if p.ndim != 2 or p.shape[0] < 1 or p.shape[1] < 2:
@@ -421,6 +422,7 @@ def smooth_path(
         raise InputError(f"start_psi: expected a finite heading, got {start_psi!r}")
     if int(iterations) != iterations or iterations < 0:
         raise InputError(f"iterations: expected a non-negative integer, got {iterations!r}")
+    seed = check_seed(seed)
     rng = np.random.default_rng(seed)
     rand = rng.random((int(iterations), 2))
     x, y, tot = _smooth(field.ctx, field.prm, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
@@ -436,18 +438,53 @@ def _fail(status: str, message: str, t0: float, algorithm: str, iterations: int 
                       time_s=time.perf_counter() - t0, message=message, algorithm=algorithm, n_nodes=n_nodes)
 
 
+def prepare_field(grid: GridMap, config: PlannerConfig | None, robot: RobotConfig | None,
+                  field: CostField | None) -> CostField:
+    """The cost field of a query: built from ``grid``/``config``/``robot``, or ``field`` if given.
+
+    Raises
+    ------
+    InputError
+        ``field`` is not a :class:`CostField`, was built from another grid object, or has
+        another config than a given ``config``; or what :meth:`CostField.from_grid` raises.
+    """
+    if field is None:
+        return CostField.from_grid(grid, config, robot)
+    if not isinstance(field, CostField):
+        raise InputError(f"field: expected a CostField, got {type(field).__name__}")
+    if field.grid is not grid:
+        raise InputError("field: it was built from another grid; pass the grid it was built from "
+                         "(field.grid), or no field")
+    if config is not None and config != field.config:
+        raise InputError("config: differs from field.config (the field's config is the one used); "
+                         "pass config=None or a field built with this config")
+    return field
+
+
+def check_seed(seed: object) -> int:
+    """``seed`` as an int; InputError unless it is a non-negative integer."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed: expected a non-negative integer, got {seed!r}")
+    return int(seed)
+
+
+def _extent_text(grid: GridMap) -> str:
+    x0, x1, y0, y1 = (float(v) for v in grid.extent_xy)
+    return f"[{x0:g}, {x1:g}) x [{y0:g}, {y1:g})"
+
+
 def check_endpoints(field: CostField, s: NDArray[np.float64], g: NDArray[np.float64], t0: float,
                     algorithm: str) -> PlanResult | None:
     """The failure result for an invalid start or goal, or None when both are valid."""
     grid = field.grid
     if not grid.contains_xy(s[:2]):
-        return _fail("start_invalid", f"start ({s[0]:g}, {s[1]:g}) lies outside the map {grid.extent_xy}",
+        return _fail("start_invalid", f"start ({s[0]:g}, {s[1]:g}) lies outside the map {_extent_text(grid)}",
                      t0, algorithm)
     if not field.pose_valid(*s):
         return _fail("start_invalid", f"start footprint at ({s[0]:g}, {s[1]:g}, {s[2]:g}) leaves the map "
                      "or covers a lethal cell", t0, algorithm)
     if not grid.contains_xy(g):
-        return _fail("goal_invalid", f"goal ({g[0]:g}, {g[1]:g}) lies outside the map {grid.extent_xy}",
+        return _fail("goal_invalid", f"goal ({g[0]:g}, {g[1]:g}) lies outside the map {_extent_text(grid)}",
                      t0, algorithm)
     if not field.node_valid(*g):
         return _fail("goal_invalid", f"goal ({g[0]:g}, {g[1]:g}): the footprint leaves the map or covers a "
@@ -506,11 +543,13 @@ def rrt_star(
     Raises
     ------
     InputError
-        Bad start/goal, missing layers, NaN in a used layer, wrong config type.
+        Bad start/goal, missing layers, NaN in a used layer, wrong config type, a negative or
+        non-integer seed, a ``field`` of another grid (see :func:`prepare_field`).
     """
     t0 = time.perf_counter()
     s, g = parse_query(start, goal)
-    cf = CostField.from_grid(grid, config, robot) if field is None else field
+    seed = check_seed(seed)
+    cf = prepare_field(grid, config, robot, field)
     cfg = cf.config
     bad = check_endpoints(cf, s, g, t0, "rrt_star")
     if bad is not None:
