@@ -46,7 +46,15 @@ REAL_ANSWERS = [
      "4. Region 4 (tree): 0.0", [0.9, 0.6, 0.2, 0.0], True),
     ("```python\ntraversability = [\n    0.9,  # Region 1: path, dry\n    0.6,  # Region 2: grass\n"
      "    0.2,  # Region 3: mud\n    0.0,  # Region 4: tree\n]\n```", [0.9, 0.6, 0.2, 0.0], True),
+    ('```json\n{"regions": [{"id": 1, "traversability": 0.9}, {"id": 2, "traversability": 0.6},\n'
+     ' {"id": 3, "traversability": 0.2}, {"id": 4, "traversability": 0.0}]}\n```', [0.9, 0.6, 0.2, 0.0], True),
+    ('[{"region": "1", "terrain": "path", "value": "0.9"}, {"region": 2, "terrain": "grass", "value": 0.6}, '
+     '{"region": 3, "value": 0.2}, {"region": 4, "value": 0}]', [0.9, 0.6, 0.2, 0.0], True),
+    ("[0.9 0.6 0.2 0.0]", [0.9, 0.6, 0.2, 0.0], True),  # NumPy's print style
+    ("[0.9; 0.6; 0.2; 0.0]", [0.9, 0.6, 0.2, 0.0], True),
     # flawed answers
+    ('[{"region": 1, "value": 0.9}, {"region": 2, "value": 0.6}, {"region": 4, "value": 0.0}]',
+     [0.9, 0.6, NAN, 0.0], False),
     ("[0.9, 0.6, 0.2]", [0.9, 0.6, 0.2, NAN], False),
     ("[0.9, 0.6, 0.2, 0.0, 0.5]", [0.9, 0.6, 0.2, 0.0], False),
     ("[0.9, None, 0.2, null]", [0.9, NAN, 0.2, NAN], False),
@@ -239,7 +247,7 @@ _VALUES = st.lists(st.floats(0, 1, allow_nan=False), min_size=1, max_size=30)
 
 
 @settings(max_examples=200, deadline=None)
-@given(values=_VALUES, style=st.integers(0, 5), prose=st.text(alphabet="abc xyz.,!\n", max_size=60))
+@given(values=_VALUES, style=st.integers(0, 7), prose=st.text(alphabet="abc xyz.,!\n", max_size=60))
 def test_fuzz_round_trip_of_well_formed_answers(values, style, prose):
     items = [f"{v:.4f}" for v in values]
     n = len(values)
@@ -253,6 +261,10 @@ def test_fuzz_round_trip_of_well_formed_answers(values, style, prose):
         text = "[" + ", ".join(f"'{it}'" for it in items) + "]"
     elif style == 4:
         text = "{" + ", ".join(f"{i + 1}: {it}" for i, it in enumerate(items)) + "}"
+    elif style == 6:
+        text = "[" + ", ".join(f'{{"region": {i + 1}, "traversability": {it}}}' for i, it in enumerate(items)) + "]"
+    elif style == 7:
+        text = "[" + " ".join(items) + "]"
     else:
         text = f"{prose} [" + ", ".join(items) + "]"
     got = parse_traversability(text, n, strict=True)

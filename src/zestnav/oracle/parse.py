@@ -11,8 +11,10 @@ regular expressions and converts each element with its own small tokenizer (no `
 Policy
 ------
 Interpretations found in the text (in order of preference when several exist): a bracketed
-list of exactly N elements (the last one; one inside a code fence wins over one in prose), a
-``{region: value}`` dict, ``Region k: value`` lines or ``Region 1: 0.8, Region 2: 0.5`` runs
+list of exactly N elements (the last one; one inside a code fence wins over one in prose;
+``[0.8 0.2]`` and ``[0.8; 0.2]`` count as lists when every piece is a number), a
+``{region: value}`` dict, JSON records ``[{"region": 1, "traversability": 0.8}, ...]``,
+``Region k: value`` lines or ``Region 1: 0.8, Region 2: 0.5`` runs
 covering exactly regions 1..N, then the
 interpretation giving the most numbers (a list of the wrong length, partial keyed answers, a
 bare comma-separated run of numbers).
@@ -85,6 +87,10 @@ _LINE_SEPARATORS = ":=)]\u2013\u2014-"
 _MISSING_WORDS = frozenset({"none", "null", "nan", "n/a", "na", "unknown", "?", "-", "", "nil", "undefined"})
 _QUOTES = "'\"`\u2018\u2019\u201c\u201d"
 _INFINITY_WORDS = frozenset({"inf", "infinity", "\u221e"})
+_RECORD_ID_KEYS = frozenset({"region", "id", "region_id", "regionid", "region_number", "segment", "segment_id",
+                             "number", "label", "mask", "zone", "area"})
+_RECORD_VALUE_KEYS = frozenset({"traversability", "value", "score", "traversability_score",
+                                "traversability_value", "rating", "trav"})
 
 
 class OracleParseWarning(UserWarning):
@@ -110,8 +116,8 @@ class ParseResult:
     issues : tuple of str
         Human-readable problems found (empty for a clean answer).
     source : str
-        Which interpretation was used: ``"list"``, ``"dict"``, ``"lines"``, ``"inline"``, ``"bare"``
-        or ``"none"``.
+        Which interpretation was used: ``"list"``, ``"dict"``, ``"records"``, ``"lines"``,
+        ``"inline"``, ``"bare"`` or ``"none"``.
     refusal : bool
         True when the text reads like a refusal and holds no usable list.
     """
@@ -179,6 +185,12 @@ def _list_interps(text: str, fenced: bool, offset: int) -> list[_Interp]:
         if not parts:
             continue
         toks = [(None, *_parse_token(p)) for p in parts]
+        if len(parts) == 1:  # "[0.8 0.2]" (NumPy style) or "[0.8; 0.2]": only if every piece is a number
+            pieces = [q for q in _RE_BARE_SPLIT.split(parts[0]) if q]
+            if len(pieces) > 1:
+                alt = [(None, *_parse_token(q)) for q in pieces]
+                if all(st == "ok" for _, _, st in alt):
+                    toks = alt
         if not any(s in ("ok", "nonfinite") for _, _, s in toks):
             continue
         out.append(_Interp("list", toks, fenced, offset + m.start()))
@@ -200,6 +212,37 @@ def _dict_interps(text: str, fenced: bool, offset: int) -> list[_Interp]:
         if toks and any(s == "ok" for _, _, s in toks):
             out.append(_Interp("dict", toks, fenced, offset + m.start()))
     return out
+
+
+def _record_interp(text: str, fenced: bool, offset: int) -> list[_Interp]:
+    """JSON-mode records: ``[{"region": 1, "traversability": 0.8}, {"id": 2, "value": 0.5}]``.
+
+    Every innermost ``{...}`` holding exactly one region-id field (``_RECORD_ID_KEYS``) and
+    one value field (``_RECORD_VALUE_KEYS``) is one keyed token.
+    """
+    toks: list[tuple[int | None, float, str]] = []
+    first = None
+    for m in _RE_DICT.finditer(text):
+        ids: list[int] = []
+        vals: list[tuple[float, str]] = []
+        for part in _split_elements(m.group(1)):
+            key_s, sep, val_s = part.partition(":")
+            if not sep:
+                continue
+            name = key_s.strip().strip(_QUOTES).strip().lower()
+            if name in _RECORD_ID_KEYS:
+                km = _RE_KEY.fullmatch(val_s.strip().strip(_QUOTES).strip())
+                if km is not None:
+                    ids.append(int(km.group(1)))
+            elif name in _RECORD_VALUE_KEYS:
+                vals.append(_parse_token(val_s))
+        if len(ids) == 1 and len(vals) == 1:
+            toks.append((ids[0], *vals[0]))
+            if first is None:
+                first = m.start()
+    if not toks or not any(st == "ok" for _, _, st in toks):
+        return []
+    return [_Interp("records", toks, fenced, offset + (first or 0))]
 
 
 def _line_rest(line: str) -> tuple[int, str] | None:
@@ -342,9 +385,11 @@ def parse_traversability_detailed(text: Any, n_regions: int, strict: bool = Fals
     for fm in fences:
         body, off = fm.group(1), fm.start(1)
         interps += (_list_interps(body, True, off) + _dict_interps(body, True, off)
+                    + _record_interp(body, True, off)
                     + _line_interp(body, True, off) + _inline_interp(body, True, off))
     outside = _RE_FENCE.sub(lambda m: " " * len(m.group(0)), text) if fences else text
     interps += (_list_interps(outside, False, 0) + _dict_interps(outside, False, 0)
+                + _record_interp(outside, False, 0)
                 + _line_interp(outside, False, 0) + _inline_interp(outside, False, 0))
     if not interps:
         interps = _bare_interp(text)
