@@ -43,6 +43,10 @@ def test_with_defaults_and_with_layers():
         (dict(resolution_m=0.1, layers={"cvar": np.zeros((2, 2)), "count": np.zeros((3, 2))}), "count"),
         (dict(resolution_m=0.1, layers={"cvar": np.zeros(4)}), "cvar"),
         (dict(resolution_m=0.1, layers={"cvar": np.zeros((2, 2))}, origin_xy=(np.nan, 0.0)), "origin_xy"),
+        (dict(resolution_m=0.1, layers={"cvar": np.zeros((2, 2))}, origin_xy=(0.0, 0.0, 0.0)), "origin_xy"),
+        (dict(resolution_m="fine", layers={"cvar": np.zeros((2, 2))}), "resolution_m"),
+        (dict(resolution_m=0.1, layers={"cvar": np.zeros((2, 2))}, origin_xy=("a", "b")), "origin_xy"),
+        (dict(resolution_m=0.1, layers={"cvar": [["x", "y"]]}), "cvar"),
     ],
 )
 def test_invalid_grids_raise(kwargs, match):

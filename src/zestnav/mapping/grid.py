@@ -57,10 +57,14 @@ class GridMap:
     def __post_init__(self) -> None:
         if not isinstance(self.layers, Mapping) or len(self.layers) == 0:
             raise InputError("layers: need a non-empty mapping of name -> (H, W) array")
-        res = float(self.resolution_m)
+        try:
+            res = float(self.resolution_m)
+            origin = np.asarray(self.origin_xy, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise InputError(f"resolution_m, origin_xy: expected numbers, got {self.resolution_m!r}, "
+                             f"{self.origin_xy!r}") from None
         if not np.isfinite(res) or res <= 0.0:
             raise InputError(f"resolution_m: must be a positive finite number, got {self.resolution_m!r}")
-        origin = np.asarray(self.origin_xy, dtype=np.float64).reshape(-1)
         if origin.shape != (2,) or not np.isfinite(origin).all():
             raise InputError(f"origin_xy: expected 2 finite numbers, got {self.origin_xy!r}")
         shape = None
