@@ -17,21 +17,17 @@ without it our own figures are still reported.
 from __future__ import annotations
 
 import math
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/common.py (scripts, not a package)
+from common import best_of, print_table, write_json  # benchmarks/common.py, beside this script
 
-from common import best_of, print_table, write_json  # noqa: E402
-
-from zestnav.cli.demo_map import Patch, Scene, Solid, lidar_scan, make_scene, vlp16_directions  # noqa: E402
-from zestnav.mapping import VoxelMap  # noqa: E402
-from zestnav.mapping.config import MapConfig  # noqa: E402
-from zestnav.risk.config import RiskConfig  # noqa: E402
-from zestnav.robot import RobotConfig  # noqa: E402
+from zestnav.cli.demo_map import Patch, Scene, Solid, lidar_scan, make_scene, vlp16_directions
+from zestnav.mapping import VoxelMap
+from zestnav.mapping.config import MapConfig
+from zestnav.risk.config import RiskConfig
+from zestnav.robot import RobotConfig
 
 RES = 0.1
 MAX_RANGE = 10.0
