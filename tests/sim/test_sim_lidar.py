@@ -77,6 +77,10 @@ def test_lidar_rejects_bad_pose():
         Lidar().scan(wall_world(), np.eye(3))
     with pytest.raises(InputError, match="world: expected a zestnav.sim.World"):
         Lidar().scan(None, np.eye(4))
+    with pytest.raises(InputError, match="min_range_m"):
+        Lidar(LidarConfig(min_range_m=25.0, max_range_m=20.0))
+    with pytest.raises(InputError, match="fov_lower_deg"):
+        Lidar(LidarConfig(fov_lower_deg=10.0, fov_upper_deg=-10.0))
 
 
 def test_odometry_drift():

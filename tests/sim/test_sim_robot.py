@@ -92,6 +92,10 @@ def test_goal_check_and_bad_input():
         robot.step((1.0, 2.0), (1.0, 0.0), 0.1, w)
     with pytest.raises(InputError, match="world: expected a zestnav.sim.World"):
         robot.step(w.start, (1.0, 0.0), 0.1, None)
+    with pytest.raises(InputError, match="robot: expected a RobotConfig"):
+        Robot({"length_m": 0.5})
+    with pytest.raises(InputError, match="config: expected a SimRobotConfig"):
+        Robot(None, "fast")
     with pytest.raises(InputError, match="world"):
         robot.footprint_status(w.start, w.class_map)
     with pytest.raises(InputError, match="world"):

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 from zestnav.config_base import ConfigModel, field, paper
+from zestnav.errors import InputError
 
 __all__ = [
+    "config_or_default",
     "SimConfig",
     "SimCameraConfig",
     "LidarConfig",
@@ -12,6 +16,24 @@ __all__ = [
     "SimRobotConfig",
     "WorldGenConfig",
 ]
+
+
+_C = TypeVar("_C", bound=ConfigModel)
+
+
+def config_or_default(value: _C | None, cls: type[_C], name: str = "config") -> _C:
+    """``cls()`` for ``None``, else ``value`` itself if it is a ``cls``.
+
+    Raises
+    ------
+    InputError
+        ``value`` is neither ``None`` nor a ``cls`` (the message names ``name``).
+    """
+    if value is None:
+        return cls()
+    if not isinstance(value, cls):
+        raise InputError(f"{name}: expected a {cls.__name__}, got {type(value).__name__}")
+    return value
 
 
 class SimCameraConfig(ConfigModel):

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from zestnav.errors import InputError
-from zestnav.sim.config import LidarConfig, OdometryConfig
+from zestnav.sim.config import LidarConfig, OdometryConfig, config_or_default
 from zestnav.sim.raycast import cast_rays
 from zestnav.sim.world import World, as_world
 from zestnav.validation import as_pose2d, as_transform
@@ -103,10 +103,18 @@ class Lidar:
     ----------
     config : LidarConfig, optional
         Ring pattern, ranges and noise (default ``LidarConfig()``).
+
+    Raises
+    ------
+    InputError
+        Not a ``LidarConfig``, ``fov_lower_deg > fov_upper_deg`` or ``min_range_m >= max_range_m``.
     """
 
     def __init__(self, config: LidarConfig | None = None) -> None:
-        self.config = config if config is not None else LidarConfig()
+        self.config = config_or_default(config, LidarConfig)
+        if self.config.min_range_m >= self.config.max_range_m:
+            raise InputError(f"lidar: min_range_m ({self.config.min_range_m}) must be below max_range_m "
+                             f"({self.config.max_range_m}); no return could be kept")
         self.directions = lidar_directions(self.config)
         self.directions.setflags(write=False)
 
@@ -175,7 +183,7 @@ class Odometry:
     """
 
     def __init__(self, config: OdometryConfig | None = None, rng: np.random.Generator | None = None) -> None:
-        self.config = config if config is not None else OdometryConfig()
+        self.config = config_or_default(config, OdometryConfig)
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self._true: NDArray[np.float64] | None = None
         self._est: NDArray[np.float64] | None = None

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from zestnav.errors import InputError
-from zestnav.sim.config import SimCameraConfig
+from zestnav.sim.config import SimCameraConfig, config_or_default
 from zestnav.sim.raycast import cast_ray
 from zestnav.sim.world import World, as_world
 from zestnav.validation import as_transform
@@ -183,7 +183,7 @@ class CameraRenderer:
 
     def __init__(self, camera: _Camera, config: SimCameraConfig | None = None) -> None:
         self.camera = camera
-        self.config = config if config is not None else SimCameraConfig()
+        self.config = config_or_default(config, SimCameraConfig)
         rays = np.asarray(camera.pixel_rays(), dtype=np.float64)
         if rays.shape != (int(camera.height), int(camera.width), 3) or not np.isfinite(rays).all():
             raise InputError(

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from zestnav.errors import InputError
 from zestnav.robot import RobotConfig
-from zestnav.sim.config import SimRobotConfig
+from zestnav.sim.config import SimRobotConfig, config_or_default
 from zestnav.sim.world import World, as_world, footprint_samples
 from zestnav.validation import as_float_array, as_pose2d
 
@@ -106,11 +106,16 @@ class Robot:
         Integration and footprint settings (default ``SimRobotConfig()``).
 
     The object holds no per-episode state: :meth:`step` is a pure function of its arguments.
+
+    Raises
+    ------
+    InputError
+        ``robot`` or ``config`` of the wrong type.
     """
 
     def __init__(self, robot: RobotConfig | None = None, config: SimRobotConfig | None = None) -> None:
-        self.robot = robot if robot is not None else RobotConfig()
-        self.config = config if config is not None else SimRobotConfig()
+        self.robot = config_or_default(robot, RobotConfig, "robot")
+        self.config = config_or_default(config, SimRobotConfig)
         self.samples = footprint_samples(self.robot.length_m, self.robot.width_m, self.config.footprint_sample_m)
         self.samples.setflags(write=False)
 
