@@ -150,9 +150,11 @@ def test_start_in_goal_region(maps):
 
 def test_time_budget_stops_early(maps):
     g = maps.clutter_grid(8)
-    cfg = PlannerConfig(max_iterations=10_000_000, max_nodes=50_000, time_budget_s=0.05)
-    r = plan(g, (0.5, 0.5, 0.0), (5.5, 5.5), cfg)
-    assert r.iterations < 10_000_000 and r.status in ("ok", "unreachable")
+    full_cfg = PlannerConfig(max_iterations=10_000_000, max_nodes=8_000, smoothing_iterations=0)
+    full = plan(g, (0.5, 0.5, 0.0), (5.5, 5.5), full_cfg)         # runs until the tree is full
+    assert full.n_nodes == 8_000
+    r = plan(g, (0.5, 0.5, 0.0), (5.5, 5.5), full_cfg.replace(time_budget_s=0.01))
+    assert r.status in ("ok", "unreachable") and r.iterations < full.iterations and r.n_nodes < 8_000
 
 
 def test_stop_at_first_solution(maps):
