@@ -187,6 +187,13 @@ def test_label_bad_inputs(tmp_path, monkeypatch):
     assert res.exit_code == 2 and "cannot be decoded" in res.output
     res = runner.invoke(app, ["label", str(tmp_path / "junk.png"), "--segmenter", "kmeans"])
     assert res.exit_code == 2 and "--segmenter" in res.output
+    img = _write_image(tmp_path / "photo.png")
+    res = runner.invoke(app, ["label", str(img), "--base-url", "localhost:11434/v1", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "--base-url: expected an http(s) URL" in res.output
+    monkeypatch.setenv("OPENAI_BASE_URL", "localhost:11434/v1")
+    res = runner.invoke(app, ["label", str(img), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "$OPENAI_BASE_URL: expected an http(s) URL" in res.output
+    assert not (tmp_path / "o" / "result.json").exists()
 
 
 def test_label_backend_failure_exit_1(tmp_path, monkeypatch):

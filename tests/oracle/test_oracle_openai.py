@@ -204,6 +204,25 @@ def test_resolve_endpoint_precedence():
     assert resolve_endpoint(OracleConfig(), {})[0] == "https://api.openai.com/v1"
 
 
+@pytest.mark.parametrize("url", ["localhost:11434/v1", "not a url", "ftp://host/v1", "http://", "http://h:port/v1"])
+def test_malformed_base_url_is_a_config_error_before_any_request(url, req, monkeypatch):
+    from pydantic import ValidationError
+
+    from zestnav.errors import ConfigError
+
+    with pytest.raises(ValidationError, match="http\\(s\\) URL"):
+        OracleConfig(base_url=url)
+    monkeypatch.setenv("OPENAI_BASE_URL", url)
+    with pytest.raises(ConfigError, match=r"\$OPENAI_BASE_URL: expected an http\(s\) URL"):
+        resolve_endpoint(OracleConfig())
+    with pytest.raises(ConfigError, match="OPENAI_BASE_URL"):
+        OpenAIOracle(OracleConfig(), sleep=lambda s: pytest.fail("no retry for a bad URL")).query(req)
+    monkeypatch.setenv("OPENAI_BASE_URL", "http://user:sk-URL-SECRET-1@[::1/v1")
+    with pytest.raises(ConfigError) as info:
+        resolve_endpoint(OracleConfig())
+    assert "URL-SECRET" not in str(info.value)
+
+
 def test_prompt_contains_profile_and_n():
     oracle = OpenAIOracle(OracleConfig(), default_profile())
     text = oracle.prompt(17)

@@ -161,7 +161,9 @@ def _run(
     if model is not None:
         changes["model"] = model
     if base_url is not None:
-        changes["base_url"] = base_url
+        from zestnav.oracle.config import check_http_url
+
+        changes["base_url"] = check_http_url(base_url, "--base-url")
     if samples is not None:
         changes["samples_per_query"] = samples
     if cache_dir is not None:

@@ -9,12 +9,44 @@ at the top level, as they are what users change most), :class:`ImageEncodingConf
 from __future__ import annotations
 
 from typing import Literal
+from urllib.parse import urlsplit
 
-from pydantic import model_validator
+from pydantic import field_validator, model_validator
 
 from zestnav.config_base import ConfigModel, field, paper
+from zestnav.errors import ConfigError
 
-__all__ = ["OracleConfig", "ImageEncodingConfig", "SimOracleConfig", "AsyncQueryConfig"]
+__all__ = ["OracleConfig", "ImageEncodingConfig", "SimOracleConfig", "AsyncQueryConfig", "check_http_url"]
+
+
+def check_http_url(url: str, source: str) -> str:
+    """Return ``url`` if it is an ``http(s)://host[:port][/path]`` URL.
+
+    Parameters
+    ----------
+    url : str
+        The endpoint, e.g. ``http://localhost:11434/v1``.
+    source : str
+        Where it came from (``oracle.base_url``, ``$OPENAI_BASE_URL``), for the message.
+
+    Raises
+    ------
+    ConfigError
+        Not an http(s) URL with a host (e.g. ``localhost:11434/v1`` without the scheme). The
+        message never repeats a user:password part.
+    """
+    try:
+        parts = urlsplit(url)
+        ok = parts.scheme in ("http", "https") and bool(parts.hostname)
+        _ = parts.port  # raises ValueError on a non-numeric port
+    except ValueError:
+        ok = False
+    if not ok:
+        shown = url if "@" not in url else "<URL with user info>"
+        raise ConfigError(
+            f"{source}: expected an http(s) URL such as http://localhost:11434/v1, got {shown!r}"
+        )
+    return url
 
 
 class ImageEncodingConfig(ConfigModel):
@@ -156,3 +188,15 @@ class OracleConfig(ConfigModel):
     image: ImageEncodingConfig = ImageEncodingConfig()
     sim: SimOracleConfig = SimOracleConfig()
     queries: AsyncQueryConfig = AsyncQueryConfig()
+
+    @field_validator("base_url")
+    @classmethod
+    def _check_base_url(cls, v: str | None) -> str | None:
+        return None if v is None else check_http_url(v, "base_url")
+
+    @field_validator("model", "api_key_env")
+    @classmethod
+    def _check_non_empty(cls, v: str) -> str:
+        if not v.strip():
+            raise ValueError("must not be empty")
+        return v

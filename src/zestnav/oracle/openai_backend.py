@@ -33,7 +33,7 @@ from urllib.parse import urlsplit, urlunsplit
 
 import numpy as np
 
-from zestnav.oracle.config import OracleConfig
+from zestnav.oracle.config import OracleConfig, check_http_url
 from zestnav.oracle.encode import encode_image, image_data_url
 from zestnav.oracle.errors import OracleBackendError, OracleNotConfiguredError
 from zestnav.oracle.profile import RobotProfile, build_prompt, load_profile
@@ -87,9 +87,19 @@ def resolve_endpoint(config: OracleConfig, environ: dict[str, str] | None = None
         ``config.base_url``, else ``$OPENAI_BASE_URL``, else :data:`DEFAULT_BASE_URL`.
     api_key : str or None
         The key from ``$<api_key_env>`` (None when unset or empty).
+
+    Raises
+    ------
+    ConfigError
+        The base URL is not an http(s) URL (e.g. ``localhost:11434/v1`` without ``http://``).
     """
     env = os.environ if environ is None else environ
-    base = config.base_url or env.get("OPENAI_BASE_URL") or DEFAULT_BASE_URL
+    if config.base_url:
+        base = check_http_url(config.base_url, "oracle.base_url")
+    elif env.get("OPENAI_BASE_URL"):
+        base = check_http_url(env["OPENAI_BASE_URL"], "$OPENAI_BASE_URL")
+    else:
+        base = DEFAULT_BASE_URL
     key = env.get(config.api_key_env) or None
     return base.rstrip("/"), key
 
