@@ -97,7 +97,7 @@ class NavigatorConfig(ConfigModel):
         "the loop plans with the whole robot plus a margin", gt=0
     )
     cvar_margin_m: float = field(
-        0.15, "Safety margin: each cell's CVaR is lowered to the worst CVaR within this radius (a min filter, "
+        0.15, "Safety margin of the map-based methods: each observed cell's CVaR is lowered to the worst CVaR within this radius (a min filter, "
         "the pillar compression's worst case extended sideways), so paths keep this far from lethal ground", ge=0
     )
     clear_own_footprint: bool = field(
@@ -105,7 +105,7 @@ class NavigatorConfig(ConfigModel):
         "threshold in each grid (the robot stands there and is not stuck)"
     )
     veto_min_observations: Optional[float] = field(
-        2.0, "Inside the loop, overrides mapping.obstacle_min_observations: an occupied voxel needs this many "
+        None, "Inside the loop, overrides mapping.obstacle_min_observations: an occupied voxel needs this many "
         "oracle observations before its CVaR, not the geometric veto, decides (null: keep the mapping value)",
         ge=0,
     )

@@ -101,6 +101,7 @@ class NavigatorStats:
     n_invalid_path_replans: int = 0
     n_plan_failures: int = 0
     n_grid_search_fallbacks: int = 0
+    n_escapes: int = 0
     plan_statuses: dict[str, int] = field(default_factory=dict)
     fusions: list[FusionRecord] = field(default_factory=list)
     uncertain_fractions: list[float] = field(default_factory=list)
@@ -527,7 +528,7 @@ class ZestNavigator:
     # ------------------------------------------------------------------ grid and plan
     def _build_grid(self, state: NDArray[np.float64]) -> GridMap:
         g = self._build_grid_layers(state)
-        if self.nav.cvar_margin_m > 0 and "cvar" in g and self.method.grid not in ("geometric", "convoi"):
+        if self.nav.cvar_margin_m > 0 and "cvar" in g and self.method.grid == "zest":
             observed = np.asarray(g["count"]) > 0 if "count" in g else np.ones(g.shape, bool)
             g = g.with_layers(cvar=_cvar_margin(np.asarray(g["cvar"]), observed, self.nav.cvar_margin_m,
                                                 g.resolution_m))
@@ -553,7 +554,10 @@ class ZestNavigator:
                 dx = xs[jx][None, :] - state[0]
                 dy = ys[jy][:, None] - state[1]
                 cs, sn = np.cos(state[2]), np.sin(state[2])
-                own = (np.abs(cs * dx + sn * dy) <= half_l) & (np.abs(-sn * dx + cs * dy) <= half_w)
+                xr, yr = cs * dx + sn * dy, -sn * dx + cs * dy
+                own = (np.abs(xr) <= half_l) & (np.abs(yr) <= half_w)
+                # the CVaR floor only under the robot's physical outline: a labelled wall just ahead stays lethal
+                body = (np.abs(xr) <= 0.5 * self.config.robot.length_m) & (np.abs(yr) <= 0.5 * self.config.robot.width_m)
                 if own.any():
                     sub = occ[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1]
                     sub[own] = 0.0
@@ -562,7 +566,7 @@ class ZestNavigator:
                         # and the robot is not stuck there, so that ground is not lethal either
                         floor = self.planner_config.cvar_lethal + 0.05
                         csub = cvar[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1]
-                        csub[own] = np.maximum(csub[own], floor)
+                        csub[body] = np.maximum(csub[body], floor)
                         cvar_changed = True
         if self.bounds_xy is not None:
             x0, x1, y0, y1 = self.bounds_xy
@@ -673,6 +677,27 @@ class ZestNavigator:
                                                                                            cand[:, 1] - g[1])
         return cand[int(np.argmin(d))]
 
+    def _escape_pose(self, grid: GridMap, state: NDArray[np.float64], radius_m: float = 1.0) -> NDArray[np.float64] | None:
+        """The valid pose nearest to ``state`` (0.1 m lattice within ``radius_m``, 16 headings), or None."""
+        from zestnav.planning.footprint import evaluate_footprints
+
+        r = np.arange(-radius_m, radius_m + 1e-9, 0.1)
+        X, Y = np.meshgrid(state[0] + r, state[1] + r)
+        xy = np.column_stack([X.ravel(), Y.ravel()])
+        d = np.hypot(xy[:, 0] - state[0], xy[:, 1] - state[1])
+        keep = d <= radius_m
+        xy, d = xy[keep], d[keep]
+        psis = np.linspace(-np.pi, np.pi, 16, endpoint=False)
+        poses = np.column_stack([np.repeat(xy, len(psis), axis=0), np.tile(psis, len(xy))])
+        dd = np.repeat(d, len(psis)) + 0.05 * np.abs(((poses[:, 2] - state[2] + np.pi) % (2 * np.pi)) - np.pi)
+        pc = self.planner_config
+        fs = evaluate_footprints(grid, poses, self._footprint_model(grid), pc.cvar_lethal,
+                                 occupancy_lethal=pc.occupancy_lethal, unknown_cvar_lethal=pc.unknown_cvar_lethal)
+        ok = np.asarray(fs.inside) & ~np.asarray(fs.lethal)
+        if not ok.any():
+            return None
+        return poses[ok][int(np.argmin(dd[ok]))]
+
     def _replan(self, time_s: float, state: NDArray[np.float64]) -> bool:
         from zestnav.planning import grid_search, plan
 
@@ -681,9 +706,23 @@ class ZestNavigator:
         res = plan(grid, state, goal, self.planner_config, seed=self.seed * 100003 + self.stats.n_replans)
         self.stats.n_replans += 1
         self.stats.plan_statuses[res.status] = self.stats.plan_statuses.get(res.status, 0) + 1
+        prefix = None
+        if res.status == "start_invalid":
+            # the robot stands too close to something lethal at the planner's footprint: plan from the
+            # nearest valid pose and reach it first (MPPI's lethal penalty picks the way out)
+            escape = self._escape_pose(grid, state)
+            if escape is not None:
+                prefix = state
+                res = plan(grid, escape, goal, self.planner_config, seed=self.seed * 100003 + self.stats.n_replans)
+                self.stats.n_escapes += 1
         if res.status == "unreachable" and self.nav.budget.fallback_grid_search:
-            res = grid_search(grid, state, goal, self.planner_config)
+            res = grid_search(grid, state if prefix is None else escape, goal, self.planner_config)
             self.stats.n_grid_search_fallbacks += 1
+        if prefix is not None and res.status == "ok" and res.path is not None:
+            res_path = np.vstack([prefix[None, :], np.asarray(res.path, dtype=np.float64)])
+            self.path = res_path
+            self.plan_status = "ok_escape"
+            return True
         self._next_replan_s = time_s + self.nav.replan_period_s
         self.plan_status = res.status
         if res.status == "ok" and res.path is not None and len(res.path) >= 2:
