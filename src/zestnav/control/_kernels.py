@@ -202,7 +202,10 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
     The whole step (clamp, cost, midpoint unicycle, footprint look-up) is written out in the
     loop body on purpose, and one call handles a whole range of samples: numba calls cost
     ~40 ns for helpers returning tuples and ~400 ns for this many array arguments
-    (reference counting), which together more than doubled the kernel's time.
+    (reference counting), which together more than doubled the kernel's time. Only the scalar
+    :func:`wrap_angle` (``inline="always"``: numba inlines it in its IR, same code and results)
+    is called. The midpoint step stays written out: through :func:`unicycle_step` fast-math
+    contracts it differently (results change in the last bits).
     :func:`simulate` evaluates the same cost with the helpers (a test checks the two agree).
 
     With ``use_memo`` (serial kernel only) the footprint statistics and ``f(n)`` of each
