@@ -119,4 +119,5 @@ def test_colors_and_combine():
 
 
 def test_class_table_fixture_is_valid():
-    SimulatedOracle(CLASS_TABLE)
+    oracle = SimulatedOracle(CLASS_TABLE)
+    assert oracle.name == "sim" and oracle.class_traversability == CLASS_TABLE
