@@ -1,6 +1,7 @@
 """Oracle overhead without the network, and the simulated latency model vs the paper.
 
-Part 1 — on the real field images in ``/work/shared/data/real-images`` resized to 640x480, after
+Part 1 — on the real field images of ``../shared/data/real-images`` (override with
+``$ZEST_REAL_IMAGES``; a synthetic 640x480 image when they are missing) resized to 640x480, after
 SLIC + marks (not timed here; see bench_segment.py): milliseconds to encode the marked image
 (JPEG and PNG, ours = OpenCV, side by side with Pillow's JPEG encoder), build the prompt and the
 chat messages, parse a real-looking answer (ours, side by side with ``json.loads`` of a bare list,
@@ -22,11 +23,11 @@ import json
 import statistics
 import tempfile
 import warnings
-from pathlib import Path
 
 import cv2
 import numpy as np
 
+from bench_segment import load_real_images, real_images_dir
 from common import RESULTS_DIR, best_of, print_table, write_json
 
 from zestnav.oracle import (
@@ -49,19 +50,20 @@ from zestnav.perception.config import SegmentationConfig
 from zestnav.perception.marks import draw_marks
 from zestnav.perception.segmentation import make_segmenter
 
-IMAGES_DIR = Path("/work/shared/data/real-images")
 REPEATS = 15
 
 
 def _load_images() -> list[tuple[str, np.ndarray]]:
-    out = []
-    for path in sorted(IMAGES_DIR.glob("*.png")):
-        img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        if img is None:
-            continue
-        rgb = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
-        out.append((path.name, cv2.resize(rgb, (640, 480), interpolation=cv2.INTER_AREA)))
-    return out
+    """The real images at 640x480 (same loader as bench_segment.py), else one synthetic image."""
+    images = [(f"{name}.png", rgb) for name, rgb in load_real_images((640, 480)).items()]
+    if images:
+        return images
+    print(f"no real images in {real_images_dir()}; timing a synthetic 640x480 image instead")
+    rng = np.random.default_rng(0)
+    coarse = rng.integers(0, 256, size=(12, 16, 3), dtype=np.uint8)
+    rgb = cv2.resize(coarse, (640, 480), interpolation=cv2.INTER_CUBIC)
+    noise = rng.normal(0.0, 8.0, size=rgb.shape)
+    return [("synthetic", np.clip(rgb + noise, 0, 255).astype(np.uint8))]
 
 
 def _ms(stats: dict[str, float]) -> float:
@@ -80,9 +82,6 @@ def _pil_jpeg(rgb: np.ndarray, quality: int) -> bytes | None:
 
 def part_overhead() -> dict:
     images = _load_images()
-    if not images:
-        print(f"no images found in {IMAGES_DIR}; skipping the overhead part")
-        return {}
     seg = make_segmenter(SegmentationConfig())
     profile = default_profile()
     cfg = OracleConfig()
