@@ -35,6 +35,7 @@ def _write_image(path: Path, h: int = 90, w: int = 120, channels: int = 3) -> Pa
 def _clean_env(monkeypatch):
     monkeypatch.delenv("OPENAI_API_KEY", raising=False)
     monkeypatch.delenv("OPENAI_BASE_URL", raising=False)
+    monkeypatch.delenv("ZEST_ORACLE_MODEL", raising=False)
 
 
 def _answer(n: int) -> str:
@@ -84,9 +85,11 @@ def test_label_openai_via_environment_base_url(tmp_path, monkeypatch):
     with FakeChatServer(default_text=_answer(6)) as srv:
         monkeypatch.setenv("OPENAI_BASE_URL", srv.base_url)
         monkeypatch.setenv("OPENAI_API_KEY", SECRET)
+        monkeypatch.setenv("ZEST_ORACLE_MODEL", "llava:13b")
         res = runner.invoke(app, ["label", str(img), "--backend", "openai", "--out", str(out), "--max-regions", "6"])
         assert res.exit_code == 0, res.output
         assert len(srv.requests) == 1 and srv.requests[0]["path"] == "/v1/chat/completions"
+        assert srv.requests[0]["body"]["model"] == "llava:13b"  # the model from the environment
         assert srv.headers[0]["authorization"] == f"Bearer {SECRET}"
     data = json.loads((out / "result.json").read_text())
     assert data["endpoint"] == srv.base_url and data["model"] == "fake-vlm-1"

@@ -17,7 +17,7 @@ Outputs in ``--out`` (default ``out/label``):
     ``regions`` (id, anchor, pixel count, value), ``prompt``, ``endpoint``, timings.
 
 Backends (default ``openai``; with ``--config``, that file's ``oracle.backend``): ``openai`` (any OpenAI-compatible endpoint: ``$OPENAI_API_KEY``, ``$OPENAI_BASE_URL``
-or ``--base-url``), ``sim`` (needs ``--class-image``: a PNG of integer class ids with the same
+or ``--base-url``; the model from ``--model`` or ``$ZEST_ORACLE_MODEL``, else ``oracle.model``), ``sim`` (needs ``--class-image``: a PNG of integer class ids with the same
 size as the photo; the simulated oracle answers from those ground-truth classes and cannot rate a
 real photo), ``replay`` (answers recorded earlier in ``--cache-dir``; never uses the network).
 
@@ -305,7 +305,10 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(Path("out/label"), "--out", help="Output directory."),
         config: Path = typer.Option(None, "--config", help="ZeST-Nav YAML config file."),
         profile: Path = typer.Option(None, "--profile", help="Robot profile YAML for the prompt."),
-        model: str = typer.Option(None, "--model", help="Model name (default: config, gpt-4o)."),
+        model: str = typer.Option(
+            None, "--model", envvar="ZEST_ORACLE_MODEL",
+            help="Model name (default: $ZEST_ORACLE_MODEL, else the config's oracle.model, gpt-4o).",
+        ),
         base_url: str = typer.Option(None, "--base-url", help="OpenAI-compatible endpoint, e.g. http://localhost:11434/v1."),
         samples: int = typer.Option(None, "--samples", min=1, help="Answers per image (samples_per_query)."),
         max_regions: int = typer.Option(None, "--max-regions", min=1, help="Upper bound on the number of regions."),
