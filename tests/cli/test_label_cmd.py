@@ -221,3 +221,33 @@ def test_label_unwritable_out(tmp_path, monkeypatch):
         res = runner.invoke(app, ["label", str(img), "--out", str(blocker / "sub"), "--base-url", srv.base_url,
                                   "--max-regions", "4"])
     assert res.exit_code == 2 and "error:" in res.output
+
+
+def test_label_against_fake_server_process(tmp_path, monkeypatch):
+    """The fake server as its own process (python -m ...), the real CLI pointed at it by OPENAI_BASE_URL."""
+    import os
+    import subprocess
+    import sys
+
+    _clean_env(monkeypatch)
+    img = _write_image(tmp_path / "photo.png")
+    proc = subprocess.Popen([sys.executable, "-m", "zestnav.oracle.fake_server", "--text", _answer(5)],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        url = proc.stdout.readline().strip()
+        assert url.startswith("http://127.0.0.1:") and url.endswith("/v1")
+        env = {**os.environ, "OPENAI_BASE_URL": url, "OPENAI_API_KEY": SECRET}
+        env.pop("ZEST_ORACLE_MODEL", None)
+        out = tmp_path / "out"
+        res = subprocess.run([sys.executable, "-c", "from zestnav.cli.main import main; main()", "label", str(img),
+                              "--out", str(out),
+                              "--max-regions", "5"], env=env, capture_output=True, text=True, timeout=120)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    assert res.returncode == 0, res.stderr
+    data = json.loads((out / "result.json").read_text())
+    assert data["endpoint"] == url and data["raw_answer"] == _answer(5) and data["tokens"]["prompt"] == 321
+    assert SECRET not in res.stdout + res.stderr
+    for p in out.iterdir():
+        assert b"LABEL-SECRET" not in p.read_bytes(), p

@@ -4,10 +4,16 @@ For tests and offline demos of the OpenAI-compatible backend: ``with FakeChatSer
 then point ``oracle.base_url`` (or ``$OPENAI_BASE_URL``) at ``srv.base_url``. Each request pops the next
 scripted :class:`Reply` (status, answer texts, delay, headers) or answers ``default_text``; every request
 body and header set is recorded. It is not a model: it returns the scripted text, whatever the image.
+
+From a shell (offline checks of ``zest label`` or any OpenAI client)::
+
+    python -m zestnav.oracle.fake_server --text "[0.9, 0.5, 0.1]" --port 8089
+    OPENAI_BASE_URL=http://127.0.0.1:8089/v1 zest label photo.png --max-regions 3
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import threading
 import time
@@ -34,7 +40,7 @@ class Reply:
 class FakeChatServer:
     """``with FakeChatServer(default_text=...) as srv: srv.base_url``; ``srv.script(Reply(...))``."""
 
-    def __init__(self, default_text: str = "[0.5]", model: str = "fake-vlm-1") -> None:
+    def __init__(self, default_text: str = "[0.5]", model: str = "fake-vlm-1", *, port: int = 0) -> None:
         self.default_text = default_text
         self.model = model
         self.replies: deque[Reply] = deque()
@@ -72,7 +78,7 @@ class FakeChatServer:
                 except (BrokenPipeError, ConnectionResetError):
                     pass
 
-        self._httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self._httpd = ThreadingHTTPServer(("127.0.0.1", int(port)), Handler)
         self._httpd.daemon_threads = True
         self._thread = threading.Thread(target=self._httpd.serve_forever, daemon=True)
 
@@ -108,3 +114,22 @@ class FakeChatServer:
     def __exit__(self, *exc: Any) -> None:
         self._httpd.shutdown()
         self._httpd.server_close()
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Serve on 127.0.0.1 until interrupted; prints the base URL first (one line, flushed)."""
+    ap = argparse.ArgumentParser(prog="python -m zestnav.oracle.fake_server", description=__doc__.splitlines()[0])
+    ap.add_argument("--text", default="[0.5]", help="answer text of every completion")
+    ap.add_argument("--model", default="fake-vlm-1", help="model name reported in the responses")
+    ap.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (0: any free port)")
+    args = ap.parse_args(argv)
+    with FakeChatServer(default_text=args.text, model=args.model, port=args.port) as srv:
+        print(srv.base_url, flush=True)
+        try:
+            threading.Event().wait()
+        except KeyboardInterrupt:
+            pass
+
+
+if __name__ == "__main__":
+    main()
