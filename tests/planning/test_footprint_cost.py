@@ -87,21 +87,10 @@ def test_lethal_mask_rules():
     count = np.array([[3.0, 0.0, 3.0, 3.0]])
     occ = np.array([[0.0, 0.0, 0.49, 0.5]])
     g = GridMap.from_arrays(0.1, cvar=cvar, count=count, occupancy=occ)
-    assert lethal_mask(g, 0.1).tolist() == [[True, True, False, True]]       # the plain rule
-    assert lethal_mask(g, 0.1, unknown_cvar_lethal=False).tolist() == [[True, False, False, True]]
+    assert lethal_mask(g, 0.1).tolist() == [[True, False, False, True]]      # unknown: not by CVaR
+    assert lethal_mask(g, 0.1, unknown_cvar_lethal=True).tolist() == [[True, True, False, True]]
     no_occ = GridMap.from_arrays(0.1, cvar=cvar, count=count)                 # occupancy defaults to 0
-    assert lethal_mask(no_occ, 0.1).tolist() == [[True, True, False, False]]
-    no_count = GridMap.from_arrays(0.1, cvar=cvar, occupancy=occ)             # count defaults to observed
-    assert lethal_mask(no_count, 0.1, unknown_cvar_lethal=False).tolist() == [[True, True, False, True]]
-
-
-def test_prior_cvar_of_unknown_ground_is_above_the_lethal_threshold():
-    """Unknown ground must be valid but costly (DESIGN §5) under the plain lethal rule."""
-    from zestnav import risk
-    from zestnav.mapping import nig
-
-    p0 = nig.prior()
-    assert float(risk.cvar(p0.gamma, p0.kappa, p0.a, p0.b, confidence=0.9)) > PlannerConfig().cvar_lethal
+    assert lethal_mask(no_occ, 0.1).tolist() == [[True, False, False, False]]
 
 
 def test_cost_density_monotone():
@@ -129,13 +118,9 @@ def test_segment_cost_monotone_in_grid_values(maps):
 
 
 def test_unknown_cells_valid_but_costly(maps):
-    g = maps.make_grid(20, 40, cvar=0.17, count=0.0)              # never observed: the map's prior CVaR
+    g = maps.make_grid(20, 40, cvar=0.05, count=0.0)              # never observed, pessimistic prior
     f = CostField.from_grid(g)
     assert f.pose_valid(2.0, 1.0, 0.0)
-    pessimistic = maps.make_grid(20, 40, cvar=0.05, count=0.0)    # a prior below the threshold ...
-    assert not CostField.from_grid(pessimistic).pose_valid(2.0, 1.0, 0.0)
-    lenient = PlannerConfig(unknown_cvar_lethal=False)            # ... is valid only on request
-    assert CostField.from_grid(pessimistic, lenient).pose_valid(2.0, 1.0, 0.0)
     known = CostField.from_grid(maps.make_grid(20, 40, cvar=0.8, count=5.0))
     assert f.segment_cost((0.5, 1.0), (3.5, 1.0)) > 3 * known.segment_cost((0.5, 1.0), (3.5, 1.0))
 
@@ -145,10 +130,8 @@ def test_bad_layers_raise(maps):
     bad = g.with_layers(cvar=np.where(np.eye(10) > 0, np.nan, 0.5))
     with pytest.raises(ValueError, match="cvar"):
         evaluate_footprints(bad, [[0.5, 0.5, 0.0]], FootprintModel.from_size(0.2, 0.1, 0.1), 0.1)
-    with pytest.raises(InputError, match="cvar"):
-        CostField.from_grid(GridMap.from_arrays(0.1, count=np.zeros((5, 5))))
-    no_count = CostField.from_grid(GridMap.from_arrays(0.1, cvar=np.full((5, 5), 0.8)))
-    assert no_count.pose_valid(0.25, 0.25, 0.0)                    # count missing = well observed
+    with pytest.raises(InputError, match="count"):
+        CostField.from_grid(GridMap.from_arrays(0.1, cvar=np.zeros((5, 5))))
     with pytest.raises(InputError, match="resolution"):
         evaluate_footprints(g, [[0.5, 0.5, 0.0]], FootprintModel.from_size(0.2, 0.1, 0.2), 0.1)
     with pytest.raises(InputError, match="poses"):

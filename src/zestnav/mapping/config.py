@@ -9,10 +9,8 @@ Prior choice (documented in ``docs/mapping.md``):
 * Traversability: ``NIG(gamma0, kappa0, a0, b0)``. ``gamma0 = 0.5`` is the neutral middle of
   [0, 1]; ``kappa0 = 0.5`` weighs the prior mean like half an observation; ``a0 = 1`` gives
   ``nu0 = 2 a0 = 2 > 1``, so the Student-t CVaR exists everywhere (DESIGN §4 needs a0 > 0.5);
-  ``b0 = 0.002`` (prior noise scale ``sqrt(b0 / a0) ~ 0.045``, about the spread of repeated
-  oracle answers given to one decimal) puts the prior CVaR_0.9 of never-observed ground at 0.17,
-  above the planner's lethal threshold (0.1): unknown ground is costly through the count term,
-  never lethal through its prior, so the plain rule "cvar < threshold is lethal" holds.
+  ``b0 = 0.01`` puts the prior noise scale ``sqrt(b0 / a0) = 0.1`` on the order of the spread
+  of repeated oracle answers (values are given to one decimal).
 """
 
 from __future__ import annotations
@@ -37,9 +35,7 @@ class MapConfig(ConfigModel):
     gamma0: float = field(0.5, "NIG prior mean traversability gamma0 (neutral)", ge=0, le=1)
     kappa0: float = field(0.5, "NIG prior pseudo-count kappa0 of the mean", gt=0)
     a0: float = field(1.0, "NIG prior shape a0; must exceed 0.5 so nu = 2 a0 > 1 and CVaR exists", gt=0.5)
-    b0: float = field(
-        0.002, "NIG prior rate b0; 0.002 puts the prior CVaR_0.9 of never-observed ground at 0.17, above "
-        "planning.cvar_lethal (0.1): unknown ground is costly (count term) but not lethal", gt=0)
+    b0: float = field(0.01, "NIG prior rate b0 (prior noise scale sqrt(b0/a0) = 0.1)", gt=0)
     # -- pillar compression (DESIGN §4)
     band_below_ground_m: float = field(
         0.2, "Voxels down to this depth below ground_z belong to a column's band (ground surface)", ge=0

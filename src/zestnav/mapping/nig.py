@@ -58,8 +58,8 @@ DEFAULT_GAMMA0 = 0.5
 DEFAULT_KAPPA0 = 0.5
 #: Prior shape: ``nu0 = 2 a0 = 2`` > 1, so CVaR exists everywhere (DESIGN §4).
 DEFAULT_A0 = 1.0
-#: Prior rate (as ``MapConfig.b0``): prior CVaR_0.9 of unobserved ground 0.17.
-DEFAULT_B0 = 0.002
+#: Prior rate: prior noise scale ``sqrt(b0 / a0) = 0.1``.
+DEFAULT_B0 = 0.01
 
 
 class NIGParams(NamedTuple):
@@ -127,7 +127,7 @@ def prior(
     ``gamma0, kappa0, a0, b0`` of ``config`` (a :class:`~zestnav.mapping.config.MapConfig`;
     any object with those attributes works, missing ones fall back to the module constants
     :data:`DEFAULT_GAMMA0` = 0.5, :data:`DEFAULT_KAPPA0` = 0.5, :data:`DEFAULT_A0` = 1,
-    :data:`DEFAULT_B0` = 0.002).
+    :data:`DEFAULT_B0` = 0.01).
 
     Parameters
     ----------

@@ -26,11 +26,9 @@ class PlannerConfig(ConfigModel):
     w1: float = field(2.0, "w1 of c_CVaR = exp(-w1 CVaR_fp) (paper symbol; value not given there)", ge=0)
     w2: float = field(0.5, "w2 of c_kappa = w2 exp(kappa_b - count_fp) (paper symbol; value not given)", ge=0)
     kappa_b: float = field(0.0, "Bias kappa_b of c_kappa (paper symbol; value not given)")
-    cvar_lethal: float = field(
-        0.1, "Cells with CVaR below this are lethal. The map's NIG prior (mapping.b0) keeps never-observed "
-        "ground above it (prior CVaR 0.17), so unknown ground is valid but costly")
+    cvar_lethal: float = field(0.1, "Cells with CVaR below this are lethal (observed cells only, see next)")
     unknown_cvar_lethal: bool = field(
-        True, "If false, never-observed cells (count <= 0) are lethal only via occupancy, whatever their CVaR")
+        False, "If false, never-observed cells (count <= 0) are lethal only via occupancy: valid but costly")
     occupancy_lethal: float = field(0.5, "Cells with occupancy >= this are geometric obstacles", gt=0, le=1)
     # ---------------------------------------------------------------- RRT*
     step_m: float = field(1.0, "Steer step delta of Algorithm 1, metres", gt=0)

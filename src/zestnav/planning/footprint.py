@@ -192,16 +192,11 @@ class FootprintStats:
         return self.inside & ~self.lethal
 
 
-#: Count given to every cell of a grid that has no ``count`` layer (treated as well observed).
-OBSERVED_COUNT = 1.0e6
-
-
 def grid_layers(grid: GridMap) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """The layers the planner uses, validated: ``(cvar, count, occupancy)`` as C-contiguous float64.
 
-    ``cvar`` is required. A missing ``occupancy`` means no geometric obstacles (zeros); a
-    missing ``count`` means every cell counts as well observed (``OBSERVED_COUNT``), so the
-    count cost vanishes and CVaR alone decides.
+    ``cvar`` and ``count`` are required; a missing ``occupancy`` means no geometric
+    obstacles (zeros).
 
     Raises
     ------
@@ -215,9 +210,6 @@ def grid_layers(grid: GridMap) -> tuple[NDArray[np.float64], NDArray[np.float64]
         if name not in grid:
             if name == "occupancy":
                 out.append(np.zeros(grid.shape))
-                continue
-            if name == "count":
-                out.append(np.full(grid.shape, OBSERVED_COUNT))
                 continue
             raise InputError(f"grid: the planner needs layer {name!r}; layers: {sorted(grid.layers)}")
         a = grid[name]
@@ -233,7 +225,7 @@ def lethal_mask(
     cvar_lethal: float,
     *,
     occupancy_lethal: float = 0.5,
-    unknown_cvar_lethal: bool = True,
+    unknown_cvar_lethal: bool = False,
 ) -> NDArray[np.bool_]:
     """Lethal cells: ``occupancy >= occupancy_lethal`` or ``cvar < cvar_lethal``.
 
@@ -269,7 +261,7 @@ def lethal_from_layers(
     occupancy: NDArray[np.float64],
     cvar_lethal: float,
     occupancy_lethal: float = 0.5,
-    unknown_cvar_lethal: bool = True,
+    unknown_cvar_lethal: bool = False,
 ) -> NDArray[np.bool_]:
     """:func:`lethal_mask` on already validated ``(H, W)`` layers (see there).
 
@@ -374,7 +366,7 @@ def evaluate_footprints(
     cvar_lethal: float,
     *,
     occupancy_lethal: float = 0.5,
-    unknown_cvar_lethal: bool = True,
+    unknown_cvar_lethal: bool = False,
 ) -> FootprintStats:
     """Footprint statistics of many poses at once.
 
