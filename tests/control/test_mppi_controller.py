@@ -246,9 +246,9 @@ def test_invalid_grid_and_constructor_arguments():
     bad = _open_grid().with_layers(cvar=np.full((80, 120), np.nan))
     with pytest.raises(InputError, match="cvar"):
         ctrl.step((0.0, 0.0, 0.0), bad, path)
-    no_count = GridMap.from_arrays(0.1, (0.0, 0.0), cvar=np.ones((5, 5)))
-    with pytest.raises(InputError, match="count"):
-        ctrl.step((0.0, 0.0, 0.0), no_count, path)
+    no_cvar = GridMap.from_arrays(0.1, (0.0, 0.0), count=np.ones((5, 5)))
+    with pytest.raises(InputError, match="cvar"):
+        ctrl.step((0.0, 0.0, 0.0), no_cvar, path)
     with pytest.raises(InputError, match="grid"):
         ctrl.step((0.0, 0.0, 0.0), np.zeros((5, 5)), path)
     with pytest.raises(InputError, match="config"):

@@ -91,6 +91,8 @@ def test_lethal_mask_rules():
     assert lethal_mask(g, 0.1, unknown_cvar_lethal=True).tolist() == [[True, True, False, True]]
     no_occ = GridMap.from_arrays(0.1, cvar=cvar, count=count)                 # occupancy defaults to 0
     assert lethal_mask(no_occ, 0.1).tolist() == [[True, False, False, False]]
+    no_count = GridMap.from_arrays(0.1, cvar=cvar, occupancy=occ)             # count defaults to observed
+    assert lethal_mask(no_count, 0.1).tolist() == [[True, True, False, True]]
 
 
 def test_cost_density_monotone():
@@ -130,8 +132,10 @@ def test_bad_layers_raise(maps):
     bad = g.with_layers(cvar=np.where(np.eye(10) > 0, np.nan, 0.5))
     with pytest.raises(ValueError, match="cvar"):
         evaluate_footprints(bad, [[0.5, 0.5, 0.0]], FootprintModel.from_size(0.2, 0.1, 0.1), 0.1)
-    with pytest.raises(InputError, match="count"):
-        CostField.from_grid(GridMap.from_arrays(0.1, cvar=np.zeros((5, 5))))
+    with pytest.raises(InputError, match="cvar"):
+        CostField.from_grid(GridMap.from_arrays(0.1, count=np.zeros((5, 5))))
+    no_count = CostField.from_grid(GridMap.from_arrays(0.1, cvar=np.full((5, 5), 0.8)))
+    assert no_count.pose_valid(0.25, 0.25, 0.0)                    # count missing = well observed
     with pytest.raises(InputError, match="resolution"):
         evaluate_footprints(g, [[0.5, 0.5, 0.0]], FootprintModel.from_size(0.2, 0.1, 0.2), 0.1)
     with pytest.raises(InputError, match="poses"):

@@ -192,11 +192,16 @@ class FootprintStats:
         return self.inside & ~self.lethal
 
 
+#: Count given to every cell of a grid that has no ``count`` layer (treated as well observed).
+OBSERVED_COUNT = 1.0e6
+
+
 def grid_layers(grid: GridMap) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """The layers the planner uses, validated: ``(cvar, count, occupancy)`` as C-contiguous float64.
 
-    ``cvar`` and ``count`` are required; a missing ``occupancy`` means no geometric
-    obstacles (zeros).
+    ``cvar`` is required. A missing ``occupancy`` means no geometric obstacles (zeros); a
+    missing ``count`` means every cell counts as well observed (``OBSERVED_COUNT``), so the
+    count cost vanishes and CVaR alone decides, as in the plain lethal rule.
 
     Raises
     ------
@@ -210,6 +215,9 @@ def grid_layers(grid: GridMap) -> tuple[NDArray[np.float64], NDArray[np.float64]
         if name not in grid:
             if name == "occupancy":
                 out.append(np.zeros(grid.shape))
+                continue
+            if name == "count":
+                out.append(np.full(grid.shape, OBSERVED_COUNT))
                 continue
             raise InputError(f"grid: the planner needs layer {name!r}; layers: {sorted(grid.layers)}")
         a = grid[name]
