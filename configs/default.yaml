@@ -421,6 +421,12 @@ navigation:
   path_check_lookahead_m: 4.0
   # Footprint scale (x robot length, width) of the planner and controller inside the loop. The paper plans with half the robot (planning.footprint_scale = 0.5); here the first contact ends an episode, so the loop plans with the whole robot plus a margin
   footprint_scale: 1.3
+  # Safety margin of the map-based methods: each observed cell's CVaR is lowered to the worst CVaR within this radius (a min filter, the pillar compression's worst case extended sideways), so paths keep this far from lethal ground
+  cvar_margin_m: 0.15
+  # Under the robot's own footprint, clear geometric obstacles and lift CVaR above the lethal threshold in each grid (the robot stands there and is not stuck)
+  clear_own_footprint: true
+  # Inside the loop, overrides mapping.obstacle_min_observations: an occupied voxel needs this many oracle observations before its CVaR, not the geometric veto, decides (null: keep the mapping value)
+  veto_min_observations: null
   # Plan to within this of the goal, metres
   goal_tolerance_m: 0.5
   # When the navigator sends a camera image to the oracle.
@@ -440,9 +446,9 @@ navigation:
     # Candidate paths drawn on each image
     n_candidates: 7
     # Length of each candidate path (a constant-curvature arc), metres
-    length_m: 4.0
-    # Candidate arcs end within +/- this angle of the goal bearing, radians
-    fan_half_angle_rad: 0.9
+    length_m: 3.5
+    # Candidate arcs end within +/- this angle of the goal bearing (clipped to +/- 1.4 rad of the heading so every arc starts in view), radians
+    fan_half_angle_rad: 1.2
     # Width of the drawn candidate paths, pixels
     line_width_px: 5
     # Simulated path choice: std of the Gaussian noise on each path's traversability score
@@ -461,6 +467,8 @@ navigation:
     mppi_num_samples: 512
     # MPPI horizon N inside the loop
     mppi_horizon: 30
+    # MPPI rollout step inside the loop; null = control.dt_s. The loop holds each command for control_period_s, so setting this to control_period_s makes the prediction match the hold time (not the benchmarked default)
+    mppi_dt_s: null
     # LiDAR azimuth samples per ring inside the loop (a VLP-16 has 1800)
     lidar_points_per_ring: 360
   # Episode runner: a timeout also ends an episode whose robot moved less than 0.5 m in this long (the episode's overall limit is sim.episode_timeout_s)

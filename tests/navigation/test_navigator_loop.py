@@ -76,7 +76,6 @@ def test_an_answer_is_not_fused_before_its_arrival_time():
 @pytest.mark.parametrize("scenario", ["mud_trap", "grass_passage"])
 def test_zest_handles_the_semantic_trap_where_geometry_fails(scenario):
     cfg = _cfg(episode_timeout_s=80.0)
-    cfg = cfg.replace(navigation=cfg.navigation.replace(stuck_timeout_s=20.0))
     z, _ = run_episode(scenario, "zest", seed=0, episode=0, config=cfg)
     g, _ = run_episode(scenario, "geometric", seed=0, episode=0, config=cfg)
     assert z.outcome == "success", z.message

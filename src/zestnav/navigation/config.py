@@ -69,6 +69,11 @@ class LoopBudgetConfig(ConfigModel):
     )
     mppi_num_samples: int = field(512, "MPPI rollouts K inside the loop", ge=8)
     mppi_horizon: int = field(30, "MPPI horizon N inside the loop", ge=2)
+    mppi_dt_s: Optional[float] = field(
+        None, "MPPI rollout step inside the loop; null = control.dt_s. The loop holds each command for "
+        "control_period_s, so setting this to control_period_s makes the prediction match the hold time "
+        "(not the benchmarked default)", gt=0,
+    )
     lidar_points_per_ring: int = field(
         360, "LiDAR azimuth samples per ring inside the loop (a VLP-16 has 1800)", ge=8
     )

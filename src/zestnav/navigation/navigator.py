@@ -326,8 +326,10 @@ class ZestNavigator:
 
     def _mppi_config(self) -> Any:
         c = self.config.control
-        changes: dict[str, Any] = {"num_samples": self.nav.budget.mppi_num_samples,
-                                   "horizon": self.nav.budget.mppi_horizon}
+        b = self.nav.budget
+        changes: dict[str, Any] = {"num_samples": b.mppi_num_samples, "horizon": b.mppi_horizon}
+        if b.mppi_dt_s is not None:
+            changes["dt_s"] = b.mppi_dt_s
         if not self.method.speed_conditioning:
             # f(n) = clip(1 - exp((n0 - n) W2), 0, 1) == 1 to machine precision: no slow-down
             changes["n0"] = -1.0e6
