@@ -436,7 +436,7 @@ navigation:
     # information policy: a visible ground cell is uncertain while its count is below this
     count_threshold: 2.0
     # information policy: query when at least this fraction of visible ground cells is uncertain
-    min_uncertain_fraction: 0.15
+    min_uncertain_fraction: 0.4
     # information policy: query anyway when no query was sent for this long (safety net), seconds
     max_interval_s: 8.0
     # information policy: ground cells farther than this from the camera do not count, metres

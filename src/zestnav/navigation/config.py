@@ -28,7 +28,7 @@ class QueryPolicyConfig(ConfigModel):
         2.0, "information policy: a visible ground cell is uncertain while its count is below this", ge=0
     )
     min_uncertain_fraction: float = field(
-        0.15, "information policy: query when at least this fraction of visible ground cells is uncertain",
+        0.4, "information policy: query when at least this fraction of visible ground cells is uncertain",
         ge=0, le=1,
     )
     max_interval_s: float = field(
