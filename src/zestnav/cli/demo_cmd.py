@@ -51,8 +51,8 @@ def _print_map_summary(summary: dict) -> None:
     console.print(f"wrote [bold]{summary['png']}[/bold] and [bold]{summary['npz']}[/bold]")
 
 
-def _run_nav_demo(out: Path, seed: int, scenario: str, method: str, config: Path | None, backend: str | None,
-                  animation: bool) -> int:
+def _run_nav_demo(out: Path, seed: int, episode: int, scenario: str, method: str, config: Path | None,
+                  backend: str | None, animation: bool) -> int:
     import time
 
     from rich.console import Console
@@ -66,10 +66,11 @@ def _run_nav_demo(out: Path, seed: int, scenario: str, method: str, config: Path
     try:
         cfg = load_config(config)
         console.print(f"[bold]ZeST-Nav demo[/bold]: one simulated [bold]{scenario}[/bold] episode, method "
-                      f"[bold]{method}[/bold], oracle backend [bold]{backend or cfg.oracle.backend}[/bold], seed {seed}")
+                      f"[bold]{method}[/bold], oracle backend [bold]{backend or cfg.oracle.backend}[/bold], seed {seed}, "
+                      f"episode {episode}")
         t0 = time.perf_counter()
-        result, files = run_demo(out, scenario=scenario, method=method, seed=seed, config=cfg, backend=backend,
-                                 animation=animation)
+        result, files = run_demo(out, scenario=scenario, method=method, seed=seed, episode=episode, config=cfg,
+                                 backend=backend, animation=animation)
         wall = time.perf_counter() - t0
     except (ConfigError, ZestError, ValueError) as exc:
         typer.echo(f"error: {exc}", err=True)
@@ -100,6 +101,9 @@ def register(app: typer.Typer) -> None:
         kind: str = typer.Option("nav", "--kind", help="Which demo: 'nav' (a simulated episode of the full loop) "
                                  "or 'map' (synthetic scene -> voxel map -> grid PNG)."),
         seed: int = typer.Option(0, "--seed", help="Seed: picks the world and every random stream."),
+        episode: int = typer.Option(6, "--episode", min=0, help="nav demo: episode index under the seed (the "
+                                    "default, seed 0 episode 6, is an outdoor world with a stream and a ford; "
+                                    "`zest bench nav` reports the success rate over many)."),
         scenario: str = typer.Option("outdoor", "--scenario", help="nav demo: world kind (outdoor, indoor, "
                                      "mud_trap, grass_passage, easy)."),
         method: str = typer.Option("zest", "--method", help="nav demo: zest, geometric, convoi, ground_truth, "
@@ -115,7 +119,7 @@ def register(app: typer.Typer) -> None:
             raise typer.BadParameter(f"unknown demo kind {kind!r}; choose from {', '.join(DEMO_KINDS)}",
                                      param_hint="--kind")
         if kind == "nav":
-            code = _run_nav_demo(out, seed, scenario, method, config, backend, animation)
+            code = _run_nav_demo(out, seed, episode, scenario, method, config, backend, animation)
             if code:
                 raise typer.Exit(code)
             return
