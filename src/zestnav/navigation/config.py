@@ -109,6 +109,11 @@ class NavigatorConfig(ConfigModel):
         True, "Under the robot's own footprint, clear geometric obstacles and lift CVaR above the lethal "
         "threshold in each grid (the robot stands there and is not stuck)"
     )
+    clear_body_only: bool = field(
+        False, "Clear obstacles only under the robot's physical outline instead of its planning footprint "
+        "plus one cell (the benchmarked default clears the larger area, which can also clear a box face "
+        "right next to the robot)"
+    )
     veto_min_observations: Optional[float] = field(
         None, "Inside the loop, overrides mapping.obstacle_min_observations: an occupied voxel needs this many "
         "oracle observations before its CVaR, not the geometric veto, decides (null: keep the mapping value)",

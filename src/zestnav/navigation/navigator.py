@@ -547,8 +547,11 @@ class ZestNavigator:
         if self.method.grid != "ground_truth" and self.nav.clear_own_footprint:
             # the robot stands there, so nothing geometric blocks those cells (Nav2's footprint clearing):
             # an unlabelled LiDAR hit around the robot (tall grass it drives through) must not trap it
-            half_l = 0.5 * self.config.robot.length_m * self.nav.footprint_scale + r
-            half_w = 0.5 * self.config.robot.width_m * self.nav.footprint_scale + r
+            if self.nav.clear_body_only:
+                half_l, half_w = 0.5 * self.config.robot.length_m, 0.5 * self.config.robot.width_m
+            else:
+                half_l = 0.5 * self.config.robot.length_m * self.nav.footprint_scale + r
+                half_w = 0.5 * self.config.robot.width_m * self.nav.footprint_scale + r
             rad = float(np.hypot(half_l, half_w))
             jx = np.nonzero(np.abs(xs - state[0]) <= rad)[0]
             jy = np.nonzero(np.abs(ys - state[1]) <= rad)[0]
