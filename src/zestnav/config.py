@@ -24,6 +24,7 @@ from pydantic import BaseModel, ValidationError
 from zestnav.config_base import ConfigModel
 from zestnav.control.config import MPPIConfig
 from zestnav.errors import ConfigError
+from zestnav.io import read_yaml
 from zestnav.mapping.config import MapConfig
 from zestnav.navigation.config import NavigatorConfig
 from zestnav.oracle.config import OracleConfig
@@ -101,16 +102,7 @@ def load_config(path: str | os.PathLike[str] | None = None, **overrides: Any) ->
     data: dict[str, Any] = {}
     if path is not None:
         p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise ConfigError(f"config file not found: {p}") from None
-        except OSError as exc:
-            raise ConfigError(f"config file {p}: cannot be read ({exc})") from None
-        try:
-            loaded = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"config file {p}: not valid YAML ({exc})") from None
+        loaded = read_yaml(p, "config file", ConfigError, where=f"config file {p}")
         if loaded is not None and not isinstance(loaded, dict):
             raise ConfigError(f"config file {p}: expected a mapping at the top level")
         data = loaded or {}

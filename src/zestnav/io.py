@@ -7,9 +7,11 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
-__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text"]
+import yaml
+
+__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "read_yaml"]
 
 
 @contextlib.contextmanager
@@ -78,3 +80,42 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically (see :func:`atomic_write`)."""
     with atomic_write(path, "w") as fh:
         fh.write(text)
+
+
+def read_yaml(path: str | os.PathLike[str], what: str, error: type[Exception], where: str | None = None) -> Any:
+    """Parse a YAML file with ``yaml.safe_load`` (never executes tags).
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    what : str
+        What the file is, for messages (``"config file"``, ``"world file"`` ...).
+    error : exception type
+        Raised, with a message naming the file, when it cannot be read or parsed.
+    where : str, optional
+        How messages name the file (default: ``str(path)``).
+
+    Returns
+    -------
+    object
+        The parsed document (``None`` for an empty file).
+
+    Raises
+    ------
+    error
+        ``"<where>: cannot read <what>: file not found"``, ``"<where>: cannot read <what> (...)"``
+        or ``"<where>: not valid YAML (...)"``.
+    """
+    p = Path(path)
+    name = str(p) if where is None else where
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(f"{name}: cannot read {what}: file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{name}: cannot read {what} ({getattr(exc, 'strerror', None) or exc})") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise error(f"{name}: not valid YAML ({exc})") from None

@@ -58,7 +58,7 @@ def test_missing_key_and_duplicates(tmp_path):
         parse_terrains({"classes": [GOOD, {**GOOD, "name": "other"}]})
     p = tmp_path / "t.yaml"
     p.write_text("classes: [{id: 1, name: a\n")
-    with pytest.raises(ConfigError, match="invalid YAML"):
+    with pytest.raises(ConfigError, match="not valid YAML"):
         load_terrains(p)
     with pytest.raises(ConfigError, match="cannot read"):
         load_terrains(tmp_path / "missing.yaml")

@@ -89,7 +89,7 @@ def test_bad_files_name_the_problem(tmp_path, edit, match):
 def test_bad_files_syntax_missing_and_corrupt(tmp_path):
     with pytest.raises(WorldFileError, match="cannot read world file"):
         load_world(tmp_path / "absent.yaml")
-    with pytest.raises(WorldFileError, match="invalid YAML"):
+    with pytest.raises(WorldFileError, match="not valid YAML"):
         load_world(write(tmp_path, "name: [unclosed\n"))
     (tmp_path / "w.png").write_bytes(b"\x89PNG\r\n\x1a\n garbage")
     with pytest.raises(WorldFileError, match="cannot read PNG"):

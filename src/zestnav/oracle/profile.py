@@ -17,6 +17,7 @@ from pydantic import Field, ValidationError
 
 from zestnav.config_base import ConfigModel
 from zestnav.errors import ConfigError, InputError
+from zestnav.io import read_yaml
 
 __all__ = [
     "RobotProfile",
@@ -83,19 +84,10 @@ def load_profile(path: str | os.PathLike[str] | None = None) -> RobotProfile:
     if path is None:
         text = resources.files("zestnav").joinpath("data", "profiles", DEFAULT_PROFILE_NAME).read_text("utf-8")
         where = f"packaged profile {DEFAULT_PROFILE_NAME}"
-    else:
-        p = Path(path)
-        where = f"robot profile {p}"
-        try:
-            text = p.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise ConfigError(f"{where}: file not found") from None
-        except OSError as exc:
-            raise ConfigError(f"{where}: cannot be read ({exc})") from None
-    try:
         data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{where}: not valid YAML ({exc})") from None
+    else:
+        where = f"robot profile {Path(path)}"
+        data = read_yaml(path, "robot profile", ConfigError, where=where)
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: expected a mapping at the top level")
     try:

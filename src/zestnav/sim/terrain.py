@@ -24,6 +24,7 @@ import yaml
 from numpy.typing import NDArray
 
 from zestnav.errors import ConfigError
+from zestnav.io import read_yaml
 
 __all__ = [
     "TerrainClass",
@@ -347,25 +348,6 @@ def load_terrains(path: str | os.PathLike[str] | None = None) -> TerrainSet:
         return default_terrains()
     p = Path(path)
     return parse_terrains(read_yaml(p, "terrain file", ConfigError), str(p))
-
-
-def read_yaml(path: Path, what: str, error: type[Exception]) -> Any:
-    """The parsed YAML content of ``path`` (a terrain or world file).
-
-    Raises
-    ------
-    error
-        The file cannot be read (``"<path>: cannot read <what> (...)"``) or is not valid YAML
-        (``"<path>: invalid YAML (...)"``).
-    """
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise error(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise error(f"{path}: invalid YAML ({exc})") from None
 
 
 @lru_cache(maxsize=1)

@@ -37,8 +37,8 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from zestnav.errors import ConfigError, InputError, MapFileError
-from zestnav.io import atomic_write_bytes, atomic_write_text
-from zestnav.sim.terrain import TerrainSet, default_terrains, load_terrains, parse_terrains, read_yaml
+from zestnav.io import atomic_write_bytes, atomic_write_text, read_yaml
+from zestnav.sim.terrain import TerrainSet, default_terrains, load_terrains, parse_terrains
 from zestnav.sim.world import World
 
 __all__ = ["WorldFileError", "load_world", "save_world", "example_world", "example_world_path"]
