@@ -423,6 +423,18 @@ navigation:
   footprint_scale: 1.3
   # Safety margin of the map-based methods: each observed cell's CVaR is lowered to the worst CVaR within this radius (a min filter, the pillar compression's worst case extended sideways), so paths keep this far from lethal ground
   cvar_margin_m: 0.15
+  # Map-based methods: soft margin; each cell's CVaR is lowered to the worst observed CVaR nearby plus this much per metre of distance (an inflation layer: paths keep away from low ground when there is room), CVaR per metre; 0 = off
+  cvar_slope_per_m: 1.5
+  # Map-based methods: a never-observed cell with observed cells within this radius takes their worst CVaR and lowest count (sparse points at range leave holes in mud patches that would otherwise be valid), metres; 0 = off
+  fill_unobserved_m: 0.3
+  # Hysteresis of periodic replanning: the current (valid) path is kept unless a new plan to the same place costs less than (1 - this) times the current path's remainder; 0 = always take the new plan
+  path_switch_gain: 0.0
+  # Recovery when no path exists on the planning grid: plan on the grid without the margins (fill_unobserved_m, cvar_slope_per_m, cvar_margin_m) with the footprint relaxed_footprint_scale, and drive that path (MPPI on the same grid) until a normal plan exists again
+  relaxed_fallback: true
+  # Footprint scale (x robot length, width) of the relaxed fallback. The default keeps footprint_scale: on the 0.1 m grid a smaller footprint lets the robot's true outline overlap an obstacle cell by up to half a cell (1.0 collided in the measured runs)
+  relaxed_footprint_scale: 1.3
+  # While driving a relaxed path, try a normal plan at least this often, seconds
+  relaxed_replan_period_s: 1.0
   # Under the robot's own footprint, clear geometric obstacles and lift CVaR above the lethal threshold in each grid (the robot stands there and is not stuck)
   clear_own_footprint: true
   # Clear obstacles only under the robot's physical outline instead of its planning footprint plus one cell (the benchmarked default clears the larger area, which can also clear a box face right next to the robot)
@@ -477,6 +489,12 @@ navigation:
   stuck_timeout_s: 40.0
   # Episode runner: the depth image is back-projected every this many pixels (points captured with the image, inserted as a scan from the camera and given the answer's values)
   depth_stride_px: 4
+  # Episode runner: the LiDAR scan captured with an image is given the answer's values too (points hidden behind the surface the depth image saw get none), so that LiDAR-only obstacle voxels in view are labelled instead of vetoed; false = only the back-projected depth points
+  label_lidar_points: false
+  # A point captured with an image whose optical depth exceeds the depth image at its pixel by more than this is occluded and gets no value, metres
+  label_depth_tolerance_m: 0.2
+  # Points captured with an image that project within this many pixels of a region boundary get no value (values bleed across boundaries that miss the class edge; other views label those points); 0 = keep all
+  label_boundary_px: 4
   # Episode runner: depth pixels farther than this are dropped, metres
   depth_max_range_m: 8.0
   # Token estimate per query when a backend reports none (image ~765 + prompt ~300)

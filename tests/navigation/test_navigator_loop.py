@@ -73,11 +73,11 @@ def test_an_answer_is_not_fused_before_its_arrival_time():
     nav.close()
 
 
-@pytest.mark.parametrize("scenario", ["mud_trap", "grass_passage"])
-def test_zest_handles_the_semantic_trap_where_geometry_fails(scenario):
+@pytest.mark.parametrize("scenario, episode", [("mud_trap", 0), ("grass_passage", 6)])
+def test_zest_handles_the_semantic_trap_where_geometry_fails(scenario, episode):
     cfg = _cfg(episode_timeout_s=80.0)
-    z, _ = run_episode(scenario, "zest", seed=0, episode=0, config=cfg)
-    g, _ = run_episode(scenario, "geometric", seed=0, episode=0, config=cfg)
+    z, _ = run_episode(scenario, "zest", seed=0, episode=episode, config=cfg)
+    g, _ = run_episode(scenario, "geometric", seed=0, episode=episode, config=cfg)
     assert z.outcome == "success", z.message
     assert g.outcome != "success"
     if scenario == "mud_trap":

@@ -205,3 +205,35 @@ def test_camera_invalid_construction_and_inputs():
         transform_points(np.zeros((4, 4)), np.zeros((1, 3)))
     with pytest.raises(AttributeError):
         cam.fx = 3.0  # frozen
+
+
+def test_region_boundary_mask_marks_pixels_near_another_region():
+    from zestnav.perception.camera import region_boundary_mask
+
+    labels = np.ones((6, 8), dtype=np.int32)
+    labels[:, 4:] = 2
+    m1 = region_boundary_mask(labels, 1)
+    assert m1[:, 3:5].all() and not m1[:, :3].any() and not m1[:, 5:].any()
+    m2 = region_boundary_mask(labels, 2)
+    assert m2[:, 2:6].all() and not m2[:, :2].any() and not m2[:, 6:].any()
+    assert not region_boundary_mask(labels, 0).any()
+    assert not region_boundary_mask(np.ones((4, 4), np.int32), 3).any()  # one region: no boundary
+    with pytest.raises(InputError):
+        region_boundary_mask(labels.astype(float), 1)
+
+
+def test_point_values_boundary_px_drops_points_near_region_edges():
+    cam = PinholeCamera(width=40, height=30, fx=20.0, fy=20.0, cx=19.5, cy=14.5)
+    labels = np.ones((30, 40), dtype=np.int32)
+    labels[:, 20:] = 2
+    T = _T_map_optical(0.0, 0.0, 0.5, math.pi / 2)  # looks along +y
+    # u = cx + fx * x / depth: at 4 m ahead, x = 0.05 m lands on column 19.75 -> 20 (1 px right of the edge),
+    # x = 1.5 m on column 27 (7 px right)
+    pts = np.array([[0.05, 4.0, 0.5], [1.5, 4.0, 0.5], [-1.5, 4.0, 0.5]])
+    vals = [0.9, 0.2]
+    keep_all = point_values_from_labels(pts, T, cam, labels, vals)
+    np.testing.assert_allclose(keep_all, [0.2, 0.2, 0.9])
+    eroded = point_values_from_labels(pts, T, cam, labels, vals, boundary_px=3)
+    assert np.isnan(eroded[0]) and eroded[1] == pytest.approx(0.2) and eroded[2] == pytest.approx(0.9)
+    with pytest.raises(InputError, match="boundary_px"):
+        point_values_from_labels(pts, T, cam, labels, vals, boundary_px=-1)

@@ -105,6 +105,34 @@ class NavigatorConfig(ConfigModel):
         0.15, "Safety margin of the map-based methods: each observed cell's CVaR is lowered to the worst CVaR within this radius (a min filter, "
         "the pillar compression's worst case extended sideways), so paths keep this far from lethal ground", ge=0
     )
+    cvar_slope_per_m: float = field(
+        1.5, "Map-based methods: soft margin; each cell's CVaR is lowered to the worst observed CVaR nearby plus this "
+        "much per metre of distance (an inflation layer: paths keep away from low ground when there is room), "
+        "CVaR per metre; 0 = off", ge=0,
+    )
+    fill_unobserved_m: float = field(
+        0.3, "Map-based methods: a never-observed cell with observed cells within this radius takes their worst "
+        "CVaR and lowest count (sparse points at range leave holes in mud patches that would otherwise be valid), "
+        "metres; 0 = off", ge=0,
+    )
+    path_switch_gain: float = field(
+        0.0, "Hysteresis of periodic replanning: the current (valid) path is kept unless a new plan to the same "
+        "place costs less than (1 - this) times the current path's remainder; 0 = always take the new plan",
+        ge=0, lt=1,
+    )
+    relaxed_fallback: bool = field(
+        True, "Recovery when no path exists on the planning grid: plan on the grid without the margins "
+        "(fill_unobserved_m, cvar_slope_per_m, cvar_margin_m) with the footprint relaxed_footprint_scale, and "
+        "drive that path (MPPI on the same grid) until a normal plan exists again"
+    )
+    relaxed_footprint_scale: float = field(
+        1.3, "Footprint scale (x robot length, width) of the relaxed fallback. The default keeps footprint_scale: "
+        "on the 0.1 m grid a smaller footprint lets the robot's true outline overlap an obstacle cell by up to half "
+        "a cell (1.0 collided in the measured runs)", gt=0
+    )
+    relaxed_replan_period_s: float = field(
+        1.0, "While driving a relaxed path, try a normal plan at least this often, seconds", gt=0
+    )
     clear_own_footprint: bool = field(
         True, "Under the robot's own footprint, clear geometric obstacles and lift CVaR above the lethal "
         "threshold in each grid (the robot stands there and is not stuck)"
@@ -130,6 +158,20 @@ class NavigatorConfig(ConfigModel):
     depth_stride_px: int = field(
         4, "Episode runner: the depth image is back-projected every this many pixels (points captured with "
         "the image, inserted as a scan from the camera and given the answer's values)", ge=1
+    )
+    label_lidar_points: bool = field(
+        False, "Episode runner: the LiDAR scan captured with an image is given the answer's values too (points "
+        "hidden behind the surface the depth image saw get none), so that LiDAR-only obstacle voxels in view "
+        "are labelled instead of vetoed; false = only the back-projected depth points"
+    )
+    label_depth_tolerance_m: float = field(
+        0.2, "A point captured with an image whose optical depth exceeds the depth image at its pixel by more than "
+        "this is occluded and gets no value, metres", ge=0
+    )
+    label_boundary_px: int = field(
+        4, "Points captured with an image that project within this many pixels of a region boundary get no value "
+        "(values bleed across boundaries that miss the class edge; other views label those points); 0 = keep all",
+        ge=0,
     )
     depth_max_range_m: float = field(8.0, "Episode runner: depth pixels farther than this are dropped, metres", gt=0)
     prompt_tokens_per_query: int = field(

@@ -231,6 +231,7 @@ def run_episode(
     last_path_id = None
     min_goal = float(np.hypot(*(world.goal[:2] - state[:2])))
     anchor_xy, anchor_k = state[:2].copy(), 0
+    last_scan = None
     k = 0
     try:
         for k in range(n_max + 1):
@@ -243,6 +244,7 @@ def run_episode(
             if sense and k % k_lidar == 0:
                 pts = lidar.scan(world, T_mb @ T_base_lidar, rng_lidar)
                 navigator.on_scan(t, pts, T_mb)
+                last_scan = pts
             if sense and k % k_cam == 0:
                 T_mo = T_mb @ T_base_optical
                 frame = renderer.render(world, T_mo)
@@ -250,7 +252,12 @@ def run_episode(
                 p_opt = camera.depth_to_points(depth, stride=nav.depth_stride_px)
                 p_map = p_opt @ T_mo[:3, :3].T + T_mo[:3, 3]
                 navigator.on_scan(t, p_map, T_mb, T_base_sensor=T_base_optical)
-                navigator.on_image(t, frame.rgb, T_mb, p_map, frame.class_ids)
+                if nav.label_lidar_points and last_scan is not None:
+                    # the scan captured with the image (same tick when the periods are multiples)
+                    labelled = np.vstack([p_map, last_scan])
+                    navigator.on_image(t, frame.rgb, T_mb, labelled, frame.class_ids, depth=frame.depth)
+                else:
+                    navigator.on_image(t, frame.rgb, T_mb, p_map, frame.class_ids)
                 if rec is not None:
                     rec.camera_rgb = frame.rgb
             if k % k_ctrl == 0:

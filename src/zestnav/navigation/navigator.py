@@ -38,7 +38,8 @@ from zestnav.navigation.methods import MethodSpec, get_method
 from zestnav.navigation.policy import make_query_policy
 from zestnav.validation import as_pose2d, as_transform
 
-__all__ = ["ZestNavigator", "NavStep", "NavigatorStats", "ImageContext", "FusionRecord", "crop_grid"]
+__all__ = ["ZestNavigator", "NavStep", "NavigatorStats", "ImageContext", "FusionRecord", "crop_grid", "fill_unobserved",
+           "soft_cvar_margin"]
 
 #: Count claimed by grids that carry no epistemic uncertainty (geometric / CoNVOI baselines).
 SATURATED_COUNT = 1000.0
@@ -62,6 +63,9 @@ class ImageContext:
     paths_map : (K, M, 3) float or None
         Candidate paths of a path-choice query (CoNVOI-style), map frame.
     image_index : int
+    depth : (H, W) float or None
+        Depth image (optical z, metres) captured with the image: points hidden behind the
+        surface it saw get no value (``point_values_from_labels``'s occlusion check).
     """
 
     capture_time_s: float
@@ -71,6 +75,7 @@ class ImageContext:
     labels: NDArray[np.int32] | None = None
     paths_map: NDArray[np.float64] | None = None
     image_index: int = 0
+    depth: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)
@@ -102,6 +107,8 @@ class NavigatorStats:
     n_plan_failures: int = 0
     n_grid_search_fallbacks: int = 0
     n_escapes: int = 0
+    n_relaxed_plans: int = 0
+    n_kept_paths: int = 0
     plan_statuses: dict[str, int] = field(default_factory=dict)
     fusions: list[FusionRecord] = field(default_factory=list)
     uncertain_fractions: list[float] = field(default_factory=list)
@@ -160,6 +167,50 @@ def _clamp_goal_to_grid(grid: GridMap, goal_xy: NDArray[np.float64], margin_m: f
     return np.array([np.clip(goal_xy[0], x0 + m, x1 - m), np.clip(goal_xy[1], y0 + m, y1 - m)])
 
 
+def _disc(radius_m: float, resolution_m: float) -> NDArray[np.bool_] | None:
+    k = int(np.floor(radius_m / resolution_m + 1e-9))
+    if k < 1:
+        return None
+    yy, xx = np.mgrid[-k:k + 1, -k:k + 1]
+    return (xx * xx + yy * yy) <= k * k
+
+
+def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radius_m: float,
+                    resolution_m: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Give never-observed cells near observed ones the worst CVaR and the lowest count around them.
+
+    Depth and LiDAR points are sparse at range (a 10 cm grid seen from 4 m at a grazing angle
+    gets stripes, not a surface), and label erosion at region boundaries leaves more holes.
+    A hole keeps the prior's CVaR and, being unobserved, is valid for the planner: a mud patch
+    seen as stripes would let a path through. Here a cell with ``count == 0`` that has an
+    observed cell (``count > 0``, finite CVaR) within ``radius_m`` takes the minimum CVaR and
+    the minimum count of the observed cells in that disc (conservative inpainting); cells
+    farther from any observation keep the prior.
+
+    Parameters
+    ----------
+    cvar, count : (H, W) float
+        Grid layers (not modified).
+    radius_m : float
+        Disc radius, metres; below one cell nothing changes.
+    resolution_m : float
+
+    Returns
+    -------
+    (cvar, count) : two (H, W) float arrays
+    """
+    from scipy import ndimage
+
+    disc = _disc(radius_m, resolution_m)
+    if disc is None:
+        return cvar, count
+    observed = (count > 0) & np.isfinite(cvar)
+    worst = ndimage.minimum_filter(np.where(observed, cvar, np.inf), footprint=disc, mode="nearest")
+    fewest = ndimage.minimum_filter(np.where(observed, count, np.inf), footprint=disc, mode="nearest")
+    hole = ~observed & np.isfinite(worst) & (count <= 0)
+    return np.where(hole, worst, cvar), np.where(hole, fewest, count)
+
+
 def _cvar_margin(cvar: NDArray[np.float64], observed: NDArray[np.bool_], radius_m: float,
                  resolution_m: float) -> NDArray[np.float64]:
     """Min filter of the CVaR of *observed* cells over a disc of ``radius_m``.
@@ -169,15 +220,61 @@ def _cvar_margin(cvar: NDArray[np.float64], observed: NDArray[np.bool_], radius_
     """
     from scipy import ndimage
 
-    k = int(np.floor(radius_m / resolution_m + 1e-9))
-    if k < 1:
+    disc = _disc(radius_m, resolution_m)
+    if disc is None:
         return cvar
-    yy, xx = np.mgrid[-k:k + 1, -k:k + 1]
-    disc = (xx * xx + yy * yy) <= k * k
     use = observed & np.isfinite(cvar)
     filled = np.where(use, cvar, np.inf)
     out = ndimage.minimum_filter(filled, footprint=disc, mode="nearest")
     return np.where(use, np.minimum(cvar, out), cvar)
+
+
+def soft_cvar_margin(cvar: NDArray[np.float64], observed: NDArray[np.bool_], slope_per_m: float,
+                     resolution_m: float, levels: ArrayLike = np.arange(-0.3, 0.61, 0.1)) -> NDArray[np.float64]:
+    """Lower each cell's CVaR to the worst observed CVaR nearby plus ``slope_per_m`` per metre of distance.
+
+    ``cvar'(x) = min(cvar(x), min_y [cvar(y) + slope * |x - y|])`` over observed cells ``y``: the
+    lower envelope of cones under each observation. A region value's position is uncertain by
+    some decimetres (boundaries that miss the class edge, sparse points), so the risk of a cell
+    next to mud is higher than its own value says. It acts like a costmap's inflation layer:
+    the lethal zone grows by ``(cvar_lethal - cvar(y)) / slope`` around a low cell, and beyond it
+    the cost ``exp(-w1 CVaR)`` decays towards the cell's own, so that paths keep to the middle
+    of a corridor when there is room and still pass where there is not.
+
+    The envelope is evaluated on level sets (one Euclidean distance transform per level in
+    ``levels``): a source ``y`` is counted at the smallest level ``>= cvar(y)``, so the result is
+    at most one level spacing above the exact envelope; sources below ``levels[0]`` count as
+    ``levels[0]``... which only raises their cone (they are lethal anyway).
+
+    Parameters
+    ----------
+    cvar : (H, W) float
+    observed : (H, W) bool
+        Cells whose CVaR is a measurement (count > 0); only they are sources.
+    slope_per_m : float
+        > 0; CVaR units per metre.
+    resolution_m : float
+    levels : (L,) float, increasing
+
+    Returns
+    -------
+    (H, W) float
+        Never above ``cvar``.
+    """
+    from scipy import ndimage
+
+    lv = np.asarray(levels, dtype=np.float64)
+    out = np.array(cvar, dtype=np.float64)
+    src_ok = observed & np.isfinite(out)
+    if not src_ok.any():
+        return out
+    for tau in lv:
+        src = src_ok & (out <= tau) if tau == lv[0] else src_ok & (np.asarray(cvar) <= tau)
+        if not src.any():
+            continue
+        d = ndimage.distance_transform_edt(~src) * resolution_m
+        np.minimum(out, tau + slope_per_m * d, out=out)
+    return out
 
 
 class ZestNavigator:
@@ -281,13 +378,17 @@ class ZestNavigator:
         self.policy = make_query_policy(self.nav.query_policy)
         self.planner_config = self._planner_config()
         self.mppi = MPPI(self._mppi_config(), config.robot, self.planner_config, seed=self.seed)
-        self._footprint = None
+        self._footprints: dict[tuple[float, float, int], Any] = {}
+        self.relaxed_planner_config = self.planner_config.replace(footprint_scale=self.nav.relaxed_footprint_scale)
+        self.mppi_relaxed: Any = None
         self.goal_xy: NDArray[np.float64] | None = None
         if goal_xy is not None:
             self.set_goal(goal_xy)
         # state of the loop
         self.stats = NavigatorStats()
         self.grid: GridMap | None = None
+        self.relaxed_grid: GridMap | None = None
+        self.tier: str = "strict"
         self.path: NDArray[np.float64] | None = None
         self.plan_status: str = "none"
         self._dirty = True
@@ -371,7 +472,7 @@ class ZestNavigator:
         self._dirty = True
 
     def on_image(self, time_s: float, rgb: ArrayLike, T_map_base: ArrayLike, points_map_with_image: ArrayLike,
-                 class_image: ArrayLike | None = None) -> bool:
+                 class_image: ArrayLike | None = None, depth: ArrayLike | None = None) -> bool:
         """Offer a camera image; the query policy decides whether it goes to the oracle.
 
         Parameters
@@ -382,10 +483,19 @@ class ZestNavigator:
         T_map_base : (4, 4)
             Robot pose at capture (the answer is fused with this pose, not the pose at arrival).
         points_map_with_image : (N, 3)
-            Map-frame points captured with the image (LiDAR scan or back-projected depth) that
+            Map-frame points captured with the image (LiDAR scan and/or back-projected depth) that
             receive the answer's region values.
         class_image : (H, W) int32, optional
             Ground-truth classes (only the simulated oracles use them).
+        depth : (H, W) float, optional
+            Depth image (optical z, metres; NaN/inf = no return) captured with the image. With it,
+            a point hidden behind the surface the camera saw (e.g. a LiDAR return behind tall
+            grass) gets no value; without it every point in view takes its pixel's region value.
+
+        Raises
+        ------
+        InputError
+            ``depth`` is not ``(H, W)`` like ``rgb``, or a transform is not rigid.
 
         Returns
         -------
@@ -409,6 +519,11 @@ class ZestNavigator:
         if not decision.query:
             return False
         image = np.asarray(rgb)
+        depth_img = None
+        if depth is not None:
+            depth_img = np.array(depth, dtype=np.float64)
+            if depth_img.shape != image.shape[:2]:
+                raise InputError(f"depth: expected shape {image.shape[:2]} like rgb, got {depth_img.shape}")
         idx = self.stats.n_images
         if m.grid == "convoi":
             return self._submit_path_choice(time_s, image, T_mb, T_mo, pts, class_image, idx)
@@ -420,7 +535,7 @@ class ZestNavigator:
         request = OracleRequest(image=marked, labels=labels, n_regions=int(labels.max()),
                                 class_image=None if class_image is None else np.asarray(class_image, np.int32),
                                 request_id=f"seed{self.seed}-img{idx}")
-        ctx = ImageContext(float(time_s), T_mb, T_mo, pts, labels, None, idx)
+        ctx = ImageContext(float(time_s), T_mb, T_mo, pts, labels, None, idx, depth_img)
         sent = bool(self._async.submit(request, capture_time_s=float(time_s), context=ctx))
         if sent:
             self.stats.n_queries += 1
@@ -487,7 +602,9 @@ class ZestNavigator:
                 self.stats.fusions.append(FusionRecord(d.request.request_id, d.capture_time_s, d.arrival_time_s,
                                                        float(time_s), 0, ans.error or "no values"))
                 continue
-            pv = point_values_from_labels(ctx.points_map, ctx.T_map_optical, self.camera, ctx.labels, values)
+            pv = point_values_from_labels(ctx.points_map, ctx.T_map_optical, self.camera, ctx.labels, values,
+                                          depth=ctx.depth, depth_tol_m=self.nav.label_depth_tolerance_m,
+                                          boundary_px=self.nav.label_boundary_px)
             ok = np.isfinite(pv)
             n = int(ok.sum())
             if n:
@@ -528,12 +645,37 @@ class ZestNavigator:
         self._pending_paths = keep
 
     # ------------------------------------------------------------------ grid and plan
-    def _build_grid(self, state: NDArray[np.float64]) -> GridMap:
-        g = self._build_grid_layers(state)
+    def _build_grids(self, state: NDArray[np.float64]) -> tuple[GridMap, GridMap | None]:
+        """The planning grid (with the margins) and, when the relaxed fallback is on, the grid without them."""
+        base = self._build_grid_layers(state)
+        strict = self._finish_grid(self._with_margins(base), state)
+        relaxed = self._finish_grid(base, state) if self.nav.relaxed_fallback else None
+        return strict, relaxed
+
+    def _with_margins(self, g: GridMap) -> GridMap:
+        """Hole filling, soft and hard CVaR margins of the map-based methods (see NavigatorConfig)."""
+        if (self.nav.fill_unobserved_m > 0 or self.nav.cvar_slope_per_m > 0) and self.method.grid == "zest" \
+                and "cvar" in g and "count" in g:
+            # label-only extents (flat ground: mud, water) are where a region value's position is uncertain;
+            # a solid obstacle's extent is measured by the range sensors
+            flat = self._flat_cells(g)
+            cv, cn = np.asarray(g["cvar"]), np.asarray(g["count"])
+            if self.nav.fill_unobserved_m > 0:
+                cv_f, cn_f = fill_unobserved(np.where(flat, cv, np.inf), np.where(flat, cn, 0.0),
+                                             self.nav.fill_unobserved_m, g.resolution_m)
+                hole = (cn <= 0) & (cn_f > 0)
+                cv, cn = np.where(hole, cv_f, cv), np.where(hole, cn_f, cn)
+            if self.nav.cvar_slope_per_m > 0:
+                cv = soft_cvar_margin(cv, (cn > 0) & flat, self.nav.cvar_slope_per_m, g.resolution_m)
+            g = g.with_layers(cvar=cv, count=cn)
         if self.nav.cvar_margin_m > 0 and "cvar" in g and self.method.grid == "zest":
             observed = np.asarray(g["count"]) > 0 if "count" in g else np.ones(g.shape, bool)
             g = g.with_layers(cvar=_cvar_margin(np.asarray(g["cvar"]), observed, self.nav.cvar_margin_m,
                                                 g.resolution_m))
+        return g
+
+    def _finish_grid(self, g: GridMap, state: NDArray[np.float64]) -> GridMap:
+        """Clear the robot's own footprint and fence the operating area."""
         if "occupancy" not in g:
             return g
         occ = np.array(g["occupancy"], dtype=np.float64)
@@ -583,6 +725,15 @@ class ZestNavigator:
             return g.with_layers(occupancy=occ, cvar=cvar)
         return g.with_layers(occupancy=occ) if changed else g
 
+    def _flat_cells(self, g: GridMap) -> NDArray[np.bool_]:
+        """Cells with no occupied voxel above the climbable step (ground, mud, water, or nothing seen)."""
+        if "elevation" not in g:
+            return np.ones(g.shape, dtype=bool)
+        elev = np.asarray(g["elevation"])
+        top = self.config.mapping.resolution_m + self.config.robot.max_step_m + 1e-9
+        with np.errstate(invalid="ignore"):
+            return ~(elev > top)
+
     def full_grid(self) -> GridMap | None:
         """The method's grid over everything mapped so far (for figures; not used by the loop)."""
         if self.method.grid == "ground_truth":
@@ -609,16 +760,22 @@ class ZestNavigator:
             g = g.with_layers(cvar=np.where(seen, lv, g["cvar"]), mean=np.where(seen, lv, g["mean"]))
         return g
 
-    def _footprint_model(self, grid: GridMap) -> Any:
+    def _footprint_model(self, grid: GridMap, pc: Any = None) -> Any:
         from zestnav.planning.footprint import FootprintModel
 
-        if self._footprint is None or self._footprint.resolution_m != grid.resolution_m:
-            self._footprint = FootprintModel.from_robot(self.config.robot, self.planner_config.footprint_scale,
-                                                        grid.resolution_m, self.planner_config.n_heading_bins)
-        return self._footprint
+        pc = self.planner_config if pc is None else pc
+        key = (float(pc.footprint_scale), float(grid.resolution_m), int(pc.n_heading_bins))
+        if key not in self._footprints:
+            self._footprints[key] = FootprintModel.from_robot(self.config.robot, pc.footprint_scale,
+                                                              grid.resolution_m, pc.n_heading_bins)
+        return self._footprints[key]
 
-    def path_is_valid(self, grid: GridMap, path: NDArray[np.float64], state: NDArray[np.float64]) -> bool:
-        """Whether the part of ``path`` ahead of ``state`` (up to the look-ahead) is free of lethal cells."""
+    def path_is_valid(self, grid: GridMap, path: NDArray[np.float64], state: NDArray[np.float64],
+                      pc: Any = None) -> bool:
+        """Whether the part of ``path`` ahead of ``state`` (up to the look-ahead) is free of lethal cells.
+
+        ``pc`` (default: the loop's planner config) gives the footprint and the lethal thresholds.
+        """
         from zestnav.planning.footprint import evaluate_footprints
 
         if path is None or len(path) == 0:
@@ -639,13 +796,13 @@ class ZestNavigator:
         skip = q > 0.5 * self.config.robot.length_m
         if not skip.any():
             return True
-        pc = self.planner_config
-        fs = evaluate_footprints(grid, poses[skip], self._footprint_model(grid), pc.cvar_lethal,
+        pc = self.planner_config if pc is None else pc
+        fs = evaluate_footprints(grid, poses[skip], self._footprint_model(grid, pc), pc.cvar_lethal,
                                  occupancy_lethal=pc.occupancy_lethal, unknown_cvar_lethal=pc.unknown_cvar_lethal)
         # leaving the window is not a reason to replan; a lethal cell on the way is
         return not bool(np.asarray(fs.lethal).any())
 
-    def _reachable_goal(self, grid: GridMap, goal_xy: NDArray[np.float64]) -> NDArray[np.float64]:
+    def _reachable_goal(self, grid: GridMap, goal_xy: NDArray[np.float64], pc: Any = None) -> NDArray[np.float64]:
         """The goal, or when it lies outside the window or on a lethal cell, the valid point nearest to it.
 
         Candidates lie on a 0.25 m lattice within 4 m of the goal clamped into the window; a
@@ -654,8 +811,8 @@ class ZestNavigator:
         from zestnav.planning.footprint import evaluate_footprints
 
         g = _clamp_goal_to_grid(grid, goal_xy, self.nav.goal_in_window_margin_m)
-        pc = self.planner_config
-        model = self._footprint_model(grid)
+        pc = self.planner_config if pc is None else pc
+        model = self._footprint_model(grid, pc)
 
         def valid(points: NDArray[np.float64]) -> NDArray[np.bool_]:
             psi = np.arctan2(goal_xy[1] - points[:, 1], goal_xy[0] - points[:, 0])
@@ -682,7 +839,8 @@ class ZestNavigator:
                                                                                            cand[:, 1] - g[1])
         return cand[int(np.argmin(d))]
 
-    def _escape_pose(self, grid: GridMap, state: NDArray[np.float64], radius_m: float = 1.0) -> NDArray[np.float64] | None:
+    def _escape_pose(self, grid: GridMap, state: NDArray[np.float64], radius_m: float = 1.0,
+                     pc: Any = None) -> NDArray[np.float64] | None:
         """The valid pose nearest to ``state`` (0.1 m lattice within ``radius_m``, 16 headings), or None."""
         from zestnav.planning.footprint import evaluate_footprints
 
@@ -695,50 +853,104 @@ class ZestNavigator:
         psis = np.linspace(-np.pi, np.pi, 16, endpoint=False)
         poses = np.column_stack([np.repeat(xy, len(psis), axis=0), np.tile(psis, len(xy))])
         dd = np.repeat(d, len(psis)) + 0.05 * np.abs(((poses[:, 2] - state[2] + np.pi) % (2 * np.pi)) - np.pi)
-        pc = self.planner_config
-        fs = evaluate_footprints(grid, poses, self._footprint_model(grid), pc.cvar_lethal,
+        pc = self.planner_config if pc is None else pc
+        fs = evaluate_footprints(grid, poses, self._footprint_model(grid, pc), pc.cvar_lethal,
                                  occupancy_lethal=pc.occupancy_lethal, unknown_cvar_lethal=pc.unknown_cvar_lethal)
         ok = np.asarray(fs.inside) & ~np.asarray(fs.lethal)
         if not ok.any():
             return None
         return poses[ok][int(np.argmin(dd[ok]))]
 
-    def _replan(self, time_s: float, state: NDArray[np.float64]) -> bool:
+    def _plan_on(self, grid: GridMap, pc: Any, state: NDArray[np.float64]) -> tuple[Any, NDArray[np.float64] | None]:
+        """RRT* (from the nearest valid pose when the start is invalid), then the grid search fallback.
+
+        Returns the last planner result and the full path (prefixed with ``state`` after an escape)
+        or None.
+        """
         from zestnav.planning import grid_search, plan
 
-        grid = self.grid
-        goal = self._reachable_goal(grid, self.goal_xy)
-        res = plan(grid, state, goal, self.planner_config, seed=self.seed * 100003 + self.stats.n_replans)
+        goal = self._reachable_goal(grid, self.goal_xy, pc)
+        seed = self.seed * 100003 + self.stats.n_replans
+        res = plan(grid, state, goal, pc, seed=seed)
         self.stats.n_replans += 1
         self.stats.plan_statuses[res.status] = self.stats.plan_statuses.get(res.status, 0) + 1
-        prefix = None
+        start = state
         if res.status == "start_invalid":
             # the robot stands too close to something lethal at the planner's footprint: plan from the
             # nearest valid pose and reach it first (MPPI's lethal penalty picks the way out)
-            escape = self._escape_pose(grid, state)
+            escape = self._escape_pose(grid, state, pc=pc)
             if escape is not None:
-                prefix = state
-                res = plan(grid, escape, goal, self.planner_config, seed=self.seed * 100003 + self.stats.n_replans)
+                start = escape
+                res = plan(grid, escape, goal, pc, seed=seed)
                 self.stats.n_escapes += 1
         if res.status == "unreachable" and self.nav.budget.fallback_grid_search:
-            res = grid_search(grid, state if prefix is None else escape, goal, self.planner_config)
+            res = grid_search(grid, start, goal, pc)
             self.stats.n_grid_search_fallbacks += 1
-        if prefix is not None and res.status == "ok" and res.path is not None:
-            res_path = np.vstack([prefix[None, :], np.asarray(res.path, dtype=np.float64)])
-            self.path = res_path
-            self.plan_status = "ok_escape"
+        if res.status != "ok" or res.path is None or len(res.path) < 2:
+            return res, None
+        path = np.asarray(res.path, dtype=np.float64)
+        if start is not state:
+            path = np.vstack([state[None, :], path])
+        return res, path
+
+    def _replan(self, time_s: float, state: NDArray[np.float64]) -> bool:
+        res, path = self._plan_on(self.grid, self.planner_config, state)
+        tier = "strict"
+        if path is None and self.relaxed_grid is not None:
+            # walled in by the margins: plan on the grid without them at the robot's own size
+            res, path = self._plan_on(self.relaxed_grid, self.relaxed_planner_config, state)
+            tier = "relaxed"
+            if path is not None:
+                self.stats.n_relaxed_plans += 1
+        self._next_replan_s = time_s + (self.nav.replan_period_s if tier == "strict"
+                                        else min(self.nav.replan_period_s, self.nav.relaxed_replan_period_s))
+        if path is not None and tier == "strict" and self.tier == "strict" and self._keep_current(state, path, res):
+            self.stats.n_kept_paths += 1
+            return False
+        if path is not None:
+            self.path = path
+            self.tier = tier
+            self.plan_status = res.status if tier == "strict" else f"{res.status}_relaxed"
             return True
-        self._next_replan_s = time_s + self.nav.replan_period_s
         self.plan_status = res.status
-        if res.status == "ok" and res.path is not None and len(res.path) >= 2:
-            self.path = np.asarray(res.path, dtype=np.float64)
-            return True
         self.stats.n_plan_failures += 1
-        if self.path is not None and not self.path_is_valid(grid, self.path, state):
+        if self.path is not None and not self.path_is_valid(self._tier_grid(), self.path, state, self._tier_pc()):
             self.path = None
         # retry soon: the map changes as the robot looks around
         self._next_replan_s = time_s + min(self.nav.replan_period_s, 0.5)
         return False
+
+    def _keep_current(self, state: NDArray[np.float64], new_path: NDArray[np.float64], res: Any) -> bool:
+        """Hysteresis: keep the current path when a new plan to the same place is not clearly cheaper.
+
+        RRT*'s anytime answers differ from replan to replan (another side of a tree, another gap);
+        switching each time makes the robot dither. The current path is kept while it is valid, ends
+        within the goal tolerance of the new plan's end, and the new plan's cost is not below
+        ``(1 - path_switch_gain)`` times the cost of the current path's remainder on the new grid.
+        """
+        gain = self.nav.path_switch_gain
+        if gain <= 0 or self.path is None or len(self.path) < 2 or res is None or not np.isfinite(res.cost):
+            return False
+        if np.hypot(*(self.path[-1, :2] - new_path[-1, :2])) > self.nav.goal_tolerance_m:
+            return False
+        if not self.path_is_valid(self.grid, self.path, state):
+            return False
+        from zestnav.planning.cost import CostField
+
+        d = np.hypot(self.path[:, 0] - state[0], self.path[:, 1] - state[1])
+        i0 = int(np.argmin(d))
+        rest = np.vstack([state[None, :], self.path[i0 + 1:]]) if i0 + 1 < len(self.path) else None
+        if rest is None or len(rest) < 2:
+            return False
+        # inf when some part of the remainder is invalid on the new grid: then the new plan is taken
+        old_cost = CostField.from_grid(self.grid, self.planner_config, self.config.robot).path_cost(rest[:, :2])
+        return bool(np.isfinite(old_cost) and float(res.cost) >= (1.0 - gain) * old_cost)
+
+    def _tier_grid(self) -> GridMap | None:
+        return self.relaxed_grid if self.tier == "relaxed" and self.relaxed_grid is not None else self.grid
+
+    def _tier_pc(self) -> Any:
+        return self.relaxed_planner_config if self.tier == "relaxed" else self.planner_config
 
     def update(self, time_s: float, state: ArrayLike) -> bool:
         """Fuse arrived answers, rebuild the grid and replan as due. Returns whether it replanned."""
@@ -746,7 +958,7 @@ class ZestNavigator:
         self._fuse(float(time_s), s)
         new_grid = False
         if time_s >= self._next_grid_s and (self._dirty or self.grid is None or self.method.grid == "ground_truth"):
-            self.grid = self._build_grid(s)
+            self.grid, self.relaxed_grid = self._build_grids(s)
             self.stats.n_grids += 1
             self._dirty = False
             self._next_grid_s = time_s + self.nav.map_period_s
@@ -754,7 +966,7 @@ class ZestNavigator:
         if self.method.grid == "convoi" or self.goal_xy is None or self.grid is None:
             return False
         need = self.path is None or time_s >= self._next_replan_s
-        if not need and new_grid and not self.path_is_valid(self.grid, self.path, s):
+        if not need and new_grid and not self.path_is_valid(self._tier_grid(), self.path, s, self._tier_pc()):
             self.stats.n_invalid_path_replans += 1
             need = True
         if need:
@@ -792,7 +1004,15 @@ class ZestNavigator:
         if self.method.grid == "convoi" and np.hypot(*(self.path[-1, :2] - s[:2])) < 0.3:
             self._command = np.zeros(2)
             return NavStep(self._command.copy(), self.path, None, replanned, "waiting")
-        res = self.mppi.step(s, self.grid, self.path)
+        if self.tier == "relaxed" and self.relaxed_grid is not None:
+            if self.mppi_relaxed is None:
+                from zestnav.control import MPPI
+
+                self.mppi_relaxed = MPPI(self._mppi_config(), self.config.robot, self.relaxed_planner_config,
+                                         seed=self.seed + 1)
+            res = self.mppi_relaxed.step(s, self.relaxed_grid, self.path)
+        else:
+            res = self.mppi.step(s, self.grid, self.path)
         self._command = np.asarray(res.command, dtype=np.float64).reshape(2).copy()
         self._rollout = None if getattr(res, "rollout", None) is None else np.asarray(res.rollout)
         return NavStep(self._command.copy(), self.path, self._rollout, replanned, "tracking")

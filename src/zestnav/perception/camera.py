@@ -30,6 +30,7 @@ __all__ = [
     "optical_from_camera_link",
     "transform_points",
     "point_values_from_labels",
+    "region_boundary_mask",
 ]
 
 #: Rotation ``R_link_optical`` (3×3): the optical frame's axes expressed in a REP-103 camera
@@ -315,6 +316,7 @@ def point_values_from_labels(
     region_values: ArrayLike,
     depth: ArrayLike | None = None,
     depth_tol_m: float = 0.2,
+    boundary_px: int = 0,
 ) -> NDArray[np.float64]:
     """Give each point the value of the image region it projects into (DESIGN §1).
 
@@ -337,19 +339,25 @@ def point_values_from_labels(
         ``+inf`` (nothing hit) do not hide points.
     depth_tol_m : float, default 0.2
         Occlusion tolerance, metres (>= 0).
+    boundary_px : int, default 0
+        Points projecting within this many pixels (Chebyshev distance) of another region get
+        NaN: a region's boundary rarely lies exactly on the class edge, and values bleeding
+        across it (a wall's value on the ground at its base, grass's on the rim of a mud
+        patch) are the oracle's most common error. Other views, whose boundaries fall
+        elsewhere, label those points. 0 keeps every pixel.
 
     Returns
     -------
     ndarray, shape (N,)
         float64 values; NaN where the point is behind the camera, outside the image, on a
-        label-0 pixel, on a region whose value is NaN, or occluded.
+        label-0 pixel, on a region whose value is NaN, occluded, or near a region boundary.
 
     Raises
     ------
     InputError
         Non-rigid ``T_map_optical``; wrong shapes; NaN/inf points; non-integer labels or
-        labels outside 0..R; region values outside [0, 1] or inf; bad ``depth`` or
-        ``depth_tol_m``.
+        labels outside 0..R; region values outside [0, 1] or inf; bad ``depth``,
+        ``depth_tol_m`` or ``boundary_px``.
     """
     if not isinstance(camera, PinholeCamera):
         raise InputError(f"camera: expected a PinholeCamera, got {type(camera).__name__}")
@@ -372,6 +380,8 @@ def point_values_from_labels(
     tol = _check_finite(depth_tol_m, "depth_tol_m")
     if tol < 0:
         raise InputError(f"depth_tol_m: must be >= 0, got {depth_tol_m!r}")
+    if isinstance(boundary_px, bool) or not isinstance(boundary_px, (int, np.integer)) or boundary_px < 0:
+        raise InputError(f"boundary_px: expected an integer >= 0, got {boundary_px!r}")
     d_img = None
     if depth is not None:
         d_img = camera._check_image(depth, "depth")
@@ -391,6 +401,8 @@ def point_values_from_labels(
     np.clip(cols, 0, camera.width - 1, out=cols)
     lbl = lab[rows, cols].astype(np.intp)
     keep = lbl > 0
+    if boundary_px > 0:
+        keep &= ~region_boundary_mask(lab, int(boundary_px))[rows, cols]
     if d_img is not None:
         d_at = np.asarray(d_img[rows, cols], dtype=np.float64)
         with np.errstate(invalid="ignore"):
@@ -399,3 +411,36 @@ def point_values_from_labels(
     idx, lbl = idx[keep], lbl[keep]
     out[idx] = vals[lbl - 1]
     return out
+
+
+def region_boundary_mask(labels: ArrayLike, radius_px: int) -> NDArray[np.bool_]:
+    """Pixels with another label within ``radius_px`` (a (2r+1) x (2r+1) square around them).
+
+    Parameters
+    ----------
+    labels : array_like of int, shape (H, W)
+    radius_px : int
+        >= 0; 0 gives an all-False mask.
+
+    Returns
+    -------
+    ndarray of bool, shape (H, W)
+
+    Raises
+    ------
+    InputError
+        ``labels`` is not a 2-D integer image or ``radius_px`` is negative.
+    """
+    from scipy import ndimage
+
+    lab = np.asarray(labels)
+    if lab.ndim != 2 or lab.dtype == np.bool_ or not np.issubdtype(lab.dtype, np.integer):
+        raise InputError(f"labels: expected a 2-D integer image, got shape {lab.shape}, dtype {lab.dtype}")
+    if radius_px < 0:
+        raise InputError(f"radius_px: must be >= 0, got {radius_px!r}")
+    if radius_px == 0 or lab.size == 0:
+        return np.zeros(lab.shape, dtype=np.bool_)
+    size = 2 * int(radius_px) + 1
+    hi = ndimage.maximum_filter(lab, size=size, mode="nearest")
+    lo = ndimage.minimum_filter(lab, size=size, mode="nearest")
+    return hi != lo

@@ -1,0 +1,106 @@
+"""The navigator's grid post-processing (hole filling, soft CVaR margin) and the relaxed fallback."""
+
+import numpy as np
+import pytest
+
+from zestnav.config import ZestConfig
+from zestnav.mapping.grid import GridMap
+from zestnav.navigation.navigator import ZestNavigator, fill_unobserved, soft_cvar_margin
+
+
+def test_fill_unobserved_takes_the_worst_observed_neighbour_only_nearby():
+    cvar = np.full((9, 9), -0.23)  # the prior everywhere
+    count = np.zeros((9, 9))
+    cvar[4, 2], count[4, 2] = -0.3, 3.0  # a mud observation
+    cvar[4, 6], count[4, 6] = 0.7, 5.0  # a grass observation
+    cv_in, cn_in = cvar.copy(), count.copy()
+    cv, cn = fill_unobserved(cvar, count, radius_m=0.2, resolution_m=0.1)
+    np.testing.assert_array_equal(cvar, cv_in)  # inputs untouched
+    np.testing.assert_array_equal(count, cn_in)
+    assert cv[4, 3] == pytest.approx(-0.3) and cn[4, 3] == 3.0  # hole next to mud: mud
+    assert cv[4, 5] == pytest.approx(0.7) and cn[4, 5] == 5.0  # hole next to grass: grass
+    assert cv[4, 4] == pytest.approx(-0.3) and cn[4, 4] == 3.0  # between both: the worst, the fewest
+    assert cn[0, 0] == 0 and cv[0, 0] == pytest.approx(-0.23)  # far from everything: still unobserved
+    assert cv[4, 6] == pytest.approx(0.7) and cn[4, 6] == 5.0  # observed cells keep their values
+    same_cv, same_cn = fill_unobserved(cvar, count, radius_m=0.05, resolution_m=0.1)  # below one cell: no-op
+    np.testing.assert_array_equal(same_cv, cvar)
+
+
+def test_soft_cvar_margin_is_a_lower_envelope_of_cones():
+    cvar = np.full((1, 41), 0.8)
+    observed = np.ones((1, 41), bool)
+    cvar[0, 20] = -0.2
+    out = soft_cvar_margin(cvar, observed, slope_per_m=2.0, resolution_m=0.1)
+    d = np.abs(np.arange(41) - 20) * 0.1
+    exact = np.minimum(cvar[0], -0.2 + 2.0 * d)
+    assert (out[0] <= cvar[0] + 1e-12).all()  # never raises a value
+    assert (out[0] >= exact - 1e-12).all()  # never below the exact envelope
+    assert (out[0] - exact <= 0.1 + 1e-9).all()  # at most one level spacing above it
+    assert out[0, 20] == pytest.approx(-0.2)
+    assert out[0, 0] == pytest.approx(0.8) and out[0, 40] == pytest.approx(0.8)
+    # an unobserved low cell is no source
+    obs = observed.copy()
+    obs[0, 20] = False
+    out2 = soft_cvar_margin(cvar, obs, slope_per_m=2.0, resolution_m=0.1)
+    np.testing.assert_allclose(np.delete(out2[0], 20), 0.8)
+
+
+def _corridor_grid():
+    """A 6 m x 3 m grid: a corridor 0.9 m wide between two walls of low, observed CVaR."""
+    h, w, r = 30, 60, 0.1
+    cvar = np.full((h, w), 0.8)
+    cvar[:10, :] = -0.2
+    cvar[19:, :] = -0.2
+    layers = {"cvar": cvar, "count": np.full((h, w), 5.0), "occupancy": np.zeros((h, w)),
+              "mean": np.full((h, w), 0.8), "variance": np.full((h, w), 0.01), "elevation": np.full((h, w), np.nan)}
+    return GridMap(layers=layers, resolution_m=r, origin_xy=np.zeros(2))
+
+
+class _GridNavigator(ZestNavigator):
+    """Plans on a fixed grid (no sensors): the grid stands in for the voxel map's."""
+
+    def __init__(self, config, grid, **kw):
+        super().__init__(config, method="ground_truth", ground_truth_grid=grid, **kw)
+
+    def _build_grid_layers(self, state):
+        return self.ground_truth_grid
+
+
+@pytest.mark.parametrize("fallback", [True, False])
+def test_relaxed_fallback_plans_through_a_corridor_the_planning_footprint_does_not_fit(fallback):
+    cfg = ZestConfig()
+    # 0.9 m corridor: the planning footprint (3 x 0.35 m wide) does not fit, the relaxed one (1.3 x) does
+    nav_cfg = cfg.navigation.replace(relaxed_fallback=fallback, footprint_scale=3.0, relaxed_footprint_scale=1.3,
+                                     clear_own_footprint=False)
+    cfg = cfg.replace(navigation=nav_cfg)
+    grid = _corridor_grid()
+    nav = _GridNavigator(cfg, grid, goal_xy=[5.5, 1.45], seed=0)
+    out = nav.step(0.0, [0.5, 1.45, 0.0])
+    if fallback:
+        assert nav.tier == "relaxed" and nav.path is not None
+        assert nav.plan_status.endswith("_relaxed") and nav.stats.n_relaxed_plans == 1
+        assert out.status == "tracking" and nav.mppi_relaxed is not None
+        assert nav.path[-1, 0] > 4.5  # through the corridor to the goal (clamped into the window)
+        assert np.all((nav.path[:, 1] > 1.0) & (nav.path[:, 1] < 1.9))  # stays in the corridor
+    else:
+        assert nav.path is None and nav.stats.n_relaxed_plans == 0
+        assert out.status == "no_path"
+
+
+def test_margins_apply_to_flat_label_only_ground_not_to_solid_obstacles():
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(cvar_margin_m=0.0, cvar_slope_per_m=1.5))
+    nav = ZestNavigator(cfg, method="geometric", seed=0)  # any navigator: _with_margins is method-gated
+    g = _corridor_grid()
+    elev = np.full(g.shape, np.nan)
+    elev[19:, :] = 1.0  # the upper wall is a solid (tall) obstacle, the lower one flat low ground (mud)
+    g = g.with_layers(elevation=elev)
+    nav.method = nav.method.__class__(**{**{f: getattr(nav.method, f) for f in nav.method.__dataclass_fields__},
+                                         "grid": "zest"})
+    out = np.asarray(nav._with_margins(g)["cvar"])
+    cv = np.asarray(g["cvar"])
+    col = 30
+    # next to the flat low ground the soft margin lowers CVaR (-0.2 + 1.5 / m); next to the solid wall nothing
+    np.testing.assert_allclose(out[10:16, col], -0.2 + 1.5 * 0.1 * np.arange(1, 7), atol=1e-9)
+    np.testing.assert_allclose(out[16:19, col], 0.8)
+    assert nav.method.grid == "zest"
