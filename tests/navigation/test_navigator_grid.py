@@ -104,3 +104,27 @@ def test_margins_apply_to_flat_label_only_ground_not_to_solid_obstacles():
     np.testing.assert_allclose(out[10:16, col], -0.2 + 1.5 * 0.1 * np.arange(1, 7), atol=1e-9)
     np.testing.assert_allclose(out[16:19, col], 0.8)
     assert nav.method.grid == "zest"
+
+
+def _open_grid():
+    h, w, r = 30, 60, 0.1
+    layers = {"cvar": np.full((h, w), 0.8), "count": np.full((h, w), 5.0), "occupancy": np.zeros((h, w)),
+              "mean": np.full((h, w), 0.8), "variance": np.full((h, w), 0.01), "elevation": np.full((h, w), np.nan)}
+    return GridMap(layers=layers, resolution_m=r, origin_xy=np.zeros(2))
+
+
+@pytest.mark.parametrize("gain", [0.0, 0.5])
+def test_path_switch_gain_keeps_a_valid_path_unless_the_new_one_is_clearly_cheaper(gain):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(path_switch_gain=gain, clear_own_footprint=False))
+    nav = _GridNavigator(cfg, _open_grid(), goal_xy=[5.5, 1.5], seed=0)
+    nav.step(0.0, [0.5, 1.5, 0.0])
+    first = nav.path
+    assert first is not None
+    t = cfg.navigation.replan_period_s + 0.01  # periodic replan due, same grid: a new plan of about the same cost
+    nav.step(t, [0.5, 1.5, 0.0])
+    assert nav.stats.n_replans >= 2
+    if gain > 0:
+        assert nav.path is first and nav.stats.n_kept_paths == 1
+    else:
+        assert nav.path is not first and nav.stats.n_kept_paths == 0

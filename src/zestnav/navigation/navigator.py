@@ -244,7 +244,7 @@ def soft_cvar_margin(cvar: NDArray[np.float64], observed: NDArray[np.bool_], slo
     The envelope is evaluated on level sets (one Euclidean distance transform per level in
     ``levels``): a source ``y`` is counted at the smallest level ``>= cvar(y)``, so the result is
     at most one level spacing above the exact envelope; sources below ``levels[0]`` count as
-    ``levels[0]``... which only raises their cone (they are lethal anyway).
+    ``levels[0]`` (their cone starts higher than exact; they are lethal themselves anyway).
 
     Parameters
     ----------
@@ -264,12 +264,13 @@ def soft_cvar_margin(cvar: NDArray[np.float64], observed: NDArray[np.bool_], slo
     from scipy import ndimage
 
     lv = np.asarray(levels, dtype=np.float64)
-    out = np.array(cvar, dtype=np.float64)
-    src_ok = observed & np.isfinite(out)
+    cv = np.asarray(cvar, dtype=np.float64)
+    out = cv.copy()
+    src_ok = observed & np.isfinite(cv)
     if not src_ok.any():
         return out
     for tau in lv:
-        src = src_ok & (out <= tau) if tau == lv[0] else src_ok & (np.asarray(cvar) <= tau)
+        src = src_ok & (cv <= tau)
         if not src.any():
             continue
         d = ndimage.distance_transform_edt(~src) * resolution_m
