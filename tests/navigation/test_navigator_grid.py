@@ -1,5 +1,7 @@
 """The navigator's grid post-processing (hole filling, soft CVaR margin) and the relaxed fallback."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -95,8 +97,7 @@ def test_margins_apply_to_flat_label_only_ground_not_to_solid_obstacles():
     elev = np.full(g.shape, np.nan)
     elev[19:, :] = 1.0  # the upper wall is a solid (tall) obstacle, the lower one flat low ground (mud)
     g = g.with_layers(elevation=elev)
-    nav.method = nav.method.__class__(**{**{f: getattr(nav.method, f) for f in nav.method.__dataclass_fields__},
-                                         "grid": "zest"})
+    nav.method = dataclasses.replace(nav.method, grid="zest")  # the margins are gated on the map-based grid
     out = np.asarray(nav._with_margins(g)["cvar"])
     cv = np.asarray(g["cvar"])
     col = 30
