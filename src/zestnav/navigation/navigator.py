@@ -176,7 +176,8 @@ def _disc(radius_m: float, resolution_m: float) -> NDArray[np.bool_] | None:
 
 
 def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radius_m: float,
-                    resolution_m: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                    resolution_m: float, sources: NDArray[np.bool_] | None = None,
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Give never-observed cells near observed ones the worst CVaR and the lowest count around them.
 
     Depth and LiDAR points are sparse at range (a 10 cm grid seen from 4 m at a grazing angle
@@ -194,6 +195,8 @@ def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radiu
     radius_m : float
         Disc radius, metres; below one cell nothing changes.
     resolution_m : float
+    sources : (H, W) bool, optional
+        Only observed cells where this is True give their values (default: every observed cell).
 
     Returns
     -------
@@ -204,10 +207,12 @@ def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radiu
     disc = _disc(radius_m, resolution_m)
     if disc is None:
         return cvar, count
-    observed = (count > 0) & np.isfinite(cvar)
-    worst = ndimage.minimum_filter(np.where(observed, cvar, np.inf), footprint=disc, mode="nearest")
-    fewest = ndimage.minimum_filter(np.where(observed, count, np.inf), footprint=disc, mode="nearest")
-    hole = ~observed & np.isfinite(worst) & (count <= 0)
+    src = (count > 0) & np.isfinite(cvar)
+    if sources is not None:
+        src &= sources
+    worst = ndimage.minimum_filter(np.where(src, cvar, np.inf), footprint=disc, mode="nearest")
+    fewest = ndimage.minimum_filter(np.where(src, count, np.inf), footprint=disc, mode="nearest")
+    hole = (count <= 0) & np.isfinite(worst)
     return np.where(hole, worst, cvar), np.where(hole, fewest, count)
 
 
@@ -388,7 +393,8 @@ class ZestNavigator:
         # state of the loop
         self.stats = NavigatorStats()
         self.grid: GridMap | None = None
-        self.relaxed_grid: GridMap | None = None
+        self._relaxed_grid: GridMap | None = None
+        self._relaxed_source: tuple[GridMap, NDArray[np.float64]] | None = None
         self.tier: str = "strict"
         self.path: NDArray[np.float64] | None = None
         self.plan_status: str = "none"
@@ -646,12 +652,20 @@ class ZestNavigator:
         self._pending_paths = keep
 
     # ------------------------------------------------------------------ grid and plan
-    def _build_grids(self, state: NDArray[np.float64]) -> tuple[GridMap, GridMap | None]:
-        """The planning grid (with the margins) and, when the relaxed fallback is on, the grid without them."""
+    def _rebuild_grids(self, state: NDArray[np.float64]) -> None:
+        """The planning grid (with the margins); the relaxed one is derived when first needed."""
         base = self._build_grid_layers(state)
-        strict = self._finish_grid(self._with_margins(base), state)
-        relaxed = self._finish_grid(base, state) if self.nav.relaxed_fallback else None
-        return strict, relaxed
+        self.grid = self._finish_grid(self._with_margins(base), state)
+        self._relaxed_source = (base, state) if self.nav.relaxed_fallback else None
+        self._relaxed_grid = None
+
+    @property
+    def relaxed_grid(self) -> GridMap | None:
+        """The current grid without the margins (relaxed fallback), or None when the fallback is off."""
+        if self._relaxed_grid is None and self._relaxed_source is not None:
+            base, state = self._relaxed_source
+            self._relaxed_grid = self._finish_grid(base, state)
+        return self._relaxed_grid
 
     def _with_margins(self, g: GridMap) -> GridMap:
         """Hole filling, soft and hard CVaR margins of the map-based methods (see NavigatorConfig)."""
@@ -662,10 +676,7 @@ class ZestNavigator:
             flat = self._flat_cells(g)
             cv, cn = np.asarray(g["cvar"]), np.asarray(g["count"])
             if self.nav.fill_unobserved_m > 0:
-                cv_f, cn_f = fill_unobserved(np.where(flat, cv, np.inf), np.where(flat, cn, 0.0),
-                                             self.nav.fill_unobserved_m, g.resolution_m)
-                hole = (cn <= 0) & (cn_f > 0)
-                cv, cn = np.where(hole, cv_f, cv), np.where(hole, cn_f, cn)
+                cv, cn = fill_unobserved(cv, cn, self.nav.fill_unobserved_m, g.resolution_m, sources=flat)
             if self.nav.cvar_slope_per_m > 0:
                 cv = soft_cvar_margin(cv, (cn > 0) & flat, self.nav.cvar_slope_per_m, g.resolution_m)
             g = g.with_layers(cvar=cv, count=cn)
@@ -959,7 +970,7 @@ class ZestNavigator:
         self._fuse(float(time_s), s)
         new_grid = False
         if time_s >= self._next_grid_s and (self._dirty or self.grid is None or self.method.grid == "ground_truth"):
-            self.grid, self.relaxed_grid = self._build_grids(s)
+            self._rebuild_grids(s)
             self.stats.n_grids += 1
             self._dirty = False
             self._next_grid_s = time_s + self.nav.map_period_s
