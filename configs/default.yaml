@@ -435,6 +435,16 @@ navigation:
   relaxed_footprint_scale: 1.3
   # While driving a relaxed path, try a normal plan at least this often, seconds
   relaxed_replan_period_s: 1.0
+  # Last resort of the relaxed fallback: after tight_after_s without any path (the robot turns in place), plan and drive on the grid without the margins with this smaller footprint scale (a door or gap that the relaxed footprint cannot pass); null = off
+  tight_footprint_scale: 1.15
+  # Seconds without a strict or relaxed path before the tight footprint is tried
+  tight_after_s: 4.0
+  # Map-based methods: an occupied cell whose 3x3 neighbourhood holds raised, labelled cells that are all non-lethal (tall grass) takes their CVaR instead of vetoing (navigator.release_vegetation_veto); a neighbouring labelled obstacle keeps the veto
+  release_vegetation_veto: true
+  # Map-based methods: a cell whose band (the heights the robot touches) nothing has seen but that holds occupied voxels above the band, up to this height, is occupied (a rock or trunk standing in tall grass that hides its base), metres; 0 = off
+  occluded_solid_height_m: 2.0
+  # Map-based methods: cells never seen by any ray or label within this distance of a raised obstacle (occupied, or labelled lethal) are occupied: the unseen continuation of a rock hidden in tall grass (navigator.obstacle_shadow), metres; 0 = off
+  obstacle_shadow_m: 0.3
   # Under the robot's own footprint, clear geometric obstacles and lift CVaR above the lethal threshold in each grid (the robot stands there and is not stuck)
   clear_own_footprint: true
   # Clear obstacles only under the robot's physical outline instead of its planning footprint plus one cell (the benchmarked default clears the larger area, which can also clear a box face right next to the robot)

@@ -1,4 +1,5 @@
-"""The navigator's grid post-processing (hole filling, soft CVaR margin) and the relaxed fallback."""
+"""The navigator's grid post-processing (hole filling, soft CVaR margin, vegetation veto release,
+occluded solids and their shadows) and the relaxed and tight fallbacks."""
 
 import dataclasses
 
@@ -7,7 +8,13 @@ import pytest
 
 from zestnav.config import ZestConfig
 from zestnav.mapping.grid import GridMap
-from zestnav.navigation.navigator import ZestNavigator, fill_unobserved, soft_cvar_margin
+from zestnav.navigation.navigator import (
+    ZestNavigator,
+    fill_unobserved,
+    obstacle_shadow,
+    release_vegetation_veto,
+    soft_cvar_margin,
+)
 
 
 def test_fill_unobserved_takes_the_worst_observed_neighbour_only_nearby():
@@ -129,3 +136,94 @@ def test_path_switch_gain_keeps_a_valid_path_unless_the_new_one_is_clearly_cheap
         assert nav.path is first and nav.stats.n_kept_paths == 1
     else:
         assert nav.path is not first and nav.stats.n_kept_paths == 0
+
+
+@pytest.mark.parametrize("tight", [1.3, None])
+def test_tight_footprint_is_tried_only_after_tight_after_s_without_any_path(tight):
+    cfg = ZestConfig()
+    # 0.9 m corridor: neither the planning nor the relaxed footprint (3 x 0.35 m wide) fits, the tight one does
+    nav_cfg = cfg.navigation.replace(footprint_scale=3.0, relaxed_footprint_scale=3.0, tight_footprint_scale=tight,
+                                     tight_after_s=1.0, clear_own_footprint=False)
+    cfg = cfg.replace(navigation=nav_cfg)
+    nav = _GridNavigator(cfg, _corridor_grid(), goal_xy=[5.5, 1.45], seed=0)
+    state = [0.5, 1.45, 0.0]
+    assert nav.step(0.0, state).status == "no_path"
+    assert nav.step(0.6, state).status == "no_path"  # retried, still within tight_after_s
+    assert nav.tier == "strict" and nav.stats.n_tight_plans == 0
+    out = nav.step(1.2, state)
+    if tight is None:
+        assert out.status == "no_path" and nav.path is None and nav.stats.n_tight_plans == 0
+    else:
+        assert nav.tier == "tight" and nav.plan_status.endswith("_tight") and nav.stats.n_tight_plans == 1
+        assert out.status == "tracking" and nav.mppi_tight is not None
+        assert np.all((nav.path[:, 1] > 1.0) & (nav.path[:, 1] < 1.9))
+
+
+def test_release_vegetation_veto_only_amid_passable_labelled_columns():
+    h, w = 7, 12
+    occ = np.zeros((h, w))
+    cvar = np.full((h, w), -0.23)
+    count = np.zeros((h, w))
+    raised = np.zeros((h, w), bool)
+    # tall grass: raised, labelled, passable, in columns 0-5; two unlabelled LiDAR hits among it
+    raised[:, :6] = True
+    cvar[:, :6], count[:, :6] = 0.3, 2.0
+    cvar[2, 2], count[2, 2] = 0.2, 1.0
+    occ[3, 3], count[3, 3], cvar[3, 3] = 0.9, 0.0, -0.23
+    occ[3, 1] = 0.8
+    count[3, 1], cvar[3, 1] = 1.0, 0.25  # a column labelled elsewhere in its band
+    # a rock: raised, labelled lethal, in columns 8-9, with an unlabelled hit next to it
+    raised[:, 8:10] = True
+    cvar[:, 8:10], count[:, 8:10] = -0.4, 3.0
+    occ[3, 7] = 0.9
+    raised[3, 7] = True
+    # an isolated hit with no labelled neighbour
+    occ[0, 11] = 0.9
+    before = [a.copy() for a in (occ, cvar, count)]
+    o, c, n = release_vegetation_veto(occ, cvar, count, raised, cvar_lethal=0.1)
+    for a, b in zip((occ, cvar, count), before):
+        np.testing.assert_array_equal(a, b)  # inputs untouched
+    assert o[3, 3] == 0.0 and c[3, 3] == pytest.approx(0.2) and n[3, 3] == 1.0  # worst CVaR, fewest counts around
+    assert o[3, 1] == 0.0 and c[3, 1] == pytest.approx(0.2) and n[3, 1] == 1.0
+    assert o[3, 7] == 0.9  # next to a labelled obstacle: the veto stays
+    assert o[0, 11] == 0.9  # nothing labelled around: the veto stays
+    np.testing.assert_array_equal(np.delete(o.ravel(), [3 * w + 3, 3 * w + 1]), np.delete(occ.ravel(), [3 * w + 3, 3 * w + 1]))
+
+
+def test_obstacle_shadow_occupies_only_never_seen_cells_near_obstacles():
+    occ = np.zeros((9, 9))
+    obstacle = np.zeros((9, 9), bool)
+    obstacle[4, 4] = True
+    never_seen = np.ones((9, 9), bool)
+    never_seen[4, 5] = False  # seen free right next to the obstacle
+    out = obstacle_shadow(occ, never_seen, obstacle, radius_m=0.2, resolution_m=0.1)
+    assert (occ == 0).all()  # input untouched
+    assert out[4, 3] == 1.0 and out[4, 2] == 1.0 and out[2, 4] == 1.0  # within 0.2 m and never seen
+    assert out[4, 5] == 0.0  # seen: stays free
+    assert out[4, 1] == 0.0 and out[1, 1] == 0.0  # beyond the radius
+    np.testing.assert_array_equal(obstacle_shadow(occ, never_seen, obstacle, 0.05, 0.1), occ)  # below a cell: off
+
+
+@pytest.mark.parametrize("height", [2.0, 0.0])
+def test_occluded_solid_top_over_an_unseen_band_is_an_obstacle(height):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(occluded_solid_height_m=height, obstacle_shadow_m=0.0,
+                                                        release_vegetation_veto=False))
+    nav = ZestNavigator(cfg, method="geometric", seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")  # the refinement is gated on the map-based grid
+    # from 1.5 m up, the top of something at 0.65 m whose base nothing sees (a rock behind tall grass) ...
+    nav.voxels.insert_scan([[2.05, 0.05, 0.65]], [0.0, 0.05, 1.5])
+    # ... and a return at the same height over a band a low ray has passed through (an overhang)
+    nav.voxels.insert_scan([[3.05, 0.05, 0.65]], [0.0, 0.05, 1.5])
+    nav.voxels.insert_scan([[3.45, 0.05, 0.0]], [2.6, 0.05, 0.3])
+    state = np.array([0.0, 0.05, 0.0])
+    g = nav._build_grid_layers(state)
+    out = nav._refine_geometry(g, state)
+    rock, overhang = g.world_to_cell([2.05, 0.05]), g.world_to_cell([3.05, 0.05])
+    assert g["known"][rock] == 0 and g["known"][overhang] == 1
+    assert g["occupancy"][rock] == 0.0  # above the band: the plain pillar compression ignores it
+    assert out["occupancy"][overhang] < 0.5
+    if height > 0:
+        assert out["occupancy"][rock] == 1.0
+    else:
+        assert out["occupancy"][rock] == 0.0

@@ -133,6 +133,29 @@ class NavigatorConfig(ConfigModel):
     relaxed_replan_period_s: float = field(
         1.0, "While driving a relaxed path, try a normal plan at least this often, seconds", gt=0
     )
+    tight_footprint_scale: Optional[float] = field(
+        1.15, "Last resort of the relaxed fallback: after tight_after_s without any path (the robot turns in "
+        "place), plan and drive on the grid without the margins with this smaller footprint scale (a door or gap "
+        "that the relaxed footprint cannot pass); null = off", gt=0,
+    )
+    tight_after_s: float = field(
+        4.0, "Seconds without a strict or relaxed path before the tight footprint is tried", ge=0
+    )
+    release_vegetation_veto: bool = field(
+        True, "Map-based methods: an occupied cell whose 3x3 neighbourhood holds raised, labelled cells that are "
+        "all non-lethal (tall grass) takes their CVaR instead of vetoing (navigator.release_vegetation_veto); "
+        "a neighbouring labelled obstacle keeps the veto"
+    )
+    occluded_solid_height_m: float = field(
+        2.0, "Map-based methods: a cell whose band (the heights the robot touches) nothing has seen but that holds "
+        "occupied voxels above the band, up to this height, is occupied (a rock or trunk standing in tall grass that "
+        "hides its base), metres; 0 = off", ge=0,
+    )
+    obstacle_shadow_m: float = field(
+        0.3, "Map-based methods: cells never seen by any ray or label within this distance of a raised obstacle "
+        "(occupied, or labelled lethal) are occupied: the unseen continuation of a rock hidden in tall grass "
+        "(navigator.obstacle_shadow), metres; 0 = off", ge=0,
+    )
     clear_own_footprint: bool = field(
         True, "Under the robot's own footprint, clear geometric obstacles and lift CVaR above the lethal "
         "threshold in each grid (the robot stands there and is not stuck)"

@@ -108,6 +108,7 @@ class NavigatorStats:
     n_grid_search_fallbacks: int = 0
     n_escapes: int = 0
     n_relaxed_plans: int = 0
+    n_tight_plans: int = 0
     n_kept_paths: int = 0
     plan_statuses: dict[str, int] = field(default_factory=dict)
     fusions: list[FusionRecord] = field(default_factory=list)
@@ -214,6 +215,91 @@ def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radiu
     fewest = ndimage.minimum_filter(np.where(src, count, np.inf), footprint=disc, mode="nearest")
     hole = (count <= 0) & np.isfinite(worst)
     return np.where(hole, worst, cvar), np.where(hole, fewest, count)
+
+
+def release_vegetation_veto(occupancy: NDArray[np.float64], cvar: NDArray[np.float64], count: NDArray[np.float64],
+                            raised: NDArray[np.bool_], cvar_lethal: float, occupancy_lethal: float = 0.5,
+                            ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Let the labels of passable vegetation decide the unlabelled LiDAR hits among them.
+
+    The geometric veto (:func:`zestnav.mapping.pillar.compress_pillars`) keeps an occupied voxel
+    that no label covers as an obstacle. On a face of tall grass the camera's points are sparser
+    than the LiDAR's (depth stride, label erosion at the ground line) and miss some of the voxels
+    the LiDAR hits: each such cell becomes a spot of occupancy, and the inflated footprint joins
+    the spots into a wall in front of a passable grass passage. Here a vetoed cell is released
+    when its 3 x 3 neighbourhood (itself included) holds raised, labelled cells (``raised`` and
+    ``count > 0``) and *all* of them are non-lethal (CVaR at least ``cvar_lethal``): the cell
+    takes the worst CVaR and the lowest count among them. A vetoed cell next to a labelled
+    obstacle (a rock, a trunk, a box: lethal CVaR), or with no raised labelled neighbour, keeps
+    its occupancy.
+
+    Parameters
+    ----------
+    occupancy, cvar, count : (H, W) float
+        Grid layers (not modified).
+    raised : (H, W) bool
+        Cells whose column rises above the climbable step (occupied voxels above it).
+    cvar_lethal : float
+        The planner's CVaR threshold.
+    occupancy_lethal : float
+        Occupancy at or above which a cell is vetoed.
+
+    Returns
+    -------
+    (occupancy, cvar, count) : three (H, W) float arrays
+    """
+    from scipy import ndimage
+
+    vetoed = occupancy >= occupancy_lethal
+    if not vetoed.any():
+        return occupancy, cvar, count
+    lab = raised & (count > 0) & np.isfinite(cvar) & ~vetoed
+    k = np.ones((3, 3), dtype=bool)
+    n_lab = ndimage.convolve(lab.astype(np.int32), k.astype(np.int32), mode="constant")
+    bad = ndimage.maximum_filter(lab & (cvar < cvar_lethal), footprint=k, mode="constant")
+    worst = ndimage.minimum_filter(np.where(lab, cvar, np.inf), footprint=k, mode="constant")
+    fewest = ndimage.minimum_filter(np.where(lab, count, np.inf), footprint=k, mode="constant")
+    rel = vetoed & (n_lab > 0) & ~bad
+    if not rel.any():
+        return occupancy, cvar, count
+    occ = np.where(rel, 0.0, occupancy)
+    cv = np.where(rel, np.minimum(np.where(count > 0, cvar, np.inf), worst), cvar)
+    cn = np.where(rel, np.where(count > 0, np.minimum(count, fewest), fewest), count)
+    return occ, cv, cn
+
+
+#: Labelled cells with a posterior mean below this are solids for :func:`obstacle_shadow`.
+SHADOW_MAX_MEAN = 0.3
+
+
+def obstacle_shadow(occupancy: NDArray[np.float64], never_seen: NDArray[np.bool_], obstacle: NDArray[np.bool_],
+                    radius_m: float, resolution_m: float) -> NDArray[np.float64]:
+    """Occupy never-seen cells within ``radius_m`` of an obstacle (its unseen continuation).
+
+    A rock whose end lies inside tall grass is seen only where it rises out of the grass; the
+    rest of it is in no sensor's view and, being unknown, valid for the planner, which then
+    grazes the hidden part. Cells that no ray and no label ever reached (``never_seen``) within
+    ``radius_m`` of an ``obstacle`` cell get occupancy 1.
+
+    Parameters
+    ----------
+    occupancy : (H, W) float
+        Occupancy layer (not modified).
+    never_seen, obstacle : (H, W) bool
+    radius_m, resolution_m : float
+
+    Returns
+    -------
+    (H, W) float
+    """
+    from scipy import ndimage
+
+    disc = _disc(radius_m, resolution_m)
+    if disc is None or not obstacle.any():
+        return occupancy
+    near = ndimage.binary_dilation(obstacle, structure=disc)
+    shadow = near & never_seen
+    return np.where(shadow, np.maximum(occupancy, 1.0), occupancy) if shadow.any() else occupancy
 
 
 def _cvar_margin(cvar: NDArray[np.float64], observed: NDArray[np.bool_], radius_m: float,
@@ -386,7 +472,11 @@ class ZestNavigator:
         self.mppi = MPPI(self._mppi_config(), config.robot, self.planner_config, seed=self.seed)
         self._footprints: dict[tuple[float, float, int], Any] = {}
         self.relaxed_planner_config = self.planner_config.replace(footprint_scale=self.nav.relaxed_footprint_scale)
+        self.tight_planner_config = (None if self.nav.tight_footprint_scale is None else
+                                     self.planner_config.replace(footprint_scale=self.nav.tight_footprint_scale))
         self.mppi_relaxed: Any = None
+        self.mppi_tight: Any = None
+        self._no_path_since_s: float | None = None
         self.goal_xy: NDArray[np.float64] | None = None
         if goal_xy is not None:
             self.set_goal(goal_xy)
@@ -654,7 +744,7 @@ class ZestNavigator:
     # ------------------------------------------------------------------ grid and plan
     def _rebuild_grids(self, state: NDArray[np.float64]) -> None:
         """The planning grid (with the margins); the relaxed one is derived when first needed."""
-        base = self._build_grid_layers(state)
+        base = self._refine_geometry(self._build_grid_layers(state), state)
         self.grid = self._finish_grid(self._with_margins(base), state)
         self._relaxed_source = (base, state) if self.nav.relaxed_fallback else None
         self._relaxed_grid = None
@@ -666,6 +756,56 @@ class ZestNavigator:
             base, state = self._relaxed_source
             self._relaxed_grid = self._finish_grid(base, state)
         return self._relaxed_grid
+
+    def _refine_geometry(self, g: GridMap, state: NDArray[np.float64]) -> GridMap:
+        """:func:`release_vegetation_veto`, occluded solids, then :func:`obstacle_shadow` (map-based methods).
+
+        See ``NavigatorConfig.release_vegetation_veto``, ``occluded_solid_height_m`` and
+        ``obstacle_shadow_m``; other methods' grids are returned unchanged.
+        """
+        if self.method.grid != "zest" or not {"occupancy", "cvar", "count", "known"} <= set(g.layers):
+            return g
+        nav = self.nav
+        if not nav.release_vegetation_veto and nav.obstacle_shadow_m <= 0 and nav.occluded_solid_height_m <= 0:
+            return g
+        raised = ~self._flat_cells(g)
+        pc = self.planner_config
+        occ, cv, cn = np.asarray(g["occupancy"]), np.asarray(g["cvar"]), np.asarray(g["count"])
+        known = np.asarray(g["known"]) > 0
+        hidden = np.zeros(g.shape, dtype=bool)
+        if nav.occluded_solid_height_m > 0:
+            # returns above the band over a band nothing has seen: the top of a solid whose lower part is
+            # hidden (a rock standing in tall grass higher than the sensors); a real overhang has seen free space under it
+            from zestnav.mapping.pillar import band_indices
+
+            robot = self.config.robot
+            band_top_m = (band_indices(g.resolution_m, 0.0, robot, self.config.mapping).iz_hi + 1) * g.resolution_m
+            tall = self.voxels.to_grid(robot.replace(height_m=max(nav.occluded_solid_height_m, robot.height_m)),
+                                       self.config.risk, center_xy=state[:2], size_m=nav.window_size_m)
+            if tall.shape == g.shape:
+                with np.errstate(invalid="ignore"):
+                    hidden = ~known & (np.asarray(tall["elevation"]) > band_top_m + 1e-9)
+        if nav.release_vegetation_veto:
+            occ, cv, cn = release_vegetation_veto(occ, cv, cn, raised, pc.cvar_lethal, pc.occupancy_lethal)
+        if hidden.any():
+            # after the release: a solid's top is evidence of a solid, not an unlabelled hit amid grass
+            occ = np.where(hidden, 1.0, occ)
+            raised = raised | hidden
+        if nav.obstacle_shadow_m > 0:
+            # solids: labelled ones (a rock, a trunk: a low mean, not just a low-count CVaR as on a grass face) and
+            # the occluded ones found above; shadows only where labelled vegetation hides the ground (a door seen
+            # from afar must stay open)
+            mean = np.asarray(g["mean"]) if "mean" in g else cv
+            labelled = raised & (cn > 0)
+            obstacle = (labelled & (cv < pc.cvar_lethal) & (mean < SHADOW_MAX_MEAN)) | hidden
+            veg = labelled & (mean >= SHADOW_MAX_MEAN)
+            never_seen = ~known & (cn <= 0)
+            if veg.any():
+                from scipy import ndimage
+
+                never_seen &= ndimage.binary_dilation(veg, structure=_disc(2 * nav.obstacle_shadow_m, g.resolution_m))
+                occ = obstacle_shadow(occ, never_seen, obstacle, nav.obstacle_shadow_m, g.resolution_m)
+        return g.with_layers(occupancy=occ, cvar=cv, count=cn)
 
     def _with_margins(self, g: GridMap) -> GridMap:
         """Hole filling, soft and hard CVaR margins of the map-based methods (see NavigatorConfig)."""
@@ -914,6 +1054,17 @@ class ZestNavigator:
             tier = "relaxed"
             if path is not None:
                 self.stats.n_relaxed_plans += 1
+            elif self.tight_planner_config is not None and (self.tier == "tight" or (
+                    self._no_path_since_s is not None and time_s - self._no_path_since_s >= self.nav.tight_after_s)):
+                # still nothing after looking around: a gap narrower than the relaxed footprint
+                res, path = self._plan_on(self.relaxed_grid, self.tight_planner_config, state)
+                tier = "tight"
+                if path is not None:
+                    self.stats.n_tight_plans += 1
+        if path is not None:
+            self._no_path_since_s = None
+        elif self._no_path_since_s is None:
+            self._no_path_since_s = time_s
         self._next_replan_s = time_s + (self.nav.replan_period_s if tier == "strict"
                                         else min(self.nav.replan_period_s, self.nav.relaxed_replan_period_s))
         if path is not None and tier == "strict" and self.tier == "strict" and self._keep_current(state, path, res):
@@ -922,7 +1073,7 @@ class ZestNavigator:
         if path is not None:
             self.path = path
             self.tier = tier
-            self.plan_status = res.status if tier == "strict" else f"{res.status}_relaxed"
+            self.plan_status = res.status if tier == "strict" else f"{res.status}_{tier}"
             return True
         self.plan_status = res.status
         self.stats.n_plan_failures += 1
@@ -959,9 +1110,11 @@ class ZestNavigator:
         return bool(np.isfinite(old_cost) and float(res.cost) >= (1.0 - gain) * old_cost)
 
     def _tier_grid(self) -> GridMap | None:
-        return self.relaxed_grid if self.tier == "relaxed" and self.relaxed_grid is not None else self.grid
+        return self.relaxed_grid if self.tier != "strict" and self.relaxed_grid is not None else self.grid
 
     def _tier_pc(self) -> Any:
+        if self.tier == "tight" and self.tight_planner_config is not None:
+            return self.tight_planner_config
         return self.relaxed_planner_config if self.tier == "relaxed" else self.planner_config
 
     def update(self, time_s: float, state: ArrayLike) -> bool:
@@ -1016,7 +1169,14 @@ class ZestNavigator:
         if self.method.grid == "convoi" and np.hypot(*(self.path[-1, :2] - s[:2])) < 0.3:
             self._command = np.zeros(2)
             return NavStep(self._command.copy(), self.path, None, replanned, "waiting")
-        if self.tier == "relaxed" and self.relaxed_grid is not None:
+        if self.tier == "tight" and self.relaxed_grid is not None and self.tight_planner_config is not None:
+            if self.mppi_tight is None:
+                from zestnav.control import MPPI
+
+                self.mppi_tight = MPPI(self._mppi_config(), self.config.robot, self.tight_planner_config,
+                                       seed=self.seed + 2)
+            res = self.mppi_tight.step(s, self.relaxed_grid, self.path)
+        elif self.tier == "relaxed" and self.relaxed_grid is not None:
             if self.mppi_relaxed is None:
                 from zestnav.control import MPPI
 
