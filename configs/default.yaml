@@ -431,6 +431,8 @@ navigation:
   path_switch_gain: 0.0
   # Recovery when no path exists on the planning grid: plan on the grid without the margins (fill_unobserved_m, cvar_slope_per_m, cvar_margin_m) with the footprint relaxed_footprint_scale, and drive that path (MPPI on the same grid) until a normal plan exists again
   relaxed_fallback: true
+  # The relaxed grid keeps the hole filling (fill_unobserved_m): it corrects sparse observations of mud and water, it is not a margin; false = the relaxed grid is the plain map
+  relaxed_fill_unobserved: true
   # Footprint scale (x robot length, width) of the relaxed fallback. The default keeps footprint_scale: on the 0.1 m grid a smaller footprint lets the robot's true outline overlap an obstacle cell by up to half a cell (1.0 collided in the measured runs)
   relaxed_footprint_scale: 1.3
   # While driving a relaxed path, try a normal plan at least this often, seconds
@@ -445,6 +447,8 @@ navigation:
   occluded_solid_height_m: 2.0
   # Map-based methods: cells never seen by any ray or label within this distance of a raised obstacle (occupied, or labelled lethal) are occupied: the unseen continuation of a rock hidden in tall grass (navigator.obstacle_shadow), metres; 0 = off
   obstacle_shadow_m: 0.3
+  # Map-based methods: never-seen cells within 0.6 m of labelled vegetation take the CVaR and count of observed flat hazards (mud, water) within this distance: the stream goes on behind the tall grass the camera cannot see over, metres; 0 = off
+  hazard_shadow_m: 1.0
   # Under the robot's own footprint, clear geometric obstacles and lift CVaR above the lethal threshold in each grid (the robot stands there and is not stuck)
   clear_own_footprint: true
   # Clear obstacles only under the robot's physical outline instead of its planning footprint plus one cell (the benchmarked default clears the larger area, which can also clear a box face right next to the robot)

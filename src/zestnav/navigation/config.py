@@ -125,6 +125,10 @@ class NavigatorConfig(ConfigModel):
         "(fill_unobserved_m, cvar_slope_per_m, cvar_margin_m) with the footprint relaxed_footprint_scale, and "
         "drive that path (MPPI on the same grid) until a normal plan exists again"
     )
+    relaxed_fill_unobserved: bool = field(
+        True, "The relaxed grid keeps the hole filling (fill_unobserved_m): it corrects sparse observations of mud "
+        "and water, it is not a margin; false = the relaxed grid is the plain map"
+    )
     relaxed_footprint_scale: float = field(
         1.3, "Footprint scale (x robot length, width) of the relaxed fallback. The default keeps footprint_scale: "
         "on the 0.1 m grid a smaller footprint lets the robot's true outline overlap an obstacle cell by up to half "
@@ -155,6 +159,11 @@ class NavigatorConfig(ConfigModel):
         0.3, "Map-based methods: cells never seen by any ray or label within this distance of a raised obstacle "
         "(occupied, or labelled lethal) are occupied: the unseen continuation of a rock hidden in tall grass "
         "(navigator.obstacle_shadow), metres; 0 = off", ge=0,
+    )
+    hazard_shadow_m: float = field(
+        1.0, "Map-based methods: never-seen cells within 0.6 m of labelled vegetation take the CVaR and count of "
+        "observed flat hazards (mud, water) within this distance: the stream goes on behind the tall grass the "
+        "camera cannot see over, metres; 0 = off", ge=0,
     )
     clear_own_footprint: bool = field(
         True, "Under the robot's own footprint, clear geometric obstacles and lift CVaR above the lethal "

@@ -178,7 +178,7 @@ def _disc(radius_m: float, resolution_m: float) -> NDArray[np.bool_] | None:
 
 def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radius_m: float,
                     resolution_m: float, sources: NDArray[np.bool_] | None = None,
-                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                    targets: NDArray[np.bool_] | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Give never-observed cells near observed ones the worst CVaR and the lowest count around them.
 
     Depth and LiDAR points are sparse at range (a 10 cm grid seen from 4 m at a grazing angle
@@ -198,6 +198,8 @@ def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radiu
     resolution_m : float
     sources : (H, W) bool, optional
         Only observed cells where this is True give their values (default: every observed cell).
+    targets : (H, W) bool, optional
+        Only never-observed cells where this is True are filled (default: every one).
 
     Returns
     -------
@@ -214,6 +216,8 @@ def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radiu
     worst = ndimage.minimum_filter(np.where(src, cvar, np.inf), footprint=disc, mode="nearest")
     fewest = ndimage.minimum_filter(np.where(src, count, np.inf), footprint=disc, mode="nearest")
     hole = (count <= 0) & np.isfinite(worst)
+    if targets is not None:
+        hole &= targets
     return np.where(hole, worst, cvar), np.where(hole, fewest, count)
 
 
@@ -268,8 +272,10 @@ def release_vegetation_veto(occupancy: NDArray[np.float64], cvar: NDArray[np.flo
     return occ, cv, cn
 
 
-#: Labelled cells with a posterior mean below this are solids for :func:`obstacle_shadow`.
+#: Labelled raised cells with a posterior mean below this are solids (rock, trunk), above it vegetation.
 SHADOW_MAX_MEAN = 0.3
+#: Shadows of solids and hazards fall only on never-seen cells this close to labelled vegetation, metres.
+VEGETATION_REACH_M = 0.6
 
 
 def obstacle_shadow(occupancy: NDArray[np.float64], never_seen: NDArray[np.bool_], obstacle: NDArray[np.bool_],
@@ -754,6 +760,8 @@ class ZestNavigator:
         """The current grid without the margins (relaxed fallback), or None when the fallback is off."""
         if self._relaxed_grid is None and self._relaxed_source is not None:
             base, state = self._relaxed_source
+            if self.nav.relaxed_fill_unobserved:
+                base = self._with_margins(base, margins=False)
             self._relaxed_grid = self._finish_grid(base, state)
         return self._relaxed_grid
 
@@ -791,25 +799,32 @@ class ZestNavigator:
             # after the release: a solid's top is evidence of a solid, not an unlabelled hit amid grass
             occ = np.where(hidden, 1.0, occ)
             raised = raised | hidden
-        if nav.obstacle_shadow_m > 0:
-            # solids: labelled ones (a rock, a trunk: a low mean, not just a low-count CVaR as on a grass face) and
-            # the occluded ones found above; shadows only where labelled vegetation hides the ground (a door seen
-            # from afar must stay open)
-            mean = np.asarray(g["mean"]) if "mean" in g else cv
-            labelled = raised & (cn > 0)
-            obstacle = (labelled & (cv < pc.cvar_lethal) & (mean < SHADOW_MAX_MEAN)) | hidden
-            veg = labelled & (mean >= SHADOW_MAX_MEAN)
-            never_seen = ~known & (cn <= 0)
-            if veg.any():
-                from scipy import ndimage
+        mean = np.asarray(g["mean"]) if "mean" in g else cv
+        labelled = raised & (cn > 0)
+        veg = labelled & (mean >= SHADOW_MAX_MEAN)
+        if (nav.obstacle_shadow_m > 0 or nav.hazard_shadow_m > 0) and veg.any():
+            from scipy import ndimage
 
-                never_seen &= ndimage.binary_dilation(veg, structure=_disc(2 * nav.obstacle_shadow_m, g.resolution_m))
-                occ = obstacle_shadow(occ, never_seen, obstacle, nav.obstacle_shadow_m, g.resolution_m)
+            never_seen = ~known & (cn <= 0)
+            behind_veg = never_seen & ndimage.binary_dilation(veg, structure=_disc(VEGETATION_REACH_M, g.resolution_m))
+            if nav.obstacle_shadow_m > 0:
+                # solids: labelled ones (a rock, a trunk: a low mean, not just a low-count CVaR as on a grass face)
+                # and the occluded ones found above; shadows only where labelled vegetation hides the ground (a
+                # door seen from afar must stay open)
+                obstacle = (labelled & (cv < pc.cvar_lethal) & (mean < SHADOW_MAX_MEAN)) | hidden
+                occ = obstacle_shadow(occ, behind_veg, obstacle, nav.obstacle_shadow_m, g.resolution_m)
+            if nav.hazard_shadow_m > 0:
+                # a stream or a mud patch seen on one side of the grass goes on behind it, where the camera
+                # (lower than the grass) never looks
+                hazard = ~raised & (cn > 0) & (cv < pc.cvar_lethal)
+                cv, cn = fill_unobserved(cv, cn, nav.hazard_shadow_m, g.resolution_m, sources=hazard,
+                                         targets=behind_veg)
         return g.with_layers(occupancy=occ, cvar=cv, count=cn)
 
-    def _with_margins(self, g: GridMap) -> GridMap:
-        """Hole filling, soft and hard CVaR margins of the map-based methods (see NavigatorConfig)."""
-        if (self.nav.fill_unobserved_m > 0 or self.nav.cvar_slope_per_m > 0) and self.method.grid == "zest" \
+    def _with_margins(self, g: GridMap, margins: bool = True) -> GridMap:
+        """Hole filling, then (``margins``) soft and hard CVaR margins of the map-based methods (see NavigatorConfig)."""
+        slope = self.nav.cvar_slope_per_m if margins else 0.0
+        if (self.nav.fill_unobserved_m > 0 or slope > 0) and self.method.grid == "zest" \
                 and "cvar" in g and "count" in g:
             # label-only extents (flat ground: mud, water) are where a region value's position is uncertain;
             # a solid obstacle's extent is measured by the range sensors
@@ -817,10 +832,10 @@ class ZestNavigator:
             cv, cn = np.asarray(g["cvar"]), np.asarray(g["count"])
             if self.nav.fill_unobserved_m > 0:
                 cv, cn = fill_unobserved(cv, cn, self.nav.fill_unobserved_m, g.resolution_m, sources=flat)
-            if self.nav.cvar_slope_per_m > 0:
-                cv = soft_cvar_margin(cv, (cn > 0) & flat, self.nav.cvar_slope_per_m, g.resolution_m)
+            if slope > 0:
+                cv = soft_cvar_margin(cv, (cn > 0) & flat, slope, g.resolution_m)
             g = g.with_layers(cvar=cv, count=cn)
-        if self.nav.cvar_margin_m > 0 and "cvar" in g and self.method.grid == "zest":
+        if margins and self.nav.cvar_margin_m > 0 and "cvar" in g and self.method.grid == "zest":
             observed = np.asarray(g["count"]) > 0 if "count" in g else np.ones(g.shape, bool)
             g = g.with_layers(cvar=_cvar_margin(np.asarray(g["cvar"]), observed, self.nav.cvar_margin_m,
                                                 g.resolution_m))
