@@ -227,3 +227,42 @@ def test_occluded_solid_top_over_an_unseen_band_is_an_obstacle(height):
         assert out["occupancy"][rock] == 1.0
     else:
         assert out["occupancy"][rock] == 0.0
+
+
+def test_fill_unobserved_fills_only_the_target_holes():
+    cvar = np.full((5, 9), -0.23)
+    count = np.zeros((5, 9))
+    cvar[2, 4], count[2, 4] = -0.4, 2.0
+    targets = np.zeros((5, 9), bool)
+    targets[2, 3] = True
+    cv, cn = fill_unobserved(cvar, count, radius_m=0.2, resolution_m=0.1, targets=targets)
+    assert cv[2, 3] == pytest.approx(-0.4) and cn[2, 3] == 2.0
+    assert cn[2, 5] == 0 and cv[2, 5] == pytest.approx(-0.23)  # a hole, but not a target
+
+
+def test_hazard_shadow_extends_observed_water_behind_vegetation_only():
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(
+        occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0))
+    nav = ZestNavigator(cfg, method="geometric", seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    h, w = 20, 40
+    cvar, count = np.full((h, w), -0.23), np.zeros((h, w))
+    mean, known = np.full((h, w), 0.5), np.zeros((h, w))
+    elev = np.full((h, w), np.nan)
+    # water observed in columns 20-24 (flat, lethal); tall grass labelled in rows 0-9, columns 0-12
+    cvar[:, 20:25], count[:, 20:25], mean[:, 20:25], known[:, 20:25] = -0.4, 2.0, 0.05, 1.0
+    cvar[:10, :13], count[:10, :13], mean[:10, :13], known[:10, :13], elev[:10, :13] = 0.3, 2.0, 0.6, 1.0, 0.6
+    g = GridMap(layers={"cvar": cvar, "count": count, "mean": mean, "variance": np.full((h, w), 0.03),
+                        "occupancy": np.zeros((h, w)), "elevation": elev, "known": known},
+                resolution_m=0.1, origin_xy=np.zeros(2))
+    out = nav._refine_geometry(g, np.array([0.5, 0.5, 0.0]))
+    cv, cn = np.asarray(out["cvar"]), np.asarray(out["count"])
+    # never seen, 0.1-0.4 m from the grass and within 1 m of the water: the water goes on there
+    assert cn[5, 16] == 2.0 and cv[5, 16] == pytest.approx(-0.4)
+    assert cn[5, 13] == 2.0  # just behind the grass face, 0.7 m from the water
+    # never seen and within 1 m of the water, but far from any vegetation: left unknown
+    assert cn[18, 16] == 0 and cv[18, 16] == pytest.approx(-0.23)
+    # never seen behind the grass but farther than 1 m from the water
+    assert cn[15, 8] == 0
+    np.testing.assert_array_equal(np.asarray(g["count"]), count)  # the input grid is untouched

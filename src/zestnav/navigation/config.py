@@ -156,9 +156,9 @@ class NavigatorConfig(ConfigModel):
         "hides its base), metres; 0 = off", ge=0,
     )
     obstacle_shadow_m: float = field(
-        0.3, "Map-based methods: cells never seen by any ray or label within this distance of a raised obstacle "
-        "(occupied, or labelled lethal) are occupied: the unseen continuation of a rock hidden in tall grass "
-        "(navigator.obstacle_shadow), metres; 0 = off", ge=0,
+        0.3, "Map-based methods: cells never seen by any ray or label, within 0.6 m of labelled vegetation and within "
+        "this distance of a solid (labelled with a low mean, or occluded: occluded_solid_height_m) are occupied: the "
+        "unseen continuation of a rock hidden in tall grass (navigator.obstacle_shadow), metres; 0 = off", ge=0,
     )
     hazard_shadow_m: float = field(
         1.0, "Map-based methods: never-seen cells within 0.6 m of labelled vegetation take the CVaR and count of "

@@ -774,7 +774,8 @@ class ZestNavigator:
         if self.method.grid != "zest" or not {"occupancy", "cvar", "count", "known"} <= set(g.layers):
             return g
         nav = self.nav
-        if not nav.release_vegetation_veto and nav.obstacle_shadow_m <= 0 and nav.occluded_solid_height_m <= 0:
+        if not nav.release_vegetation_veto and max(nav.obstacle_shadow_m, nav.hazard_shadow_m,
+                                                   nav.occluded_solid_height_m) <= 0:
             return g
         raised = ~self._flat_cells(g)
         pc = self.planner_config
