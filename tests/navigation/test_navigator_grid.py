@@ -266,3 +266,28 @@ def test_hazard_shadow_extends_observed_water_behind_vegetation_only():
     # never seen behind the grass but farther than 1 m from the water
     assert cn[15, 8] == 0
     np.testing.assert_array_equal(np.asarray(g["count"]), count)  # the input grid is untouched
+
+
+@pytest.mark.parametrize("blocked, expected", [((), 1.0), (((1.25, 1.25),), -1.0), (((1.25, 0.75),), 1.0),
+                                               (((1.25, 1.25), (1.25, 0.75)), 0.0)])
+def test_recovery_turn_goes_the_way_whose_swept_corners_hit_nothing(blocked, expected):
+    grid = _open_grid()
+    occ = np.zeros(grid.shape)
+    for x, y in blocked:
+        occ[grid.world_to_cell([x, y])] = 1.0
+    grid = grid.with_layers(occupancy=occ)
+    nav = _GridNavigator(ZestConfig(), grid, seed=0)
+    nav._base_grid = grid
+    # heading 0 at (1.02, 1): turning left by 0.3 rad brings the cell centre (1.25, 1.25) under the body
+    # (0.297 m x 0.1925 m half-sizes), turning right the mirrored one (1.25, 0.75)
+    assert nav._safe_turn_direction(np.array([1.02, 1.0, 0.0])) == expected
+
+
+def test_recovery_turn_ignores_cells_already_under_the_body():
+    grid = _open_grid()
+    occ = np.zeros(grid.shape)
+    occ[grid.world_to_cell([1.05, 1.05])] = 1.0  # under the robot (tall grass it stands in)
+    grid = grid.with_layers(occupancy=occ)
+    nav = _GridNavigator(ZestConfig(), grid, seed=0)
+    nav._base_grid = grid
+    assert nav._safe_turn_direction(np.array([1.0, 1.0, 0.0])) == 1.0

@@ -491,6 +491,7 @@ class ZestNavigator:
         self.grid: GridMap | None = None
         self._relaxed_grid: GridMap | None = None
         self._relaxed_source: tuple[GridMap, NDArray[np.float64]] | None = None
+        self._base_grid: GridMap | None = None
         self.tier: str = "strict"
         self.path: NDArray[np.float64] | None = None
         self.plan_status: str = "none"
@@ -753,6 +754,7 @@ class ZestNavigator:
         base = self._refine_geometry(self._build_grid_layers(state), state)
         self.grid = self._finish_grid(self._with_margins(base), state)
         self._relaxed_source = (base, state) if self.nav.relaxed_fallback else None
+        self._base_grid = base
         self._relaxed_grid = None
 
     @property
@@ -1125,6 +1127,50 @@ class ZestNavigator:
         old_cost = CostField.from_grid(self.grid, self.planner_config, self.config.robot).path_cost(rest[:, :2])
         return bool(np.isfinite(old_cost) and float(res.cost) >= (1.0 - gain) * old_cost)
 
+    def _safe_turn_direction(self, state: NDArray[np.float64], max_turn_rad: float = 0.3) -> float:
+        """+1 (counter-clockwise), -1 or 0: a direction in which turning in place adds no lethal cell under the body.
+
+        The body (10 % over the robot's outline) is checked on the grid *before* the own-footprint
+        clearing, at headings up to ``max_turn_rad`` away; cells already under the body are ignored
+        (the robot stands there).
+        """
+        g = self._base_grid if self._base_grid is not None else self.grid
+        if g is None or "occupancy" not in g:
+            return 1.0
+        r = g.resolution_m
+        half_l, half_w = 0.55 * self.config.robot.length_m, 0.55 * self.config.robot.width_m
+        rad = float(np.hypot(half_l, half_w)) + r
+        h, w = g.shape
+        ix0 = max(int(np.floor((state[0] - rad - g.origin_xy[0]) / r)), 0)
+        iy0 = max(int(np.floor((state[1] - rad - g.origin_xy[1]) / r)), 0)
+        ix1 = min(int(np.ceil((state[0] + rad - g.origin_xy[0]) / r)), w)
+        iy1 = min(int(np.ceil((state[1] + rad - g.origin_xy[1]) / r)), h)
+        if ix1 <= ix0 or iy1 <= iy0:
+            return 1.0
+        pc = self.planner_config
+        lethal = np.asarray(g["occupancy"])[iy0:iy1, ix0:ix1] >= pc.occupancy_lethal
+        if "cvar" in g and "count" in g and self.method.grid != "geometric":
+            lethal = lethal | ((np.asarray(g["cvar"])[iy0:iy1, ix0:ix1] < pc.cvar_lethal)
+                               & (np.asarray(g["count"])[iy0:iy1, ix0:ix1] > 0))
+        if not lethal.any():
+            return 1.0
+        dx = g.origin_xy[0] + (np.arange(ix0, ix1) + 0.5) * r - state[0]
+        dy = g.origin_xy[1] + (np.arange(iy0, iy1) + 0.5) * r - state[1]
+        DX, DY = np.meshgrid(dx, dy)
+
+        def body(psi: float) -> NDArray[np.bool_]:
+            c, sn = np.cos(psi), np.sin(psi)
+            return (np.abs(c * DX + sn * DY) <= half_l) & (np.abs(-sn * DX + c * DY) <= half_w)
+
+        now = body(float(state[2]))
+        for direction in (1.0, -1.0):
+            swept = np.zeros_like(now)
+            for k in range(1, 7):
+                swept |= body(float(state[2]) + direction * max_turn_rad * k / 6)
+            if not (swept & ~now & lethal).any():
+                return direction
+        return 0.0
+
     def _tier_grid(self) -> GridMap | None:
         return self.relaxed_grid if self.tier != "strict" and self.relaxed_grid is not None else self.grid
 
@@ -1179,8 +1225,9 @@ class ZestNavigator:
             if self.method.grid == "convoi":
                 self._command = np.zeros(2)
                 return NavStep(self._command.copy(), None, None, replanned, "waiting")
-            # recovery: turn in place to look around (the camera only sees ahead)
-            self._command = np.array([0.0, 0.5])
+            # recovery: turn in place to look around (the camera only sees ahead), in a direction whose
+            # swept corners hit nothing; with both blocked, stand still
+            self._command = np.array([0.0, 0.5 * self._safe_turn_direction(s)])
             return NavStep(self._command.copy(), None, None, replanned, "no_path")
         if self.method.grid == "convoi" and np.hypot(*(self.path[-1, :2] - s[:2])) < 0.3:
             self._command = np.zeros(2)
