@@ -258,11 +258,10 @@ def release_vegetation_veto(occupancy: NDArray[np.float64], cvar: NDArray[np.flo
     if not vetoed.any():
         return occupancy, cvar, count
     lab = raised & (count > 0) & np.isfinite(cvar) & ~vetoed
-    k = np.ones((3, 3), dtype=bool)
-    n_lab = ndimage.convolve(lab.astype(np.int32), k.astype(np.int32), mode="constant")
-    bad = ndimage.maximum_filter(lab & (cvar < cvar_lethal), footprint=k, mode="constant")
-    worst = ndimage.minimum_filter(np.where(lab, cvar, np.inf), footprint=k, mode="constant")
-    fewest = ndimage.minimum_filter(np.where(lab, count, np.inf), footprint=k, mode="constant")
+    n_lab = ndimage.convolve(lab.astype(np.int32), np.ones((3, 3), dtype=np.int32), mode="constant")
+    bad = ndimage.maximum_filter(lab & (cvar < cvar_lethal), size=3, mode="constant")
+    worst = ndimage.minimum_filter(np.where(lab, cvar, np.inf), size=3, mode="constant", cval=np.inf)
+    fewest = ndimage.minimum_filter(np.where(lab, count, np.inf), size=3, mode="constant", cval=np.inf)
     rel = vetoed & (n_lab > 0) & ~bad
     if not rel.any():
         return occupancy, cvar, count
