@@ -168,6 +168,13 @@ def _clamp_goal_to_grid(grid: GridMap, goal_xy: NDArray[np.float64], margin_m: f
     return np.array([np.clip(goal_xy[0], x0 + m, x1 - m), np.clip(goal_xy[1], y0 + m, y1 - m)])
 
 
+def _rect_mask(dx: NDArray[np.float64], dy: NDArray[np.float64], psi: float, half_l: float,
+               half_w: float) -> NDArray[np.bool_]:
+    """Offsets ``(dx, dy)`` (broadcast) inside a rectangle of half-sizes ``half_l, half_w`` at heading ``psi``."""
+    c, s = np.cos(psi), np.sin(psi)
+    return (np.abs(c * dx + s * dy) <= half_l) & (np.abs(-s * dx + c * dy) <= half_w)
+
+
 def _disc(radius_m: float, resolution_m: float) -> NDArray[np.bool_] | None:
     k = int(np.floor(radius_m / resolution_m + 1e-9))
     if k < 1:
@@ -869,11 +876,9 @@ class ZestNavigator:
             if jx.size and jy.size:
                 dx = xs[jx][None, :] - state[0]
                 dy = ys[jy][:, None] - state[1]
-                cs, sn = np.cos(state[2]), np.sin(state[2])
-                xr, yr = cs * dx + sn * dy, -sn * dx + cs * dy
-                own = (np.abs(xr) <= half_l) & (np.abs(yr) <= half_w)
+                own = _rect_mask(dx, dy, state[2], half_l, half_w)
                 # the CVaR floor only under the robot's physical outline: a labelled wall just ahead stays lethal
-                body = (np.abs(xr) <= 0.5 * self.config.robot.length_m) & (np.abs(yr) <= 0.5 * self.config.robot.width_m)
+                body = _rect_mask(dx, dy, state[2], 0.5 * self.config.robot.length_m, 0.5 * self.config.robot.width_m)
                 if own.any():
                     sub = occ[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1]
                     sub[own] = 0.0
@@ -1156,19 +1161,20 @@ class ZestNavigator:
         dx = g.origin_xy[0] + (np.arange(ix0, ix1) + 0.5) * r - state[0]
         dy = g.origin_xy[1] + (np.arange(iy0, iy1) + 0.5) * r - state[1]
         DX, DY = np.meshgrid(dx, dy)
-
-        def body(psi: float) -> NDArray[np.bool_]:
-            c, sn = np.cos(psi), np.sin(psi)
-            return (np.abs(c * DX + sn * DY) <= half_l) & (np.abs(-sn * DX + c * DY) <= half_w)
-
-        now = body(float(state[2]))
+        now = _rect_mask(DX, DY, float(state[2]), half_l, half_w)
         for direction in (1.0, -1.0):
             swept = np.zeros_like(now)
             for k in range(1, 7):
-                swept |= body(float(state[2]) + direction * max_turn_rad * k / 6)
+                swept |= _rect_mask(DX, DY, float(state[2]) + direction * max_turn_rad * k / 6, half_l, half_w)
             if not (swept & ~now & lethal).any():
                 return direction
         return 0.0
+
+    def _fallback_mppi(self, planner_config: Any, seed_offset: int) -> Any:
+        """The MPPI of a fallback tier (its own footprint and noise stream), built when first needed."""
+        from zestnav.control import MPPI
+
+        return MPPI(self._mppi_config(), self.config.robot, planner_config, seed=self.seed + seed_offset)
 
     def _tier_grid(self) -> GridMap | None:
         return self.relaxed_grid if self.tier != "strict" and self.relaxed_grid is not None else self.grid
@@ -1233,17 +1239,11 @@ class ZestNavigator:
             return NavStep(self._command.copy(), self.path, None, replanned, "waiting")
         if self.tier == "tight" and self.relaxed_grid is not None and self.tight_planner_config is not None:
             if self.mppi_tight is None:
-                from zestnav.control import MPPI
-
-                self.mppi_tight = MPPI(self._mppi_config(), self.config.robot, self.tight_planner_config,
-                                       seed=self.seed + 2)
+                self.mppi_tight = self._fallback_mppi(self.tight_planner_config, 2)
             res = self.mppi_tight.step(s, self.relaxed_grid, self.path)
         elif self.tier == "relaxed" and self.relaxed_grid is not None:
             if self.mppi_relaxed is None:
-                from zestnav.control import MPPI
-
-                self.mppi_relaxed = MPPI(self._mppi_config(), self.config.robot, self.relaxed_planner_config,
-                                         seed=self.seed + 1)
+                self.mppi_relaxed = self._fallback_mppi(self.relaxed_planner_config, 1)
             res = self.mppi_relaxed.step(s, self.relaxed_grid, self.path)
         else:
             res = self.mppi.step(s, self.grid, self.path)
