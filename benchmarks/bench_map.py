@@ -11,7 +11,9 @@ without it our own figures are still reported.
 2. A 10-scan drive through the scene into one map, same comparison.
 3. IoU of the two occupied-voxel sets after 1 and after 10 scans, and the IoU against our
    counts under OctoMap's log-odds rule (which isolates the decision rule from the ray work).
-4. Pillar compression (``VoxelMap.to_grid``) of a 40 m x 40 m map at 0.1 m, in ms.
+4. Pillar compression (``VoxelMap.to_grid``) of a 40 m x 40 m map at 0.1 m, in ms; and the
+   navigator's occluded-solid input (the returns above the band up to 2 m) in the same pass
+   against a second compression with a 2 m band.
 """
 
 from __future__ import annotations
@@ -201,10 +203,18 @@ def bench_pillar() -> dict:
     vm.to_grid(robot, risk, center_xy=(0.0, 0.0), size_m=40.0)  # warm-up (jit, CVaR table)
     t_full = best_of(lambda: vm.to_grid(robot, risk, center_xy=(0.0, 0.0), size_m=40.0), repeats=7, warmup=1)
     t_win = best_of(lambda: vm.to_grid(robot, risk, center_xy=(0.0, 0.0), size_m=20.0), repeats=7, warmup=1)
+    # the navigator's occluded-solid cue: the returns above the band, in the same pass ...
+    t_above = best_of(lambda: vm.to_grid(robot, risk, center_xy=(0.0, 0.0), size_m=20.0, above_band_height_m=2.0),
+                      repeats=7, warmup=1)
+    # ... against a second compression with a 2 m robot (how the navigator got them before)
+    tall = robot.replace(height_m=2.0)
+    t_two = best_of(lambda: (vm.to_grid(robot, risk, center_xy=(0.0, 0.0), size_m=20.0),
+                             vm.to_grid(tall, risk, center_xy=(0.0, 0.0), size_m=20.0)), repeats=7, warmup=1)
     g = vm.to_grid(robot, risk, center_xy=(0.0, 0.0), size_m=40.0)
     return {"grid_shape": list(g.shape), "voxels": vm.n_voxels, "observed_voxels": vm.n_observed_voxels,
             "known_cells": int((g["known"] > 0).sum()), "labelled_cells": int((g["count"] > 0).sum()),
-            "full_40m": t_full, "window_20m": t_win}
+            "full_40m": t_full, "window_20m": t_win, "window_20m_above_band": t_above,
+            "window_20m_two_passes": t_two}
 
 
 def main() -> int:
@@ -242,7 +252,11 @@ def main() -> int:
                 [["40 m x 40 m", f"{pil['grid_shape'][0]}x{pil['grid_shape'][1]}", pil["voxels"],
                   pil["full_40m"]["min_s"] * 1e3, pil["full_40m"]["median_s"] * 1e3],
                  ["20 m x 20 m", "200x200", pil["voxels"], pil["window_20m"]["min_s"] * 1e3,
-                  pil["window_20m"]["median_s"] * 1e3]])
+                  pil["window_20m"]["median_s"] * 1e3],
+                 ["20 m, + above band (one pass)", "200x200", pil["voxels"],
+                  pil["window_20m_above_band"]["min_s"] * 1e3, pil["window_20m_above_band"]["median_s"] * 1e3],
+                 ["20 m, + 2 m band (two passes)", "200x200", pil["voxels"],
+                  pil["window_20m_two_passes"]["min_s"] * 1e3, pil["window_20m_two_passes"]["median_s"] * 1e3]])
     write_json("map", {"reference": octo_name, "insertion": ins, "pillar": pil, "wall_s": time.time() - t0})
     return 0
 

@@ -158,6 +158,33 @@ def test_to_grid_argument_errors():
     assert g.shape == (10, 10) and (g["known"] == 0).all()
 
 
+def test_above_band_layer_is_the_taller_bands_top_in_the_same_pass():
+    """``above_elevation``: the top of the highest occupied voxel above the band (up to a taller band), the
+    information a second compression with a taller robot would give, without changing the standard layers."""
+    vm = _scene_map()  # the wall is 1 m tall, the band tops out at 0.5 m
+    vm.insert_scan([[0.55, 0.55, 1.65], [0.55, 0.55, 2.95]], [0.05, 0.05, 0.5])  # returns at 1.65 m and 2.95 m
+    kw = dict(center_xy=(0.5, 0.0), size_m=(4.0, 3.0))
+    plain = vm.to_grid(ROBOT, RISK, **kw)
+    g = vm.to_grid(ROBOT, RISK, above_band_height_m=2.0, **kw)
+    assert "above_elevation" not in plain.layers
+    for name in plain.layers:
+        np.testing.assert_array_equal(g[name], plain[name], err_msg=name)
+    tall = vm.to_grid(ROBOT.replace(height_m=2.0), RISK, **kw)
+    band_top = (band_indices(0.1, 0.0, ROBOT, vm.config).iz_hi + 1) * 0.1
+    with np.errstate(invalid="ignore"):
+        np.testing.assert_array_equal(np.isfinite(g["above_elevation"]), tall["elevation"] > band_top + 1e-9)
+    wy, wx = g.world_to_cell([2.05, 0.75])
+    np.testing.assert_allclose(g["above_elevation"][wy, wx], 1.0)  # the wall's top
+    py, px = g.world_to_cell([0.55, 0.55])
+    np.testing.assert_allclose(g["above_elevation"][py, px], 1.7)  # the 1.65 m return; 2.95 m is above 2.1 m
+    assert np.isnan(g["above_elevation"][g.world_to_cell([1.0, -1.0])])  # ground only
+    low = vm.to_grid(ROBOT, RISK, above_band_height_m=0.1, **kw)  # lower than the robot: nothing above
+    assert np.isnan(low["above_elevation"]).all()
+    for bad in (np.nan, -1.0):
+        with pytest.raises(InputError, match="above_band_height_m"):
+            vm.to_grid(ROBOT, RISK, above_band_height_m=bad, **kw)
+
+
 def test_to_grid_equals_pure_function_on_the_map_arrays():
     vm = _scene_map()
     kw = dict(center_xy=(0.3, -0.2), size_m=(3.7, 2.9), ground_z=0.0)

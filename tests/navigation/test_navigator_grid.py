@@ -218,7 +218,7 @@ def test_occluded_solid_top_over_an_unseen_band_is_an_obstacle(height):
     nav.voxels.insert_scan([[3.45, 0.05, 0.0]], [2.6, 0.05, 0.3])
     state = np.array([0.0, 0.05, 0.0])
     g = nav._build_grid_layers(state)
-    out = nav._refine_geometry(g, state)
+    out = nav._refine_geometry(g)
     rock, overhang = g.world_to_cell([2.05, 0.05]), g.world_to_cell([3.05, 0.05])
     assert g["known"][rock] == 0 and g["known"][overhang] == 1
     assert g["occupancy"][rock] == 0.0  # above the band: the plain pillar compression ignores it
@@ -256,7 +256,7 @@ def test_hazard_shadow_extends_observed_water_behind_vegetation_only():
     g = GridMap(layers={"cvar": cvar, "count": count, "mean": mean, "variance": np.full((h, w), 0.03),
                         "occupancy": np.zeros((h, w)), "elevation": elev, "known": known},
                 resolution_m=0.1, origin_xy=np.zeros(2))
-    out = nav._refine_geometry(g, np.array([0.5, 0.5, 0.0]))
+    out = nav._refine_geometry(g)
     cv, cn = np.asarray(out["cvar"]), np.asarray(out["count"])
     # never seen, 0.1-0.4 m from the grass and within 1 m of the water: the water goes on there
     assert cn[5, 16] == 2.0 and cv[5, 16] == pytest.approx(-0.4)

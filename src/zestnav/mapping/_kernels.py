@@ -488,22 +488,27 @@ def pillar_reduce_arrays(cx, cy, iz, p_occ, n_obs, w, h, iz_lo, iz_hi, iz_obs, o
 
 @numba.njit(cache=True)
 def pillar_reduce_slots(slot_key, n_used, alpha, beta, nig_idx, nig_kappa, kappa0, ix0, iy0, w, h, iz_lo, iz_hi,
-                        iz_obs, occ_thr, min_obs):
+                        iz_obs, occ_thr, min_obs, iz_above_hi):
     """:func:`pillar_reduce_arrays` straight from the map's storage (no intermediate arrays).
 
     ``cand_idx`` holds NIG row indices (into the map's NIG arrays) instead of voxel indices.
+    One more reduction in the same pass: ``above_iz``, the highest occupied layer in
+    ``(iz_hi, iz_above_hi]`` per column (``INDEX_MIN - 1`` where none; none at all when
+    ``iz_above_hi <= iz_hi``), for the navigator's occluded-solid cue.
     """
     n_cols = w * h
     occ = np.zeros(n_cols)
     top_iz = np.full(n_cols, INDEX_MIN - 1, dtype=np.int64)
+    above_iz = np.full(n_cols, INDEX_MIN - 1, dtype=np.int64)
     known = np.zeros(n_cols, dtype=np.bool_)
     cand_col = np.empty(1024, dtype=np.int64)
     cand_idx = np.empty(1024, dtype=np.int64)
     m = 0
+    iz_max = max(iz_hi, iz_above_hi)
     for s in range(n_used):
         key = slot_key[s]
         z = (key & KEY_FIELD_MASK) - KEY_OFFSET
-        if z < iz_lo or z > iz_hi:
+        if z < iz_lo or z > iz_max:
             continue
         x = ((key >> 42) & KEY_FIELD_MASK) - KEY_OFFSET - ix0
         if x < 0 or x >= w:
@@ -512,9 +517,13 @@ def pillar_reduce_slots(slot_key, n_used, alpha, beta, nig_idx, nig_kappa, kappa
         if y < 0 or y >= h:
             continue
         c = y * w + x
-        known[c] = True
         a = np.float64(alpha[s])
         p = a / (a + beta[s])
+        if z > iz_hi:
+            if p > occ_thr and z > above_iz[c]:
+                above_iz[c] = z
+            continue
+        known[c] = True
         ni = nig_idx[s]
         cnt = nig_kappa[ni] - kappa0 if ni >= 0 else 0.0
         if p > occ_thr:
@@ -533,7 +542,7 @@ def pillar_reduce_slots(slot_key, n_used, alpha, beta, nig_idx, nig_kappa, kappa
                 m += 1
         if z >= iz_obs and cnt < min_obs and p > occ[c]:
             occ[c] = p
-    return occ, top_iz, known, cand_col[:m], cand_idx[:m]
+    return occ, top_iz, known, cand_col[:m], cand_idx[:m], above_iz
 
 
 @numba.njit(cache=True)

@@ -504,6 +504,7 @@ class VoxelMap:
         center_xy: ArrayLike | None = None,
         size_m: float | ArrayLike | None = None,
         ground_z: float = 0.0,
+        above_band_height_m: float | None = None,
     ) -> GridMap:
         """Pillar-compress the map into a :class:`GridMap` (DESIGN §4, :mod:`zestnav.mapping.pillar`).
 
@@ -520,17 +521,23 @@ class VoxelMap:
             Window size (x, y), metres (a float = square).
         ground_z : float
             Ground height in the map frame, metres.
+        above_band_height_m : float, optional
+            Also reduce, in the same pass, the occupied voxels above the band up to the top of
+            the band of a robot this tall (metres): layer ``above_elevation`` is the top of the
+            highest of them per column (metres, NaN where there is none).
 
         Returns
         -------
         GridMap
-            Cells of the map's resolution aligned with the voxel columns; all standard layers.
+            Cells of the map's resolution aligned with the voxel columns; all standard layers
+            (and ``above_elevation`` with ``above_band_height_m``).
 
         Raises
         ------
         InputError
             Only one of ``center_xy``/``size_m``, non-positive size, non-finite values, a window
-            beyond the index range, or an empty map without a window.
+            beyond the index range, an empty map without a window, or a non-finite or negative
+            ``above_band_height_m``.
         """
         robot = robot or RobotConfig()
         risk = risk or RiskConfig()
@@ -562,13 +569,23 @@ class VoxelMap:
             h = max(1, math.ceil(s[1] / r - 1e-9))
         band = band_indices(r, ground_z, robot, self._config)
         c = self._config
-        occ, top_iz, known, cand_col, cand_nig = K.pillar_reduce_slots(
+        iz_above_hi = band.iz_hi
+        if above_band_height_m is not None:
+            hm = float(above_band_height_m)
+            if not (math.isfinite(hm) and hm >= 0):
+                raise InputError(f"above_band_height_m: expected a finite height >= 0, got {above_band_height_m!r}")
+            iz_above_hi = band_indices(r, ground_z, robot.replace(height_m=max(hm, robot.height_m)), c).iz_hi
+        occ, top_iz, known, cand_col, cand_nig, above_iz = K.pillar_reduce_slots(
             self._slot_key, self.n_voxels, self._alpha, self._beta, self._nig_idx, self._nig[1],
             float(self._prior.kappa), ix0, iy0, w, h, band.iz_lo, band.iz_hi, band.iz_obstacle,
-            float(c.occupancy_threshold), float(c.obstacle_min_observations))
+            float(c.occupancy_threshold), float(c.obstacle_min_observations), iz_above_hi)
         nig = self._nig[:, cand_nig]
-        return assemble_grid(occ, top_iz, known, cand_col, nig[0], nig[1], nig[2], nig[3], ix0=ix0, iy0=iy0,
-                             shape=(h, w), resolution_m=r, risk=risk, config=c)
+        g = assemble_grid(occ, top_iz, known, cand_col, nig[0], nig[1], nig[2], nig[3], ix0=ix0, iy0=iy0,
+                          shape=(h, w), resolution_m=r, risk=risk, config=c)
+        if above_band_height_m is None:
+            return g
+        above = np.where(above_iz > K.INDEX_MIN - 1, (above_iz + 1) * r, np.nan).reshape(h, w)
+        return g.with_layers(above_elevation=above)
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | os.PathLike[str], *, compress: bool = True) -> None:

@@ -757,7 +757,7 @@ class ZestNavigator:
     # ------------------------------------------------------------------ grid and plan
     def _rebuild_grids(self, state: NDArray[np.float64]) -> None:
         """The planning grid (with the margins); the relaxed one is derived when first needed."""
-        base = self._refine_geometry(self._build_grid_layers(state), state)
+        base = self._refine_geometry(self._build_grid_layers(state))
         self.grid = self._finish_grid(self._with_margins(base), state)
         self._relaxed_source = (base, state) if self.nav.relaxed_fallback else None
         self._base_grid = base
@@ -773,7 +773,7 @@ class ZestNavigator:
             self._relaxed_grid = self._finish_grid(base, state)
         return self._relaxed_grid
 
-    def _refine_geometry(self, g: GridMap, state: NDArray[np.float64]) -> GridMap:
+    def _refine_geometry(self, g: GridMap) -> GridMap:
         """:func:`release_vegetation_veto`, occluded solids, then :func:`obstacle_shadow` (map-based methods).
 
         See ``NavigatorConfig.release_vegetation_veto``, ``occluded_solid_height_m`` and
@@ -790,18 +790,10 @@ class ZestNavigator:
         occ, cv, cn = np.asarray(g["occupancy"]), np.asarray(g["cvar"]), np.asarray(g["count"])
         known = np.asarray(g["known"]) > 0
         hidden = np.zeros(g.shape, dtype=bool)
-        if nav.occluded_solid_height_m > 0:
+        if nav.occluded_solid_height_m > 0 and "above_elevation" in g:
             # returns above the band over a band nothing has seen: the top of a solid whose lower part is
             # hidden (a rock standing in tall grass higher than the sensors); a real overhang has seen free space under it
-            from zestnav.mapping.pillar import band_indices
-
-            robot = self.config.robot
-            band_top_m = (band_indices(g.resolution_m, 0.0, robot, self.config.mapping).iz_hi + 1) * g.resolution_m
-            tall = self.voxels.to_grid(robot.replace(height_m=max(nav.occluded_solid_height_m, robot.height_m)),
-                                       self.config.risk, center_xy=state[:2], size_m=nav.window_size_m)
-            if tall.shape == g.shape:
-                with np.errstate(invalid="ignore"):
-                    hidden = ~known & (np.asarray(tall["elevation"]) > band_top_m + 1e-9)
+            hidden = ~known & np.isfinite(np.asarray(g["above_elevation"]))
         if nav.release_vegetation_veto:
             occ, cv, cn = release_vegetation_veto(occ, cv, cn, raised, pc.cvar_lethal, pc.occupancy_lethal)
         if hidden.any():
@@ -921,10 +913,13 @@ class ZestNavigator:
         m = self.method
         if m.grid == "ground_truth":
             return self.ground_truth_grid  # the upper bound plans on the whole true map
+        # the occluded-solid cue of the map-based grid reads the returns above the band (same pass)
+        above = self.nav.occluded_solid_height_m if m.grid == "zest" and self.nav.occluded_solid_height_m > 0 else None
         if state is None:
-            g = self.voxels.to_grid(self.config.robot, self.config.risk)
+            g = self.voxels.to_grid(self.config.robot, self.config.risk, above_band_height_m=above)
         else:
-            g = self.voxels.to_grid(self.config.robot, self.config.risk, center_xy=state[:2], size_m=size)
+            g = self.voxels.to_grid(self.config.robot, self.config.risk, center_xy=state[:2], size_m=size,
+                                    above_band_height_m=above)
         if m.grid in ("geometric", "convoi"):
             return g.with_layers(cvar=np.ones(g.shape), count=np.full(g.shape, SATURATED_COUNT),
                                  mean=np.ones(g.shape), variance=np.zeros(g.shape))
