@@ -193,6 +193,11 @@ def compress_pillars(
                          ix0=int(ix0), iy0=int(iy0), shape=(h, w), resolution_m=r, risk=risk, config=config)
 
 
+def top_face_m(top_iz: NDArray[np.int64], resolution_m: float) -> NDArray[np.float64]:
+    """Upper face ``(iz + 1) r`` of per-column top layers, NaN where a column has none (``INDEX_MIN - 1``)."""
+    return np.where(top_iz > K.INDEX_MIN - 1, (top_iz + 1) * float(resolution_m), np.nan)
+
+
 def assemble_grid(
     occ: NDArray[np.float64],
     top_iz: NDArray[np.int64],
@@ -235,7 +240,7 @@ def assemble_grid(
         count_l[has] = np.maximum(kappa[bi] - p0.kappa, 0.0)
         mean_l[has] = gamma[bi]
         var_l[has] = nig_scale_sq(kappa[bi], a[bi], b[bi], risk.scale)
-    elev = np.where(top_iz > K.INDEX_MIN - 1, (top_iz + 1) * r, np.nan)
+    elev = top_face_m(top_iz, r)
     layers = {
         "cvar": cvar_l.reshape(h, w),
         "count": count_l.reshape(h, w),

@@ -42,7 +42,7 @@ from zestnav.mapping.config import MapConfig
 from zestnav.mapping.grid import GridMap
 from zestnav.mapping.nig import prior as nig_prior
 from zestnav.mapping.nig import update as nig_update
-from zestnav.mapping.pillar import assemble_grid, band_indices
+from zestnav.mapping.pillar import assemble_grid, band_indices, top_face_m
 from zestnav.risk.config import RiskConfig
 from zestnav.robot import RobotConfig
 from zestnav.validation import as_float_array, as_points, as_transform, check_unit_interval
@@ -584,8 +584,7 @@ class VoxelMap:
                           shape=(h, w), resolution_m=r, risk=risk, config=c)
         if above_band_height_m is None:
             return g
-        above = np.where(above_iz > K.INDEX_MIN - 1, (above_iz + 1) * r, np.nan).reshape(h, w)
-        return g.with_layers(above_elevation=above)
+        return g.with_layers(above_elevation=top_face_m(above_iz, r).reshape(h, w))
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | os.PathLike[str], *, compress: bool = True) -> None:
