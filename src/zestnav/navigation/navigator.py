@@ -496,8 +496,8 @@ class ZestNavigator:
         self.stats = NavigatorStats()
         self.grid: GridMap | None = None
         self._relaxed_grid: GridMap | None = None
-        self._relaxed_source: tuple[GridMap, NDArray[np.float64]] | None = None
-        self._base_grid: GridMap | None = None
+        self._base_grid: GridMap | None = None  # the grid before margins and own-footprint clearing
+        self._base_state: NDArray[np.float64] | None = None  # the pose it was built at
         self.tier: str = "strict"
         self.path: NDArray[np.float64] | None = None
         self.plan_status: str = "none"
@@ -759,15 +759,14 @@ class ZestNavigator:
         """The planning grid (with the margins); the relaxed one is derived when first needed."""
         base = self._refine_geometry(self._build_grid_layers(state))
         self.grid = self._finish_grid(self._with_margins(base), state)
-        self._relaxed_source = (base, state) if self.nav.relaxed_fallback else None
-        self._base_grid = base
+        self._base_grid, self._base_state = base, state
         self._relaxed_grid = None
 
     @property
     def relaxed_grid(self) -> GridMap | None:
         """The current grid without the margins (relaxed fallback), or None when the fallback is off."""
-        if self._relaxed_grid is None and self._relaxed_source is not None:
-            base, state = self._relaxed_source
+        if self._relaxed_grid is None and self.nav.relaxed_fallback and self._base_grid is not None:
+            base, state = self._base_grid, self._base_state
             if self.nav.relaxed_fill_unobserved:
                 base = self._with_margins(base, margins=False)
             self._relaxed_grid = self._finish_grid(base, state)
@@ -1133,6 +1132,8 @@ class ZestNavigator:
         clearing, at headings up to ``max_turn_rad`` away; cells already under the body are ignored
         (the robot stands there).
         """
+        from zestnav.planning.footprint import lethal_from_layers
+
         g = self._base_grid if self._base_grid is not None else self.grid
         if g is None or "occupancy" not in g:
             return 1.0
@@ -1147,10 +1148,14 @@ class ZestNavigator:
         if ix1 <= ix0 or iy1 <= iy0:
             return 1.0
         pc = self.planner_config
-        lethal = np.asarray(g["occupancy"])[iy0:iy1, ix0:ix1] >= pc.occupancy_lethal
-        if "cvar" in g and "count" in g and self.method.grid != "geometric":
-            lethal = lethal | ((np.asarray(g["cvar"])[iy0:iy1, ix0:ix1] < pc.cvar_lethal)
-                               & (np.asarray(g["count"])[iy0:iy1, ix0:ix1] > 0))
+        win = np.s_[iy0:iy1, ix0:ix1]
+        occ = np.asarray(g["occupancy"])[win]
+        if "cvar" in g and "count" in g:  # the planner's rule (the geometric grids' CVaR is 1: never lethal)
+            lethal = lethal_from_layers(np.asarray(g["cvar"])[win], np.asarray(g["count"])[win], occ, pc.cvar_lethal,
+                                        occupancy_lethal=pc.occupancy_lethal,
+                                        unknown_cvar_lethal=pc.unknown_cvar_lethal)
+        else:
+            lethal = occ >= pc.occupancy_lethal
         if not lethal.any():
             return 1.0
         dx = g.origin_xy[0] + (np.arange(ix0, ix1) + 0.5) * r - state[0]
