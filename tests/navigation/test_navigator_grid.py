@@ -159,6 +159,40 @@ def test_tight_footprint_is_tried_only_after_tight_after_s_without_any_path(tigh
         assert np.all((nav.path[:, 1] > 1.0) & (nav.path[:, 1] < 1.9))
 
 
+def test_goal_substitute_is_one_the_planner_accepts_at_every_heading():
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(clear_own_footprint=False, relaxed_fallback=False))
+    g = _open_grid()
+    occ = np.array(g["occupancy"])
+    # the goal beyond the window is clamped to (5.25, 1.5); an obstacle 0.3 m beside that point: the footprint
+    # facing the goal (0.46 m wide) misses it, turned across it (0.70 m long) covers it
+    occ[18, 52] = 1.0
+    g = g.with_layers(occupancy=occ)
+    nav = _GridNavigator(cfg, g, goal_xy=[10.0, 1.5], seed=0)
+    clamped = np.array([5.25, 1.5])
+    from zestnav.planning.cost import CostField
+
+    field = CostField.from_grid(g, nav.planner_config, cfg.robot)
+    assert not field.node_valid(*clamped)  # the planner rejects the clamped point as a goal
+    goal = nav._reachable_goal(g, nav.goal_xy)
+    assert field.node_valid(*goal) and np.hypot(*(goal - clamped)) <= 0.5  # a nearby point it accepts
+    out = nav.step(0.0, [0.5, 1.5, 0.0])
+    assert nav.plan_status == "ok" and out.status == "tracking"
+    assert np.hypot(*(nav.path[-1, :2] - goal)) <= nav.planner_config.goal_tolerance_m + 1e-9  # to that goal
+
+
+def test_planner_and_goal_choice_use_the_loops_robot():
+    # the 0.9 m corridor: the default robot (0.35 m wide, x 1.3) fits, a 0.8 m wide one (x 1.3) does not
+    base = ZestConfig()
+    nav_cfg = base.navigation.replace(relaxed_fallback=False, clear_own_footprint=False)
+    for width, fits in ((0.35, True), (0.8, False)):
+        cfg = base.replace(navigation=nav_cfg, robot=base.robot.replace(width_m=width))
+        nav = _GridNavigator(cfg, _corridor_grid(), goal_xy=[5.5, 1.45], seed=0)
+        out = nav.step(0.0, [0.5, 1.45, 0.0])
+        assert (nav.path is not None) is fits, (width, nav.plan_status)
+        assert out.status == ("tracking" if fits else "no_path")
+
+
 def test_release_vegetation_veto_only_amid_passable_labelled_columns():
     h, w = 7, 12
     occ = np.zeros((h, w))

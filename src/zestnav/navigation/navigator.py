@@ -970,24 +970,25 @@ class ZestNavigator:
         # leaving the window is not a reason to replan; a lethal cell on the way is
         return not bool(np.asarray(fs.lethal).any())
 
-    def _reachable_goal(self, grid: GridMap, goal_xy: NDArray[np.float64], pc: Any = None) -> NDArray[np.float64]:
+    def _reachable_goal(self, grid: GridMap, goal_xy: NDArray[np.float64], pc: Any = None,
+                        field: Any = None) -> NDArray[np.float64]:
         """The goal, or when it lies outside the window or on a lethal cell, the valid point nearest to it.
 
         Candidates lie on a 0.25 m lattice within 4 m of the goal clamped into the window; a
-        candidate is valid when the footprint (heading towards the goal) is inside and not lethal.
+        candidate is valid when the planner accepts it as a goal: the footprint fits inside the
+        window and off lethal cells at every heading (``CostField.node_valid``, the check of
+        :func:`zestnav.planning.plan`). ``field`` is the cost field of ``grid`` and ``pc`` if the
+        caller has one.
         """
-        from zestnav.planning.footprint import evaluate_footprints
+        from zestnav.planning.cost import CostField
 
         g = _clamp_goal_to_grid(grid, goal_xy, self.nav.goal_in_window_margin_m)
         pc = self.planner_config if pc is None else pc
-        model = self._footprint_model(grid, pc)
+        if field is None:
+            field = CostField.from_grid(grid, pc, self.config.robot)
 
         def valid(points: NDArray[np.float64]) -> NDArray[np.bool_]:
-            psi = np.arctan2(goal_xy[1] - points[:, 1], goal_xy[0] - points[:, 0])
-            psi = np.where(np.hypot(goal_xy[0] - points[:, 0], goal_xy[1] - points[:, 1]) < 1e-6, 0.0, psi)
-            fs = evaluate_footprints(grid, np.column_stack([points, psi]), model, pc.cvar_lethal,
-                                     occupancy_lethal=pc.occupancy_lethal, unknown_cvar_lethal=pc.unknown_cvar_lethal)
-            return np.asarray(fs.inside) & ~np.asarray(fs.lethal)
+            return np.array([bool(grid.contains_xy(p)) and field.node_valid(p[0], p[1]) for p in points], dtype=bool)
 
         if valid(g[None, :])[0]:
             return g
@@ -1036,10 +1037,13 @@ class ZestNavigator:
         or None.
         """
         from zestnav.planning import grid_search, plan
+        from zestnav.planning.cost import CostField
 
-        goal = self._reachable_goal(grid, self.goal_xy, pc)
+        # one cost field (the loop's robot) for the goal choice and every search on this grid
+        field = CostField.from_grid(grid, pc, self.config.robot)
+        goal = self._reachable_goal(grid, self.goal_xy, pc, field=field)
         seed = self.seed * 100003 + self.stats.n_replans
-        res = plan(grid, state, goal, pc, seed=seed)
+        res = plan(grid, state, goal, pc, seed=seed, field=field)
         self.stats.n_replans += 1
         self.stats.plan_statuses[res.status] = self.stats.plan_statuses.get(res.status, 0) + 1
         start = state
@@ -1049,10 +1053,10 @@ class ZestNavigator:
             escape = self._escape_pose(grid, state, pc=pc)
             if escape is not None:
                 start = escape
-                res = plan(grid, escape, goal, pc, seed=seed)
+                res = plan(grid, escape, goal, pc, seed=seed, field=field)
                 self.stats.n_escapes += 1
         if res.status == "unreachable" and self.nav.budget.fallback_grid_search:
-            res = grid_search(grid, start, goal, pc)
+            res = grid_search(grid, start, goal, pc, field=field)
             self.stats.n_grid_search_fallbacks += 1
         if res.status != "ok" or res.path is None or len(res.path) < 2:
             return res, None
