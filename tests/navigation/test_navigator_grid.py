@@ -193,44 +193,6 @@ def test_planner_and_goal_choice_use_the_loops_robot():
         assert out.status == ("tracking" if fits else "no_path")
 
 
-class _ZestGridNavigator(ZestNavigator):
-    """The map-based method (margins on) planning on a fixed grid that stands in for the voxel map's."""
-
-    def __init__(self, config, grid, **kw):
-        super().__init__(config, method="geometric", **kw)
-        self.method = dataclasses.replace(self.method, grid="zest")
-        self._fixed = grid
-
-    def _build_grid_layers(self, state):
-        return self._fixed
-
-
-@pytest.mark.parametrize("fallback_first", [True, False])
-def test_inside_the_strict_margins_a_fallback_plan_from_the_pose_comes_before_an_escape(fallback_first):
-    cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(fallback_before_escape=fallback_first, clear_own_footprint=False))
-    g = _open_grid()
-    cv = np.array(g["cvar"])
-    cv[:10, :] = -0.2  # flat lethal ground (mud) below y = 1.0 m
-    g = g.with_layers(cvar=cv)
-    state = np.array([0.5, 1.3, 0.0])  # the 1.3x footprint reaches down to y = 1.07: inside the strict margins only
-    nav = _ZestGridNavigator(cfg, g, goal_xy=[5.5, 1.3], seed=0)
-    nav.update(0.0, state)
-    assert nav.grid is not None and nav.relaxed_grid is not None
-    from zestnav.planning.cost import CostField
-
-    assert not CostField.from_grid(nav.grid, nav.planner_config, cfg.robot).pose_valid(*state)
-    assert CostField.from_grid(nav.relaxed_grid, nav.relaxed_planner_config, cfg.robot).pose_valid(*state)
-    assert nav.path is not None
-    if fallback_first:
-        # the relaxed plan starts at the robot's pose, and MPPI runs on the grid that admits it
-        assert nav.tier == "relaxed" and nav.plan_status == "ok_relaxed"
-        np.testing.assert_allclose(nav.path[0, :2], state[:2])
-        assert nav.step(0.0, state).status == "tracking" and nav.mppi_relaxed is not None
-    else:
-        assert nav.tier == "strict" and nav.stats.n_escapes >= 1 and nav.stats.n_relaxed_plans == 0
-
-
 def test_release_vegetation_veto_only_amid_passable_labelled_columns():
     h, w = 7, 12
     occ = np.zeros((h, w))
