@@ -145,12 +145,6 @@ class NavigatorConfig(ConfigModel):
     tight_after_s: float = field(
         4.0, "Seconds without a strict or relaxed path before the tight footprint is tried", ge=0
     )
-    fallback_before_escape: bool = field(
-        True, "When the strict plan has to start from an escape pose (the robot's own pose is invalid on the "
-        "strict grid, inside its margins), drive the relaxed (or tight) tier's plan from the pose itself if there "
-        "is one: MPPI on the strict grid would start inside lethal cells, where every sample is lethal and the "
-        "lethal penalty no longer steers"
-    )
     release_vegetation_veto: bool = field(
         True, "Map-based methods: an occupied cell whose 3x3 neighbourhood holds raised, labelled cells that are "
         "all non-lethal (tall grass) takes their CVaR instead of vetoing (navigator.release_vegetation_veto); "

@@ -1066,15 +1066,8 @@ class ZestNavigator:
         return res, path
 
     def _replan(self, time_s: float, state: NDArray[np.float64]) -> bool:
-        n_escapes = self.stats.n_escapes
         res, path = self._plan_on(self.grid, self.planner_config, state)
         tier = "strict"
-        escape_plan = None
-        if path is not None and self.stats.n_escapes > n_escapes and self.nav.fallback_before_escape \
-                and self.method.grid == "zest" and self.relaxed_grid is not None:
-            # the robot stands inside the strict grid's margins (only the map-based grid has them): a
-            # fallback plan from its own pose first
-            escape_plan, path = (res, path), None
         if path is None and self.relaxed_grid is not None:
             # walled in by the margins: plan on the grid without them at the robot's own size
             res, path = self._plan_on(self.relaxed_grid, self.relaxed_planner_config, state)
@@ -1088,9 +1081,6 @@ class ZestNavigator:
                 tier = "tight"
                 if path is not None:
                     self.stats.n_tight_plans += 1
-        if path is None and escape_plan is not None:
-            res, path = escape_plan
-            tier = "strict"
         if path is not None:
             self._no_path_since_s = None
         elif self._no_path_since_s is None:
