@@ -1,5 +1,5 @@
 """The navigator's grid post-processing (hole filling, soft CVaR margin, vegetation veto release,
-occluded solids and their shadows) and the relaxed and tight fallbacks."""
+occluded solids and their shadows), the relaxed and tight fallbacks, and the goal the loop plans to."""
 
 import dataclasses
 
@@ -15,6 +15,7 @@ from zestnav.navigation.navigator import (
     release_vegetation_veto,
     soft_cvar_margin,
 )
+from zestnav.planning.cost import CostField
 
 
 def test_fill_unobserved_takes_the_worst_observed_neighbour_only_nearby():
@@ -170,8 +171,6 @@ def test_goal_substitute_is_one_the_planner_accepts_at_every_heading():
     g = g.with_layers(occupancy=occ)
     nav = _GridNavigator(cfg, g, goal_xy=[10.0, 1.5], seed=0)
     clamped = np.array([5.25, 1.5])
-    from zestnav.planning.cost import CostField
-
     field = CostField.from_grid(g, nav.planner_config, cfg.robot)
     assert not field.node_valid(*clamped)  # the planner rejects the clamped point as a goal
     goal = nav._reachable_goal(g, nav.goal_xy)
