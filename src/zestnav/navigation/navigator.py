@@ -977,8 +977,8 @@ class ZestNavigator:
         Candidates lie on a 0.25 m lattice within 4 m of the goal clamped into the window; a
         candidate is valid when the planner accepts it as a goal: the footprint fits inside the
         window and off lethal cells at every heading (``CostField.node_valid``, the check of
-        :func:`zestnav.planning.plan`). ``field`` is the cost field of ``grid`` and ``pc`` if the
-        caller has one.
+        :func:`zestnav.planning.plan`; False outside the grid). ``field`` is the cost field of
+        ``grid`` and ``pc`` if the caller has one.
         """
         from zestnav.planning.cost import CostField
 
@@ -988,7 +988,7 @@ class ZestNavigator:
             field = CostField.from_grid(grid, pc, self.config.robot)
 
         def valid(points: NDArray[np.float64]) -> NDArray[np.bool_]:
-            return np.array([bool(grid.contains_xy(p)) and field.node_valid(p[0], p[1]) for p in points], dtype=bool)
+            return np.array([field.node_valid(p[0], p[1]) for p in points], dtype=bool)  # False outside the grid
 
         if valid(g[None, :])[0]:
             return g
