@@ -230,6 +230,8 @@ planning:
   footprint_scale: 0.5
   # Heading bins of the precomputed footprint masks
   n_heading_bins: 32
+  # Footprint rasterization: 'centre' = cells whose centres lie in the rectangle placed at the centre of the pose's cell at the bin's heading; 'conservative' = their union over every position in the cell and heading in the bin (no centre-covered cell missed, about half a cell larger per side)
+  footprint_coverage: centre
   # w1 of c_CVaR = exp(-w1 CVaR_fp) (paper symbol; value not given there)
   w1: 2.0
   # w2 of c_kappa = w2 exp(kappa_b - count_fp) (paper symbol; value not given)
@@ -421,6 +423,8 @@ navigation:
   path_check_lookahead_m: 4.0
   # Footprint scale (x robot length, width) of the planner and controller inside the loop. The paper plans with half the robot (planning.footprint_scale = 0.5); here the first contact ends an episode, so the loop plans with the whole robot plus a margin
   footprint_scale: 1.3
+  # Footprint rasterization of the planner and controller inside the loop (overrides planning.footprint_coverage): 'centre' = the paper's approximation (misses up to about half a cell at the sides and corners of a pose off its cell's centre); 'conservative' = every cell the rectangle at the exact pose covers (fewer collisions, more no-progress timeouts in narrow places at the default scales: docs/navigation.md)
+  footprint_coverage: centre
   # Safety margin of the map-based methods: each observed cell's CVaR is lowered to the worst CVaR within this radius (a min filter, the pillar compression's worst case extended sideways), so paths keep this far from lethal ground
   cvar_margin_m: 0.15
   # Map-based methods: soft margin; each cell's CVaR is lowered to the worst observed CVaR nearby plus this much per metre of distance (an inflation layer: paths keep away from low ground when there is room), CVaR per metre; 0 = off

@@ -324,3 +324,20 @@ def test_recovery_turn_ignores_cells_already_under_the_body():
     nav = _GridNavigator(ZestConfig(), grid, seed=0)
     nav._base_grid = grid
     assert nav._safe_turn_direction(np.array([1.0, 1.0, 0.0])) == 1.0
+
+
+@pytest.mark.parametrize("coverage", ["centre", "conservative"])
+def test_loop_footprint_coverage_reaches_every_tier_and_the_checks(coverage):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(footprint_coverage=coverage, clear_own_footprint=False))
+    g = _open_grid()
+    occ = np.array(g["occupancy"])
+    occ[15, 24] = 1.0  # 0.4 m ahead of a pose at the centre of cell [15, 20]: outside the 1.3 x length (0.351 m)
+    g = g.with_layers(occupancy=occ)
+    nav = _GridNavigator(cfg, g, seed=0)
+    for pc in (nav.planner_config, nav.relaxed_planner_config, nav.tight_planner_config):
+        assert pc.footprint_coverage == coverage
+    assert nav._footprint_model(g).coverage == coverage
+    path = np.array([[1.0, 1.55, 0.0], [2.05, 1.55, 0.0]])  # ends at the centre of cell [15, 20]
+    # only the conservative masks see that a pose 0.05 m further on (still in the same cell) reaches the obstacle
+    assert nav.path_is_valid(g, path, np.array([1.0, 1.55, 0.0])) is (coverage == "centre")

@@ -163,3 +163,52 @@ def test_node_valid_grid_matches_pointwise(maps):
     g = f.grid
     assert all(grid_valid[iy, ix] == f.node_valid(*g.cell_center(iy, ix)) for iy in range(12) for ix in range(12))
     assert not grid_valid[0, 0] and not grid_valid[6, 6] and grid_valid[3, 3]
+
+
+def _rect_cell_centres_inside(model, pose_offset_xy, psi, res):
+    """Cells (relative to the pose's cell) whose centres lie in the rectangle at the exact pose."""
+    hl, hw = 0.5 * model.length_m, 0.5 * model.width_m
+    out = set()
+    r = int(math.ceil(math.hypot(hl, hw) / res)) + 2
+    c, s = math.cos(psi), math.sin(psi)
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            ex, ey = dx * res - pose_offset_xy[0], dy * res - pose_offset_xy[1]
+            if abs(ex * c + ey * s) <= hl + 1e-9 and abs(-ex * s + ey * c) <= hw + 1e-9:
+                out.add((dy, dx))
+    return out
+
+
+def test_conservative_coverage_contains_every_exact_pose_in_the_cell_and_bin():
+    from zestnav.planning.footprint import heading_bin
+
+    robot = RobotConfig()
+    centre = FootprintModel.from_robot(robot, 1.3, 0.1, 32)
+    cons = FootprintModel.from_robot(robot, 1.3, 0.1, 32, coverage="conservative")
+    assert cons.coverage == "conservative" and centre.coverage == "centre"
+    rng = np.random.default_rng(0)
+    missed_by_centre = 0
+    for _ in range(300):
+        off = rng.uniform(-0.05, 0.05, 2)
+        psi = rng.uniform(-math.pi, math.pi)
+        k = int(heading_bin(psi, 32))
+        exact = _rect_cell_centres_inside(cons, off, psi, 0.1)
+        assert exact <= cells(cons, k)  # never misses a cell the exact pose covers
+        missed_by_centre += bool(exact - cells(centre, k))
+    assert missed_by_centre > 0  # the centre rule does miss some (the coverage gap it closes)
+    for k in range(32):
+        assert cells(centre, k) <= cells(cons, k)  # a superset of the centre rule
+        assert cells(cons, (k + 16) % 32) == {(-a, -b) for a, b in cells(cons, k)}  # still point-symmetric
+    with pytest.raises(InputError, match="coverage"):
+        FootprintModel.from_robot(robot, 1.3, 0.1, 32, coverage="exact")
+
+
+def test_planner_config_coverage_reaches_the_cost_field(maps):
+    g = maps.make_grid(40, 40, cvar=0.7, count=2.0)
+    occ = np.zeros(g.shape)
+    occ[20, 24] = 1.0  # 0.4 m ahead of a pose at the centre of cell [20, 20]: outside the 1.3 x length (0.351 m)
+    g = g.with_layers(occupancy=occ)
+    centre = CostField.from_grid(g, PlannerConfig(footprint_scale=1.3))
+    cons = CostField.from_grid(g, PlannerConfig(footprint_scale=1.3, footprint_coverage="conservative"))
+    assert centre.pose_valid(2.05, 2.05, 0.0)
+    assert not cons.pose_valid(2.05, 2.05, 0.0)  # a pose 0.05 m further on reaches it: the conservative mask says so

@@ -157,9 +157,10 @@ class _Workspace:
 
 
 @lru_cache(maxsize=16)
-def _footprint(length_m: float, width_m: float, resolution_m: float, n_bins: int) -> FootprintModel:
+def _footprint(length_m: float, width_m: float, resolution_m: float, n_bins: int,
+               coverage: str = "centre") -> FootprintModel:
     # pure cache of an immutable, deterministic table (not per-call state)
-    return FootprintModel.from_size(length_m, width_m, resolution_m, n_bins)
+    return FootprintModel.from_size(length_m, width_m, resolution_m, n_bins, coverage)
 
 
 def unicycle_rollout(state: ArrayLike, controls: ArrayLike, dt_s: float) -> NDArray[np.float64]:
@@ -325,7 +326,7 @@ class MPPI:
         lethal = lethal_from_layers(cvar, count, occ, pc.cvar_lethal, occupancy_lethal=pc.occupancy_lethal,
                                     unknown_cvar_lethal=pc.unknown_cvar_lethal).astype(np.uint8)
         fp = _footprint(self.robot.length_m * pc.footprint_scale, self.robot.width_m * pc.footprint_scale,
-                        float(grid.resolution_m), int(pc.n_heading_bins))
+                        float(grid.resolution_m), int(pc.n_heading_bins), str(pc.footprint_coverage))
         return cvar, count, lethal, fp
 
     # ------------------------------------------------------------------ control

@@ -101,6 +101,12 @@ class NavigatorConfig(ConfigModel):
         "plans with half the robot (planning.footprint_scale = 0.5); here the first contact ends an episode, so "
         "the loop plans with the whole robot plus a margin", gt=0
     )
+    footprint_coverage: Literal["centre", "conservative"] = field(
+        "centre", "Footprint rasterization of the planner and controller inside the loop (overrides "
+        "planning.footprint_coverage): 'centre' = the paper's approximation (misses up to about half a cell at the sides "
+        "and corners of a pose off its cell's centre); 'conservative' = every cell the rectangle at the exact pose "
+        "covers (fewer collisions, more no-progress timeouts in narrow places at the default scales: docs/navigation.md)"
+    )
     cvar_margin_m: float = field(
         0.15, "Safety margin of the map-based methods: each observed cell's CVaR is lowered to the worst CVaR within this radius (a min filter, "
         "the pillar compression's worst case extended sideways), so paths keep this far from lethal ground", ge=0

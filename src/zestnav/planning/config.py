@@ -22,6 +22,10 @@ class PlannerConfig(ConfigModel):
     # ---------------------------------------------------------------- footprint
     footprint_scale: float = paper(0.5, "Footprint = scale x robot (length, width); the paper: half", gt=0)
     n_heading_bins: int = field(32, "Heading bins of the precomputed footprint masks", ge=1, le=720)
+    footprint_coverage: Literal["centre", "conservative"] = field(
+        "centre", "Footprint rasterization: 'centre' = cells whose centres lie in the rectangle placed at the centre "
+        "of the pose's cell at the bin's heading; 'conservative' = their union over every position in the cell and "
+        "heading in the bin (no centre-covered cell missed, about half a cell larger per side)")
     # ---------------------------------------------------------------- cost density
     w1: float = field(2.0, "w1 of c_CVaR = exp(-w1 CVaR_fp) (paper symbol; value not given there)", ge=0)
     w2: float = field(0.5, "w2 of c_kappa = w2 exp(kappa_b - count_fp) (paper symbol; value not given)", ge=0)

@@ -72,7 +72,8 @@ class CostField:
         cvar, count, occ = grid_layers(grid)
         lethal = lethal_from_layers(cvar, count, occ, cfg.cvar_lethal, cfg.occupancy_lethal,
                                     cfg.unknown_cvar_lethal).view(np.uint8)
-        model = FootprintModel.from_robot(rob, cfg.footprint_scale, grid.resolution_m, cfg.n_heading_bins)
+        model = FootprintModel.from_robot(rob, cfg.footprint_scale, grid.resolution_m, cfg.n_heading_bins,
+                                          cfg.footprint_coverage)
         h, w = grid.shape
         n_fold = model.n_bins // 2 if model.n_bins % 2 == 0 else model.n_bins
         dcache = np.empty((n_fold, h, w), dtype=np.float64)

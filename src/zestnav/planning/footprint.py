@@ -4,8 +4,17 @@ Approximation"; DESIGN §5).
 The footprint of a pose ``(x, y, psi)`` is a rectangle aligned with ``psi`` of size
 ``scale * (length, width)`` (the paper: half the robot's size). It is *rasterized per heading
 bin*: for each of ``n_bins`` headings ``psi_k = 2 pi k / n_bins`` we precompute the cell
-offsets ``[d_iy, d_ix]`` whose centres, measured from the centre of the cell holding the pose,
-fall inside the rotated rectangle (the pose's own cell is always included). Evaluating a pose
+offsets ``[d_iy, d_ix]``, measured from the cell holding the pose (the pose's own cell is
+always included). Two coverage rules:
+
+- ``"centre"`` (default): the cells whose centres fall inside the rectangle placed at the
+  centre of the pose's cell with heading ``psi_k``. A pose elsewhere in its cell, or at a
+  heading up to half a bin away, is covered only up to about half a cell (0.05-0.07 m at
+  0.1 m cells) plus the bin's rotation at the corners.
+- ``"conservative"``: the union of those cells over every position of the pose inside its cell
+  and every heading of the bin (sampled on a 5 x 5 grid of positions and 3 headings), so
+  a rectangle anywhere in the cell and the bin never has a centre-covered cell outside the mask;
+  about half a cell larger per side. Evaluating a pose
 is then a table look-up plus a short loop over a handful of cells — array work, no geometry.
 A heading is assigned to the nearest bin. For an even number of bins the offsets of
 ``psi + pi`` are exactly the negated offsets of ``psi`` (the rectangle is centred), so a
@@ -69,6 +78,8 @@ class FootprintModel:
         Footprint rectangle size (already scaled), metres.
     resolution_m : float
         Grid resolution the offsets were built for.
+    coverage : {"centre", "conservative"}
+        Rasterization rule (module docstring).
     """
 
     offsets: NDArray[np.int32]
@@ -77,6 +88,7 @@ class FootprintModel:
     length_m: float
     width_m: float
     resolution_m: float
+    coverage: str = "centre"
 
     @property
     def n_bins(self) -> int:
@@ -90,6 +102,7 @@ class FootprintModel:
         scale: float,
         resolution_m: float,
         n_heading_bins: int = 32,
+        coverage: str = "centre",
     ) -> FootprintModel:
         """Footprint of ``scale * (robot.length_m, robot.width_m)`` on a grid of ``resolution_m``.
 
@@ -103,42 +116,57 @@ class FootprintModel:
             Grid cell size (> 0), metres.
         n_heading_bins : int
             Number of heading bins (>= 1; an even number makes costs direction-symmetric).
+        coverage : {"centre", "conservative"}
+            Rasterization rule (module docstring).
 
         Raises
         ------
         InputError
-            Non-positive or non-finite scale/resolution, or fewer than one bin.
+            Non-positive or non-finite scale/resolution, fewer than one bin, or an unknown
+            coverage rule.
         """
         return cls.from_size(robot.length_m * float(scale), robot.width_m * float(scale),
-                             resolution_m, n_heading_bins)
+                             resolution_m, n_heading_bins, coverage)
 
     @classmethod
     def from_size(
-        cls, length_m: float, width_m: float, resolution_m: float, n_heading_bins: int = 32
+        cls, length_m: float, width_m: float, resolution_m: float, n_heading_bins: int = 32,
+        coverage: str = "centre",
     ) -> FootprintModel:
         """Footprint of an explicit rectangle ``length_m x width_m`` (already scaled).
 
-        Models are immutable and memoized per (size, resolution, bins).
+        Models are immutable and memoized per (size, resolution, bins, coverage).
 
         Raises
         ------
         InputError
-            Non-positive or non-finite sizes, or fewer than one bin.
+            Non-positive or non-finite sizes, fewer than one bin, or an unknown coverage rule.
         """
         for name, v in (("length_m", length_m), ("width_m", width_m), ("resolution_m", resolution_m)):
             if not isinstance(v, (int, float, np.floating, np.integer)) or not np.isfinite(v) or v <= 0:
                 raise InputError(f"{name}: must be a positive finite number, got {v!r}")
         if isinstance(n_heading_bins, bool) or int(n_heading_bins) != n_heading_bins or n_heading_bins < 1:
             raise InputError(f"n_heading_bins: must be an integer >= 1, got {n_heading_bins!r}")
-        return _build_model(cls, float(length_m), float(width_m), float(resolution_m), int(n_heading_bins))
+        if coverage not in COVERAGE_RULES:
+            raise InputError(f"coverage: expected one of {list(COVERAGE_RULES)}, got {coverage!r}")
+        return _build_model(cls, float(length_m), float(width_m), float(resolution_m), int(n_heading_bins),
+                            str(coverage))
 
+
+
+#: Footprint rasterization rules (:class:`FootprintModel`).
+COVERAGE_RULES = ("centre", "conservative")
+#: Conservative coverage: pose positions per cell axis and headings per bin that are unioned.
+_PHASES_PER_AXIS = 5
+_HEADINGS_PER_BIN = 3
 
 
 @functools.lru_cache(maxsize=64)
-def _build_model(cls: type, length_m: float, width_m: float, res: float, n: int) -> FootprintModel:
+def _build_model(cls: type, length_m: float, width_m: float, res: float, n: int,
+                 coverage: str = "centre") -> FootprintModel:
     """Rasterize the rectangle per heading bin (memoized; the result is immutable)."""
     hl, hw = 0.5 * float(length_m), 0.5 * float(width_m)
-    reach = int(math.ceil(math.hypot(hl, hw) / res)) + 1
+    reach = int(math.ceil(math.hypot(hl, hw) / res)) + 2
     d = np.arange(-reach, reach + 1)
     diy, dix = np.meshgrid(d, d, indexing="ij")
     diy, dix = diy.ravel(), dix.ravel()
@@ -149,12 +177,22 @@ def _build_model(cls: type, length_m: float, width_m: float, res: float, n: int)
         if n % 2 == 0 and k >= n // 2:
             per_bin.append(-per_bin[k - n // 2])
             continue
-        th = _TWO_PI * k / n
-        c, s = math.cos(th), math.sin(th)
-        along = dx * c + dy * s
-        lateral = -dx * s + dy * c
-        inside = (np.abs(along) <= hl + eps) & (np.abs(lateral) <= hw + eps)
-        inside |= (diy == 0) & (dix == 0)
+        if coverage == "conservative":
+            # every pose position in its cell (offsets from the cell centre in [-res/2, res/2]) and
+            # every heading of the bin [psi_k - pi/n, psi_k + pi/n]
+            ph = (np.arange(_PHASES_PER_AXIS) / (_PHASES_PER_AXIS - 1) - 0.5) * res
+            ths = _TWO_PI * k / n + (np.arange(_HEADINGS_PER_BIN) / (_HEADINGS_PER_BIN - 1) - 0.5) * (_TWO_PI / n)
+        else:
+            ph = np.zeros(1)
+            ths = np.array([_TWO_PI * k / n])
+        inside = (diy == 0) & (dix == 0)
+        for th in ths:
+            c, s = math.cos(th), math.sin(th)
+            for ox in ph:
+                for oy in ph:
+                    along = (dx - ox) * c + (dy - oy) * s
+                    lateral = -(dx - ox) * s + (dy - oy) * c
+                    inside |= (np.abs(along) <= hl + eps) & (np.abs(lateral) <= hw + eps)
         per_bin.append(np.stack([diy[inside], dix[inside]], axis=1).astype(np.int32))
     max_cells = max(len(o) for o in per_bin)
     offsets = np.zeros((n, max_cells, 2), dtype=np.int32)
@@ -166,7 +204,7 @@ def _build_model(cls: type, length_m: float, width_m: float, res: float, n: int)
     for a in (offsets, n_cells, swept):
         a.setflags(write=False)
     return cls(offsets=offsets, n_cells=n_cells, swept_offsets=swept,
-               length_m=2 * hl, width_m=2 * hw, resolution_m=res)
+               length_m=2 * hl, width_m=2 * hw, resolution_m=res, coverage=coverage)
 
 
 @dataclass(frozen=True, eq=False)
