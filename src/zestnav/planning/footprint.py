@@ -11,11 +11,14 @@ always included). Two coverage rules:
   centre of the pose's cell with heading ``psi_k``. A pose elsewhere in its cell, or at a
   heading up to half a bin away, is covered only up to about half a cell (0.05-0.07 m at
   0.1 m cells) plus the bin's rotation at the corners.
-- ``"conservative"``: the union of those cells over every position of the pose inside its cell
-  and every heading of the bin (sampled on a 5 x 5 grid of positions and 3 headings), so
-  a rectangle anywhere in the cell and the bin never has a centre-covered cell outside the mask;
-  about half a cell larger per side. Evaluating a pose
-is then a table look-up plus a short loop over a handful of cells — array work, no geometry.
+- ``"conservative"``: the union of those cells over the positions of the pose inside its cell
+  and the headings of the bin, sampled on a 5 x 5 grid of positions (edges included) and 3
+  headings (the bin's ends and centre): a pose anywhere in the cell and the bin can then only
+  miss what a shift of an eighth of a cell or a quarter of a bin uncovers (no miss in the
+  randomized test). The masks are about half a cell larger per side.
+
+Evaluating a pose is then a table look-up plus a short loop over a handful of cells — array
+work, no geometry.
 A heading is assigned to the nearest bin. For an even number of bins the offsets of
 ``psi + pi`` are exactly the negated offsets of ``psi`` (the rectangle is centred), so a
 segment costs the same in both directions.
