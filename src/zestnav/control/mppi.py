@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -154,13 +153,6 @@ class _Workspace:
     u_samples: NDArray[np.float64]
     costs: NDArray[np.float64]
     nbad: NDArray[np.int64]
-
-
-@lru_cache(maxsize=16)
-def _footprint(length_m: float, width_m: float, resolution_m: float, n_bins: int,
-               coverage: str = "centre") -> FootprintModel:
-    # pure cache of an immutable, deterministic table (not per-call state)
-    return FootprintModel.from_size(length_m, width_m, resolution_m, n_bins, coverage)
 
 
 def unicycle_rollout(state: ArrayLike, controls: ArrayLike, dt_s: float) -> NDArray[np.float64]:
@@ -325,8 +317,9 @@ class MPPI:
         cvar, count, occ = grid_layers(grid)
         lethal = lethal_from_layers(cvar, count, occ, pc.cvar_lethal, occupancy_lethal=pc.occupancy_lethal,
                                     unknown_cvar_lethal=pc.unknown_cvar_lethal).astype(np.uint8)
-        fp = _footprint(self.robot.length_m * pc.footprint_scale, self.robot.width_m * pc.footprint_scale,
-                        float(grid.resolution_m), int(pc.n_heading_bins), str(pc.footprint_coverage))
+        # FootprintModel memoizes its masks per (size, resolution, bins, coverage)
+        fp = FootprintModel.from_robot(self.robot, pc.footprint_scale, float(grid.resolution_m),
+                                       int(pc.n_heading_bins), pc.footprint_coverage)
         return cvar, count, lethal, fp
 
     # ------------------------------------------------------------------ control

@@ -482,7 +482,6 @@ class ZestNavigator:
         self.policy = make_query_policy(self.nav.query_policy)
         self.planner_config = self._planner_config()
         self.mppi = MPPI(self._mppi_config(), config.robot, self.planner_config, seed=self.seed)
-        self._footprints: dict[tuple[float, float, int, str], Any] = {}
         self.relaxed_planner_config = self.planner_config.replace(footprint_scale=self.nav.relaxed_footprint_scale)
         self.tight_planner_config = (None if self.nav.tight_footprint_scale is None else
                                      self.planner_config.replace(footprint_scale=self.nav.tight_footprint_scale))
@@ -933,12 +932,9 @@ class ZestNavigator:
         from zestnav.planning.footprint import FootprintModel
 
         pc = self.planner_config if pc is None else pc
-        key = (float(pc.footprint_scale), float(grid.resolution_m), int(pc.n_heading_bins), str(pc.footprint_coverage))
-        if key not in self._footprints:
-            self._footprints[key] = FootprintModel.from_robot(self.config.robot, pc.footprint_scale,
-                                                              grid.resolution_m, pc.n_heading_bins,
-                                                              pc.footprint_coverage)
-        return self._footprints[key]
+        # FootprintModel memoizes its masks per (size, resolution, bins, coverage)
+        return FootprintModel.from_robot(self.config.robot, pc.footprint_scale, grid.resolution_m,
+                                         pc.n_heading_bins, pc.footprint_coverage)
 
     def path_is_valid(self, grid: GridMap, path: NDArray[np.float64], state: NDArray[np.float64],
                       pc: Any = None) -> bool:
