@@ -439,6 +439,8 @@ navigation:
   relaxed_fill_unobserved: true
   # Footprint scale (x robot length, width) of the relaxed fallback. The default keeps footprint_scale: on the 0.1 m grid a smaller footprint lets the robot's true outline overlap an obstacle cell by up to half a cell (1.0 collided in the measured runs)
   relaxed_footprint_scale: 1.3
+  # With relaxed_fallback: when the normal plan is longer than this many times the straight distance to the goal, plan on the relaxed grid too and drive its path if it is shorter by that factor (a detour round the margins of a narrow ford or gap; 0 = the relaxed grid only when no normal plan exists)
+  relaxed_shortcut_ratio: 0.0
   # While driving a relaxed path, try a normal plan at least this often, seconds
   relaxed_replan_period_s: 1.0
   # Last resort of the relaxed fallback: after tight_after_s without any path (the robot turns in place), plan and drive on the grid without the margins with this smaller footprint scale (a door or gap that the relaxed footprint cannot pass); null = off
@@ -503,6 +505,12 @@ navigation:
     mppi_dt_s: null
     # LiDAR azimuth samples per ring inside the loop (a VLP-16 has 1800)
     lidar_points_per_ring: 360
+  # Collision monitor: a command that, held this long, would move the robot's body (plus command_check_margin_m) onto an observed lethal cell of the map that it is not on now is replaced by a turn in place in a safe direction, else a back-off, else a stop, and a replan follows; seconds, 0 = off
+  command_check_s: 0.0
+  # Collision monitor: added to each side of the robot's outline, metres; the monitored body never exceeds the footprint of the tier being driven, and on the last-resort tight tier it is the bare outline (with the margin the monitor stopped the robot in the gaps that tier plans through)
+  command_check_margin_m: 0.05
+  # Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed if that enters no lethal cell (else stop); m/s, 0 = stop
+  command_check_reverse_mps: 0.15
   # Episode runner: a timeout also ends an episode whose robot moved less than 0.5 m in this long (the episode's overall limit is sim.episode_timeout_s)
   stuck_timeout_s: 40.0
   # Episode runner: the depth image is back-projected every this many pixels (points captured with the image, inserted as a scan from the camera and given the answer's values)
@@ -513,6 +521,8 @@ navigation:
   label_depth_tolerance_m: 0.2
   # Points captured with an image that project within this many pixels of a region boundary get no value (values bleed across boundaries that miss the class edge; other views label those points); 0 = keep all
   label_boundary_px: 4
+  # With label_boundary_px: a region the erosion would remove entirely (a stream or mud patch seen from afar, a few pixels tall) loses only its outer pixel ring instead
+  label_keep_thin_regions: false
   # Episode runner: depth pixels farther than this are dropped, metres
   depth_max_range_m: 8.0
   # Token estimate per query when a backend reports none (image ~765 + prompt ~300)

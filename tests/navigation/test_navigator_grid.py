@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 
 from zestnav.config import ZestConfig
+from zestnav.errors import InputError
 from zestnav.mapping.grid import GridMap
 from zestnav.navigation.navigator import (
     ZestNavigator,
+    command_enters_lethal,
     fill_unobserved,
     obstacle_shadow,
     release_vegetation_veto,
@@ -341,3 +343,110 @@ def test_loop_footprint_coverage_reaches_every_tier_and_the_checks(coverage):
     path = np.array([[1.0, 1.55, 0.0], [2.05, 1.55, 0.0]])  # ends at the centre of cell [15, 20]
     # only the conservative masks see that a pose 0.05 m further on (still in the same cell) reaches the obstacle
     assert nav.path_is_valid(g, path, np.array([1.0, 1.55, 0.0])) is (coverage == "centre")
+
+
+def test_command_enters_lethal_checks_the_swept_body_and_ignores_what_it_stands_on():
+    lethal = np.zeros((20, 20), bool)
+    lethal[:, 15] = True  # a wall of lethal cells, centres at x = 1.55 m
+    args = dict(origin_xy=[0.0, 0.0], resolution_m=0.1, horizon_s=0.5, dt_s=0.05, half_length_m=0.3,
+                half_width_m=0.2)
+    lethal_in = lethal.copy()
+    state = np.array([1.0, 1.0, 0.0])  # body front at x = 1.3
+    assert command_enters_lethal(lethal, state=state, command=[0.6, 0.0], **args)      # front reaches 1.6
+    np.testing.assert_array_equal(lethal, lethal_in)                                   # input untouched
+    assert not command_enters_lethal(lethal, state=state, command=[0.4, 0.0], **args)  # front stops at 1.5
+    assert not command_enters_lethal(lethal, state=state, command=[-0.6, 0.0], **args)  # backing away
+    assert not command_enters_lethal(lethal, state=state, command=[0.0, 1.5], **args)   # corners sweep 0.36 m
+    near = np.array([1.22, 1.0, 0.0])                                                   # front at 1.52
+    assert command_enters_lethal(lethal, state=near, command=[0.0, 1.5], **args)        # a turn swings a corner in
+    assert not command_enters_lethal(lethal, state=near, command=[-0.3, 0.0], **args)
+    inside = np.array([1.3, 1.0, 0.0])  # the body already covers the column x = 1.55: it may move within it
+    assert not command_enters_lethal(lethal, state=inside, command=[0.0, 0.0], **args)
+    assert command_enters_lethal(lethal, state=inside, command=[0.0, 1.5], **args)  # but not onto new cells
+    assert not command_enters_lethal(np.zeros((20, 20), bool), state=state, command=[0.6, 0.0], **args)
+    assert not command_enters_lethal(lethal, state=np.array([9.0, 9.0, 0.0]), command=[0.6, 0.0], **args)
+    with pytest.raises(InputError, match="lethal"):
+        command_enters_lethal(lethal.astype(float), state=state, command=[0.6, 0.0], **args)
+    with pytest.raises(InputError, match="command"):
+        command_enters_lethal(lethal, state=state, command=[np.nan, 0.0], **args)
+    with pytest.raises(InputError, match="horizon_s"):
+        command_enters_lethal(lethal, state=state, command=[0.6, 0.0], **{**args, "horizon_s": 0.0})
+
+
+class _StraightOn:
+    """A controller that always drives straight on at 0.6 m/s (what MPPI does with every sample lethal)."""
+
+    def step(self, state, grid, path):
+        return type("Res", (), {"command": np.array([0.6, 0.0]), "rollout": None})()
+
+
+@pytest.mark.parametrize("check_s", [0.0, 0.5])
+def test_collision_monitor_vetoes_a_command_onto_an_observed_lethal_cell(check_s):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=check_s, clear_own_footprint=False))
+    g = _open_grid()
+    cvar = np.array(g["cvar"])
+    iy, ix = g.world_to_cell([1.65, 1.05])
+    cvar[iy - 3:iy + 4, ix - 1:ix + 2] = -0.3  # labelled water from x = 1.5 m, 0.08 m ahead of the monitor's body
+    g = g.with_layers(cvar=cvar)
+    nav = _GridNavigator(cfg, g, goal_xy=[5.0, 1.05], seed=0)
+    state = np.array([1.1, 1.05, 0.0])  # the monitor's body (outline + 0.05 m) reaches x = 1.42 m
+    nav.update(0.0, state)
+    nav.path = np.array([[1.1, 1.05, 0.0], [1.1, 2.0, np.pi / 2], [5.0, 2.0, 0.0], [5.0, 1.05, -np.pi / 2]])
+    nav._next_replan_s = 1e9
+    nav.mppi = _StraightOn()
+    out = nav.step(0.0, state)
+    if check_s:
+        assert out.status == "vetoed" and nav.stats.n_command_vetoes == 1
+        assert out.command[0] == 0.0 and abs(out.command[1]) == pytest.approx(0.5)  # turn in place instead
+    else:
+        assert out.status == "tracking" and out.command[0] == pytest.approx(0.6)
+    assert nav._command_enters_lethal(state, np.array([0.6, 0.0])) is bool(check_s)
+    assert not nav._command_enters_lethal(state, np.array([0.1, 0.0]))  # 5 cm on: stays off the water
+    # never-labelled cells are not the monitor's business (the planner explores them)
+    unobserved = g.with_layers(count=np.where(cvar < 0, 0.0, np.asarray(g["count"])))
+    nav2 = _GridNavigator(cfg, unobserved, goal_xy=[5.0, 1.05], seed=0)
+    nav2.update(0.0, state)
+    assert not nav2._command_enters_lethal(state, np.array([0.6, 0.0]))
+
+
+@pytest.mark.parametrize("ratio", [0.0, 1.5])
+def test_relaxed_shortcut_takes_the_gap_only_the_margins_close_instead_of_a_long_detour(ratio):
+    h, w, r = 80, 80, 0.1  # 8 m x 8 m
+    cvar = np.full((h, w), 0.8)
+    cvar[:45, 39:42] = -0.3  # labelled water across x = 3.9-4.2 m from y = 0 to 4.5 m ...
+    cvar[10:19, 39:42] = 0.8  # ... with a gap 0.9 m wide at y = 1.0-1.9 m; open beyond y = 4.5 m
+    layers = {"cvar": cvar, "count": np.full((h, w), 5.0), "occupancy": np.zeros((h, w)),
+              "mean": np.full((h, w), 0.8), "variance": np.full((h, w), 0.01), "elevation": np.full((h, w), np.nan)}
+    g = GridMap(layers=layers, resolution_m=r, origin_xy=np.zeros(2))
+    cfg = ZestConfig()
+    # the normal footprint (3 x 0.35 m wide) does not fit the gap, the relaxed one (1.3 x) does
+    cfg = cfg.replace(navigation=cfg.navigation.replace(footprint_scale=3.0, relaxed_footprint_scale=1.3,
+                                                        clear_own_footprint=False, relaxed_shortcut_ratio=ratio))
+    nav = _GridNavigator(cfg, g, goal_xy=[7.0, 1.45], seed=0)
+    nav.update(0.0, np.array([1.0, 1.45, 0.0]))
+    assert nav.path is not None
+    if ratio:
+        assert nav.tier == "relaxed" and nav.stats.n_relaxed_shortcuts == 1
+        assert nav.plan_status.endswith("_relaxed")
+        assert np.all((nav.path[:, 1] > 0.9) & (nav.path[:, 1] < 2.0))  # straight through the gap
+    else:
+        assert nav.tier == "strict" and nav.stats.n_relaxed_shortcuts == 0
+        assert np.max(nav.path[:, 1]) > 4.5  # round the open end of the water
+
+
+def test_collision_monitor_body_never_exceeds_the_tiers_footprint():
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.5, clear_own_footprint=False))
+    g = _open_grid()
+    occ = np.array(g["occupancy"])
+    occ[g.world_to_cell([1.65, 1.05])] = 1.0  # a post whose cell centre passes 0.21 m beside the robot's centreline
+    g = g.with_layers(occupancy=occ)
+    nav = _GridNavigator(cfg, g, seed=0)
+    nav._base_grid = g
+    state, ahead = np.array([1.1, 0.84, 0.0]), np.array([0.6, 0.0])
+    # half-widths: the outline 0.175 m + 0.05 m = 0.225 m on the normal tier (footprint 1.3 x: 0.2275 m) ...
+    assert nav.tier == "strict" and nav._command_enters_lethal(state, ahead)
+    nav.tier = "tight"  # ... the bare outline, 0.175 m, on the last-resort tight tier
+    assert not nav._command_enters_lethal(state, ahead)
+    assert nav._command_enters_lethal(np.array([1.1, 0.9, 0.0]), ahead)  # 0.15 m beside: the outline hits it

@@ -27,8 +27,18 @@ def test_zest_reaches_the_goal_in_an_easy_world_deterministically():
     assert r1.n_queries > 0 and r1.n_answers > 0 and r1.tokens > 0
     assert r1.path_length_m > 0.8 * np.hypot(*(rec.world.goal[:2] - rec.world.start[:2]))
     assert rec.grid is not None and float(np.max(rec.grid["count"])) > 0  # oracle values reached the map
-    r2, _ = run_episode("easy", "zest", seed=0, episode=0, config=cfg)
-    assert r1.to_dict() == r2.to_dict()  # same seed, same result (no wall clock in the loop)
+    ticks = []
+    r2, _ = run_episode("easy", "zest", seed=0, episode=0, config=cfg,
+                        on_step=lambda t, s, out, nav: ticks.append((t, s, out.status, nav.stats.n_replans)))
+    assert r1.to_dict() == r2.to_dict()  # same seed, same result (no wall clock in the loop; the hook only reads)
+    # the trace hook: one call per control tick, with the pose the robot had then
+    ts = np.array([t for t, *_ in ticks])
+    np.testing.assert_allclose(np.diff(ts), cfg.navigation.control_period_s, atol=1e-9)
+    assert ts[0] == 0.0 and ts[-1] <= r2.time_s
+    k = np.round(ts / cfg.sim.dt_s).astype(int)
+    np.testing.assert_allclose(np.array([s for _, s, *_ in ticks]), rec.trajectory[k])
+    assert {st for _, _, st, _ in ticks} <= {"tracking", "no_path", "vetoed", "goal"}
+    assert ticks[-1][3] == r2.n_replans
 
 
 def _fixed_latency_config(latency_s):

@@ -222,6 +222,39 @@ def test_region_boundary_mask_marks_pixels_near_another_region():
         region_boundary_mask(labels.astype(float), 1)
 
 
+def test_region_boundary_mask_keep_thin_keeps_the_core_of_regions_the_erosion_would_erase():
+    from zestnav.perception.camera import region_boundary_mask
+
+    labels = np.ones((24, 30), dtype=np.int32)
+    labels[10:15, :] = 2   # a band 5 px tall across the image (a stream seen from afar)
+    labels[:, 24:] = 3     # a strip 6 px wide at the right edge: depth 5 from region 1 and 2, deeper than r
+    labels[3:5, 3:9] = 4   # a sliver 2 px tall inside region 1: depth 1 everywhere
+    plain = region_boundary_mask(labels, 4)
+    thin = region_boundary_mask(labels, 4, keep_thin=True)
+    band = labels == 2
+    assert plain[band].all()                                      # the erosion erases the band...
+    kept = band & ~thin
+    assert kept.any() and set(np.nonzero(kept)[0]) == {11, 12, 13}  # ...keep_thin loses only its rim rows
+    for lab in (1, 3):                                            # deeper regions: masked exactly as before
+        np.testing.assert_array_equal(thin[labels == lab], plain[labels == lab])
+    assert thin[labels == 4].all()                                # nothing is kept of a region 2 px across
+    assert not (thin & ~plain).any()                              # keep_thin never masks more
+    assert not region_boundary_mask(np.ones((4, 4), np.int32), 3, keep_thin=True).any()
+
+
+def test_point_values_keep_thin_regions_labels_a_thin_band():
+    cam = PinholeCamera(width=40, height=30, fx=20.0, fy=20.0, cx=19.5, cy=14.5)
+    labels = np.ones((30, 40), dtype=np.int32)
+    labels[13:18, :] = 2  # rows 13-17: a band 5 px tall through the image centre (row 14.5)
+    T = _T_map_optical(0.0, 0.0, 0.5, math.pi / 2)  # looks along +y; a point at z = 0.5 m projects to row 14.5
+    pts = np.array([[0.0, 4.0, 0.5], [1.5, 4.0, 0.5]])
+    vals = [0.9, 0.05]
+    eroded = point_values_from_labels(pts, T, cam, labels, vals, boundary_px=4)
+    assert np.isnan(eroded).all()
+    kept = point_values_from_labels(pts, T, cam, labels, vals, boundary_px=4, keep_thin_regions=True)
+    np.testing.assert_allclose(kept, [0.05, 0.05])
+
+
 def test_point_values_boundary_px_drops_points_near_region_edges():
     cam = PinholeCamera(width=40, height=30, fx=20.0, fy=20.0, cx=19.5, cy=14.5)
     labels = np.ones((30, 40), dtype=np.int32)

@@ -140,6 +140,11 @@ class NavigatorConfig(ConfigModel):
         "on the 0.1 m grid a smaller footprint lets the robot's true outline overlap an obstacle cell by up to half "
         "a cell (1.0 collided in the measured runs)", gt=0
     )
+    relaxed_shortcut_ratio: float = field(
+        0.0, "With relaxed_fallback: when the normal plan is longer than this many times the straight distance to "
+        "the goal, plan on the relaxed grid too and drive its path if it is shorter by that factor (a detour round "
+        "the margins of a narrow ford or gap; 0 = the relaxed grid only when no normal plan exists)", ge=0
+    )
     relaxed_replan_period_s: float = field(
         1.0, "While driving a relaxed path, try a normal plan at least this often, seconds", gt=0
     )
@@ -189,6 +194,21 @@ class NavigatorConfig(ConfigModel):
     query_policy: QueryPolicyConfig = QueryPolicyConfig()
     convoi: ConvoiConfig = ConvoiConfig()
     budget: LoopBudgetConfig = LoopBudgetConfig()
+    command_check_s: float = field(
+        0.0, "Collision monitor: a command that, held this long, would move the robot's body (plus "
+        "command_check_margin_m) onto an observed lethal cell of the map that it is not on now is replaced by a "
+        "turn in place in a safe direction, else a back-off, else a stop, and a replan follows; seconds, 0 = off",
+        ge=0
+    )
+    command_check_margin_m: float = field(
+        0.05, "Collision monitor: added to each side of the robot's outline, metres; the monitored body never "
+        "exceeds the footprint of the tier being driven, and on the last-resort tight tier it is the bare outline "
+        "(with the margin the monitor stopped the robot in the gaps that tier plans through)", ge=0
+    )
+    command_check_reverse_mps: float = field(
+        0.15, "Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed "
+        "if that enters no lethal cell (else stop); m/s, 0 = stop", ge=0
+    )
     stuck_timeout_s: float = field(
         40.0, "Episode runner: a timeout also ends an episode whose robot moved less than 0.5 m in this long "
         "(the episode's overall limit is sim.episode_timeout_s)", gt=0
@@ -210,6 +230,10 @@ class NavigatorConfig(ConfigModel):
         4, "Points captured with an image that project within this many pixels of a region boundary get no value "
         "(values bleed across boundaries that miss the class edge; other views label those points); 0 = keep all",
         ge=0,
+    )
+    label_keep_thin_regions: bool = field(
+        False, "With label_boundary_px: a region the erosion would remove entirely (a stream or mud patch seen from "
+        "afar, a few pixels tall) loses only its outer pixel ring instead"
     )
     depth_max_range_m: float = field(8.0, "Episode runner: depth pixels farther than this are dropped, metres", gt=0)
     prompt_tokens_per_query: int = field(

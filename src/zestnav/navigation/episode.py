@@ -11,6 +11,7 @@ world, the same sensor noise streams and the same oracle noise streams.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 import zlib
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -147,6 +148,7 @@ def run_episode(
     oracle_backend: str | None = None,
     record: bool = False,
     frame_period_s: float | None = None,
+    on_step: Callable[[float, NDArray[np.float64], Any, Any], None] | None = None,
 ) -> tuple[EpisodeResult, EpisodeRecord | None]:
     """Run one closed-loop episode on a simulation clock.
 
@@ -167,6 +169,12 @@ def run_episode(
         Keep what the per-episode figure needs (trajectory, paths, final grid, last marked image).
     frame_period_s : float, optional
         With ``record``, also keep a snapshot every this many simulated seconds (animation).
+    on_step : callable, optional
+        ``on_step(t_s, state, nav_step, navigator)`` after every control tick: the simulated time,
+        the pose ``(x, y, psi)`` (a copy), the :class:`~zestnav.navigation.navigator.NavStep` and
+        the navigator itself (read its ``grid``, ``relaxed_grid``, ``tier``, ``plan_status`` and
+        ``stats``; do not change it). For traces and diagnostics; an exception it raises ends
+        the episode and propagates.
 
     Returns
     -------
@@ -263,6 +271,8 @@ def run_episode(
             if k % k_ctrl == 0:
                 out = navigator.step(t, state)
                 command = out.command
+                if on_step is not None:
+                    on_step(t, state.copy(), out, navigator)
                 if rec is not None and out.path is not None and id(out.path) != last_path_id:
                     rec.paths.append((t, np.array(out.path)))
                     last_path_id = id(out.path)

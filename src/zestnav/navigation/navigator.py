@@ -36,10 +36,10 @@ from zestnav.navigation.convoi import (
 from zestnav.navigation.last_value import LastValueLayer
 from zestnav.navigation.methods import MethodSpec, get_method
 from zestnav.navigation.policy import make_query_policy
-from zestnav.validation import as_pose2d, as_transform
+from zestnav.validation import as_float_array, as_pose2d, as_transform
 
 __all__ = ["ZestNavigator", "NavStep", "NavigatorStats", "ImageContext", "FusionRecord", "crop_grid", "fill_unobserved",
-           "soft_cvar_margin"]
+           "soft_cvar_margin", "command_enters_lethal"]
 
 #: Count claimed by grids that carry no epistemic uncertainty (geometric / CoNVOI baselines).
 SATURATED_COUNT = 1000.0
@@ -110,6 +110,8 @@ class NavigatorStats:
     n_relaxed_plans: int = 0
     n_tight_plans: int = 0
     n_kept_paths: int = 0
+    n_command_vetoes: int = 0
+    n_relaxed_shortcuts: int = 0
     plan_statuses: dict[str, int] = field(default_factory=dict)
     fusions: list[FusionRecord] = field(default_factory=list)
     uncertain_fractions: list[float] = field(default_factory=list)
@@ -136,7 +138,9 @@ class NavStep:
         Whether a new plan was computed in this step.
     status : str
         ``"tracking"``, ``"no_path"`` (recovery: turn in place to look around), ``"waiting"``
-        (CoNVOI-style: no path chosen yet), ``"goal"`` (within tolerance: stop).
+        (CoNVOI-style: no path chosen yet), ``"goal"`` (within tolerance: stop), ``"vetoed"``
+        (the collision monitor, ``navigation.command_check_s``, replaced the controller's command
+        by a turn in place or a stop).
     """
 
     command: NDArray[np.float64]
@@ -173,6 +177,96 @@ def _rect_mask(dx: NDArray[np.float64], dy: NDArray[np.float64], psi: float, hal
     """Offsets ``(dx, dy)`` (broadcast) inside a rectangle of half-sizes ``half_l, half_w`` at heading ``psi``."""
     c, s = np.cos(psi), np.sin(psi)
     return (np.abs(c * dx + s * dy) <= half_l) & (np.abs(-s * dx + c * dy) <= half_w)
+
+
+def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: float,
+                          state: ArrayLike, command: ArrayLike, horizon_s: float, dt_s: float,
+                          half_length_m: float, half_width_m: float) -> bool:
+    """Whether holding ``command`` for ``horizon_s`` moves the body onto a lethal cell it is not on now.
+
+    The pose is rolled out as a unicycle (exact arcs, :func:`zestnav.sim.robot.unicycle_step`'s
+    model) at ``command = (v, omega)`` every ``dt_s`` up to ``horizon_s``; at each pose the body is
+    the rectangle of half-sizes ``half_length_m x half_width_m`` and a cell belongs to it when its
+    centre does. Cells under the body at ``state`` are ignored (the robot stands there; what it
+    stands on is the planner's business), so a robot can always back out of, or turn within,
+    what it already touches. This is the last check between the controller and the wheels (a
+    collision monitor): it sees only what the map holds.
+
+    Parameters
+    ----------
+    lethal : (H, W) bool
+        Cells the body must not enter.
+    origin_xy : (2,) array_like
+        Map coordinates of the grid's lower-left corner, metres.
+    resolution_m : float
+    state : (3,) array_like
+        Pose ``(x, y, psi)`` in the map frame.
+    command : (2,) array_like
+        ``(v, omega)``, m/s and rad/s.
+    horizon_s, dt_s : float
+        Look-ahead and rollout step, seconds (> 0).
+    half_length_m, half_width_m : float
+        Half-sizes of the body rectangle, metres.
+
+    Returns
+    -------
+    bool
+        False also when the rollout stays outside the grid or ``lethal`` has no lethal cell near it.
+
+    Raises
+    ------
+    InputError
+        ``lethal`` not a 2-D bool array; a state, command or origin of the wrong shape or not finite;
+        a non-positive horizon, step, resolution or half-size.
+    """
+    lethal = np.asarray(lethal)
+    if lethal.ndim != 2 or lethal.dtype != np.bool_:
+        raise InputError(f"lethal: expected a 2-D bool array, got shape {lethal.shape}, dtype {lethal.dtype}")
+    x, y, psi = (float(a) for a in as_pose2d(state, "state"))
+    v, w = (float(a) for a in as_float_array(command, "command", shape=(2,)))
+    origin_xy = as_float_array(origin_xy, "origin_xy", shape=(2,))
+    for name, val in (("horizon_s", horizon_s), ("dt_s", dt_s), ("resolution_m", resolution_m),
+                      ("half_length_m", half_length_m), ("half_width_m", half_width_m)):
+        if not np.isfinite(val) or val <= 0:
+            raise InputError(f"{name}: must be a positive finite number, got {val!r}")
+    n = max(1, int(np.ceil(horizon_s / dt_s - 1e-9)))
+    poses = [(x, y, psi)]
+    for _ in range(n):
+        if abs(w * dt_s) < 1e-9:
+            x, y = x + v * dt_s * np.cos(psi), y + v * dt_s * np.sin(psi)
+        else:
+            r = v / w
+            x, y = x + r * (np.sin(psi + w * dt_s) - np.sin(psi)), y - r * (np.cos(psi + w * dt_s) - np.cos(psi))
+            psi = psi + w * dt_s
+        poses.append((x, y, psi))
+    P = np.asarray(poses)
+    rad = float(np.hypot(half_length_m, half_width_m)) + resolution_m
+    h, wd = lethal.shape
+    ox, oy = float(origin_xy[0]), float(origin_xy[1])
+    ix0 = max(int(np.floor((P[:, 0].min() - rad - ox) / resolution_m)), 0)
+    iy0 = max(int(np.floor((P[:, 1].min() - rad - oy) / resolution_m)), 0)
+    ix1 = min(int(np.ceil((P[:, 0].max() + rad - ox) / resolution_m)), wd)
+    iy1 = min(int(np.ceil((P[:, 1].max() + rad - oy) / resolution_m)), h)
+    if ix1 <= ix0 or iy1 <= iy0:
+        return False
+    sub = lethal[iy0:iy1, ix0:ix1]
+    if not sub.any():
+        return False
+    cx = ox + (np.arange(ix0, ix1) + 0.5) * resolution_m
+    cy = oy + (np.arange(iy0, iy1) + 0.5) * resolution_m
+    now = _rect_mask(cx[None, :] - P[0, 0], cy[:, None] - P[0, 1], P[0, 2], half_length_m, half_width_m)
+    new = sub & ~now
+    if not new.any():
+        return False
+    for px, py, pp in P[1:]:
+        if (new & _rect_mask(cx[None, :] - px, cy[:, None] - py, pp, half_length_m, half_width_m)).any():
+            return True
+    return False
+
+
+def _path_length_m(path: NDArray[np.float64]) -> float:
+    """Length of a path's (x, y) polyline, metres."""
+    return float(np.hypot(*np.diff(np.asarray(path)[:, :2], axis=0).T).sum())
 
 
 def _disc(radius_m: float, resolution_m: float) -> NDArray[np.bool_] | None:
@@ -506,6 +600,7 @@ class ZestNavigator:
         self._next_control_s = -np.inf
         self._last_query_s: float | None = None
         self._command = np.zeros(2)
+        self._monitor_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
         self._rollout: NDArray[np.float64] | None = None
         self._pending_paths: list[tuple[float, Any, ImageContext, PathChoiceRequest]] = []
         self.last_marked_image: NDArray[np.uint8] | None = None
@@ -714,7 +809,8 @@ class ZestNavigator:
                 continue
             pv = point_values_from_labels(ctx.points_map, ctx.T_map_optical, self.camera, ctx.labels, values,
                                           depth=ctx.depth, depth_tol_m=self.nav.label_depth_tolerance_m,
-                                          boundary_px=self.nav.label_boundary_px)
+                                          boundary_px=self.nav.label_boundary_px,
+                                          keep_thin_regions=self.nav.label_keep_thin_regions)
             ok = np.isfinite(pv)
             n = int(ok.sum())
             if n:
@@ -1066,6 +1162,16 @@ class ZestNavigator:
     def _replan(self, time_s: float, state: NDArray[np.float64]) -> bool:
         res, path = self._plan_on(self.grid, self.planner_config, state)
         tier = "strict"
+        ratio = self.nav.relaxed_shortcut_ratio
+        if path is not None and ratio > 0 and self.relaxed_grid is not None:
+            length = _path_length_m(path)
+            if length > ratio * float(np.hypot(*(self.goal_xy - state[:2]))):
+                # a long detour: is it only the margins that close a short way?
+                res_r, path_r = self._plan_on(self.relaxed_grid, self.relaxed_planner_config, state)
+                if path_r is not None and ratio * _path_length_m(path_r) < length:
+                    res, path, tier = res_r, path_r, "relaxed"
+                    self.stats.n_relaxed_plans += 1
+                    self.stats.n_relaxed_shortcuts += 1
         if path is None and self.relaxed_grid is not None:
             # walled in by the margins: plan on the grid without them at the robot's own size
             res, path = self._plan_on(self.relaxed_grid, self.relaxed_planner_config, state)
@@ -1233,8 +1339,9 @@ class ZestNavigator:
                 self._command = np.zeros(2)
                 return NavStep(self._command.copy(), None, None, replanned, "waiting")
             # recovery: turn in place to look around (the camera only sees ahead), in a direction whose
-            # swept corners hit nothing; with both blocked, stand still
-            self._command = np.array([0.0, 0.5 * self._safe_turn_direction(s)])
+            # swept corners hit nothing; with both blocked, back off (with the collision monitor) or stand still
+            self._command = (self._monitor_alternative(s) if self.nav.command_check_s > 0
+                             else np.array([0.0, 0.5 * self._safe_turn_direction(s)]))
             return NavStep(self._command.copy(), None, None, replanned, "no_path")
         if self.method.grid == "convoi" and np.hypot(*(self.path[-1, :2] - s[:2])) < 0.3:
             self._command = np.zeros(2)
@@ -1251,7 +1358,62 @@ class ZestNavigator:
             res = self.mppi.step(s, self.grid, self.path)
         self._command = np.asarray(res.command, dtype=np.float64).reshape(2).copy()
         self._rollout = None if getattr(res, "rollout", None) is None else np.asarray(res.rollout)
+        if self.nav.command_check_s > 0 and self._command_enters_lethal(s, self._command):
+            # the collision monitor: not onto a lethal cell the body is not on; turn where turning is safe, replan soon
+            self.stats.n_command_vetoes += 1
+            self._command = self._monitor_alternative(s)
+            self._next_replan_s = min(self._next_replan_s, time_s + 0.5)
+            return NavStep(self._command.copy(), self.path, self._rollout, replanned, "vetoed")
         return NavStep(self._command.copy(), self.path, self._rollout, replanned, "tracking")
+
+    def _monitor_lethal(self) -> tuple[GridMap, NDArray[np.bool_]] | None:
+        """The grid the collision monitor reads (before margins and own-footprint clearing) and its lethal cells.
+
+        Only cells with evidence count: occupied or lethal by CVaR, and observed (``count > 0``; the
+        baselines' grids claim a saturated count). Cached per grid.
+        """
+        from zestnav.planning.footprint import lethal_from_layers
+
+        g = self._base_grid if self._base_grid is not None else self.grid
+        if g is None or "occupancy" not in g:
+            return None
+        if self._monitor_cache is not None and self._monitor_cache[0] is g:
+            return self._monitor_cache
+        pc = self.planner_config
+        occ = np.asarray(g["occupancy"])
+        if "cvar" in g and "count" in g:
+            cn = np.asarray(g["count"])
+            lethal = lethal_from_layers(np.asarray(g["cvar"]), cn, occ, pc.cvar_lethal,
+                                        occupancy_lethal=pc.occupancy_lethal) & (cn > 0)
+        else:
+            lethal = occ >= pc.occupancy_lethal
+        self._monitor_cache = (g, lethal)
+        return self._monitor_cache
+
+    def _monitor_alternative(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
+        """What the robot does instead of a vetoed command: turn in place where the swept corners hit
+        nothing, else back off slowly (``command_check_reverse_mps``) if that enters nothing lethal, else stop."""
+        turn = self._safe_turn_direction(state)
+        if turn != 0.0:
+            return np.array([0.0, 0.5 * turn])
+        back = np.array([-self.nav.command_check_reverse_mps, 0.0])
+        if back[0] < 0 and not self._command_enters_lethal(state, back):
+            return back
+        return np.zeros(2)
+
+    def _command_enters_lethal(self, state: NDArray[np.float64], command: NDArray[np.float64]) -> bool:
+        """:func:`command_enters_lethal` on the monitor's grid for the robot's outline plus the margin (capped)."""
+        got = self._monitor_lethal() if self.nav.command_check_s > 0 else None
+        if got is None:  # monitor off, or no grid yet
+            return False
+        g, lethal = got
+        # the last-resort tier squeezes through gaps barely wider than the robot: there only the outline counts
+        m = 0.0 if self.tier == "tight" else self.nav.command_check_margin_m
+        scale = self._tier_pc().footprint_scale  # never larger than the footprint the tier plans with
+        half_l = min(0.5 * self.config.robot.length_m + m, 0.5 * self.config.robot.length_m * max(scale, 1.0))
+        half_w = min(0.5 * self.config.robot.width_m + m, 0.5 * self.config.robot.width_m * max(scale, 1.0))
+        return command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, self.nav.command_check_s,
+                                     min(self.nav.control_period_s, 0.05), half_l, half_w)
 
     def close(self) -> None:
         """Release the asynchronous oracle's resources."""

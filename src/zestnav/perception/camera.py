@@ -317,6 +317,7 @@ def point_values_from_labels(
     depth: ArrayLike | None = None,
     depth_tol_m: float = 0.2,
     boundary_px: int = 0,
+    keep_thin_regions: bool = False,
 ) -> NDArray[np.float64]:
     """Give each point the value of the image region it projects into (DESIGN §1).
 
@@ -345,6 +346,11 @@ def point_values_from_labels(
         across it (a wall's value on the ground at its base, grass's on the rim of a mud
         patch) are the oracle's most common error. Other views, whose boundaries fall
         elsewhere, label those points. 0 keeps every pixel.
+    keep_thin_regions : bool, default False
+        With ``boundary_px``: a region that the erosion would remove entirely (nowhere wider
+        than ``2 * boundary_px + 1`` pixels: a stream or a mud patch seen from afar, a few
+        pixels tall at a grazing angle) loses only its outermost pixel ring instead
+        (:func:`region_boundary_mask`).
 
     Returns
     -------
@@ -402,7 +408,7 @@ def point_values_from_labels(
     lbl = lab[rows, cols].astype(np.intp)
     keep = lbl > 0
     if boundary_px > 0:
-        keep &= ~region_boundary_mask(lab, int(boundary_px))[rows, cols]
+        keep &= ~region_boundary_mask(lab, int(boundary_px), keep_thin=bool(keep_thin_regions))[rows, cols]
     if d_img is not None:
         d_at = np.asarray(d_img[rows, cols], dtype=np.float64)
         with np.errstate(invalid="ignore"):
@@ -413,14 +419,22 @@ def point_values_from_labels(
     return out
 
 
-def region_boundary_mask(labels: ArrayLike, radius_px: int) -> NDArray[np.bool_]:
+def region_boundary_mask(labels: ArrayLike, radius_px: int, keep_thin: bool = False) -> NDArray[np.bool_]:
     """Pixels with another label within ``radius_px`` (a (2r+1) x (2r+1) square around them).
+
+    With ``keep_thin``, a region whose every pixel has another label within ``radius_px``
+    (its Chebyshev depth ``d_max``, the largest distance from one of its pixels to another
+    label, is at most ``radius_px``) would vanish; for such a region only the pixels with
+    another label in their 3 x 3 neighbourhood are masked (depth 1), so a region at least
+    3 pixels across keeps its core. Regions deeper than ``radius_px`` are masked as without
+    ``keep_thin``.
 
     Parameters
     ----------
     labels : array_like of int, shape (H, W)
     radius_px : int
         >= 0; 0 gives an all-False mask.
+    keep_thin : bool, default False
 
     Returns
     -------
@@ -443,4 +457,13 @@ def region_boundary_mask(labels: ArrayLike, radius_px: int) -> NDArray[np.bool_]
     size = 2 * int(radius_px) + 1
     hi = ndimage.maximum_filter(lab, size=size, mode="nearest")
     lo = ndimage.minimum_filter(lab, size=size, mode="nearest")
-    return hi != lo
+    mask = hi != lo
+    if not keep_thin or not mask.any():
+        return mask
+    # Chebyshev distance to the nearest other label: 1 on the inner rim, +1 per ring inwards
+    rim = ndimage.maximum_filter(lab, size=3, mode="nearest") != ndimage.minimum_filter(lab, size=3, mode="nearest")
+    depth = ndimage.distance_transform_cdt(~rim, metric="chessboard") + 1
+    ids, inv = np.unique(lab, return_inverse=True)
+    d_max = ndimage.maximum(depth, labels=inv.reshape(lab.shape), index=np.arange(ids.size))
+    thin = (np.asarray(d_max) <= radius_px)[inv.reshape(lab.shape)]
+    return np.where(thin, rim, mask)
