@@ -11,8 +11,8 @@ world, the same sensor noise streams and the same oracle noise streams.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 

@@ -1359,7 +1359,7 @@ class ZestNavigator:
         self._command = np.asarray(res.command, dtype=np.float64).reshape(2).copy()
         self._rollout = None if getattr(res, "rollout", None) is None else np.asarray(res.rollout)
         if self.nav.command_check_s > 0 and self._command_enters_lethal(s, self._command):
-            # the collision monitor: not onto a lethal cell the body is not on; turn where turning is safe, replan soon
+            # the collision monitor: not onto a lethal cell the body is not on (turn, back off or stop; replan soon)
             self.stats.n_command_vetoes += 1
             self._command = self._monitor_alternative(s)
             self._next_replan_s = min(self._next_replan_s, time_s + 0.5)
