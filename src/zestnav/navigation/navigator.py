@@ -184,8 +184,9 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
                           half_length_m: float, half_width_m: float) -> bool:
     """Whether holding ``command`` for ``horizon_s`` moves the body onto a lethal cell it is not on now.
 
-    The pose is rolled out as a unicycle (exact arcs, :func:`zestnav.sim.robot.unicycle_step`'s
-    model) at ``command = (v, omega)`` every ``dt_s`` up to ``horizon_s``; at each pose the body is
+    The pose is rolled out with the controller's motion model
+    (:func:`zestnav.control.unicycle_rollout`) at ``command = (v, omega)`` every ``dt_s`` up to
+    ``horizon_s``; at each pose the body is
     the rectangle of half-sizes ``half_length_m x half_width_m`` and a cell belongs to it when its
     centre does. Cells under the body at ``state`` are ignored (the robot stands there; what it
     stands on is the planner's business), so a robot can always back out of, or turn within,
@@ -222,24 +223,17 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
     lethal = np.asarray(lethal)
     if lethal.ndim != 2 or lethal.dtype != np.bool_:
         raise InputError(f"lethal: expected a 2-D bool array, got shape {lethal.shape}, dtype {lethal.dtype}")
-    x, y, psi = (float(a) for a in as_pose2d(state, "state"))
-    v, w = (float(a) for a in as_float_array(command, "command", shape=(2,)))
+    x0 = as_pose2d(state, "state")
+    u = as_float_array(command, "command", shape=(2,))
     origin_xy = as_float_array(origin_xy, "origin_xy", shape=(2,))
     for name, val in (("horizon_s", horizon_s), ("dt_s", dt_s), ("resolution_m", resolution_m),
                       ("half_length_m", half_length_m), ("half_width_m", half_width_m)):
         if not np.isfinite(val) or val <= 0:
             raise InputError(f"{name}: must be a positive finite number, got {val!r}")
+    from zestnav.control import unicycle_rollout
+
     n = max(1, int(np.ceil(horizon_s / dt_s - 1e-9)))
-    poses = [(x, y, psi)]
-    for _ in range(n):
-        if abs(w * dt_s) < 1e-9:
-            x, y = x + v * dt_s * np.cos(psi), y + v * dt_s * np.sin(psi)
-        else:
-            r = v / w
-            x, y = x + r * (np.sin(psi + w * dt_s) - np.sin(psi)), y - r * (np.cos(psi + w * dt_s) - np.cos(psi))
-            psi = psi + w * dt_s
-        poses.append((x, y, psi))
-    P = np.asarray(poses)
+    P = unicycle_rollout(x0, np.tile(u, (n, 1)), dt_s)  # the controller's own motion model
     rad = float(np.hypot(half_length_m, half_width_m)) + resolution_m
     h, wd = lethal.shape
     ox, oy = float(origin_xy[0]), float(origin_xy[1])
