@@ -202,6 +202,8 @@ mapping:
   a0: 1.0
   # NIG prior rate b0 (prior noise scale sqrt(b0/a0) = 0.1)
   b0: 0.01
+  # A fused traversability value also goes to the voxel across a horizontal voxel face lying within this distance of its point, metres. Returns from a surface at a layer boundary (flat ground at z = 0) split between two layers; the upper one is free space (passes outnumber its hits), so the values of half the points would never reach the grid; 0 = only the point's own voxel
+  value_face_tolerance_m: 0.0
   # Voxels down to this depth below ground_z belong to a column's band (ground surface)
   band_below_ground_m: 0.2
   # Band top = ground_z + robot height + this margin; voxels above are overhangs, ignored
@@ -511,10 +513,18 @@ navigation:
   command_check_margin_m: 0.05
   # Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed if that enters no lethal cell (else stop); m/s, 0 = stop
   command_check_reverse_mps: 0.15
+  # Rotation shim (as Nav2's RotationShimController): when the path point rotate_to_path_lookahead_m ahead lies more than this far from the heading, turn in place towards it (if the swept body hits nothing) instead of driving and turning at once, so the camera sees the ground before the robot enters it; radians, 0 = off
+  rotate_to_path_rad: 0.0
+  # Rotation shim: arc length along the path, past its point nearest the robot, of the point to face, metres
+  rotate_to_path_lookahead_m: 1.0
+  # Rotation shim: yaw rate of the turn in place, rad/s
+  rotate_to_path_radps: 0.6
   # Episode runner: a timeout also ends an episode whose robot moved less than 0.5 m in this long (the episode's overall limit is sim.episode_timeout_s)
   stuck_timeout_s: 40.0
   # Episode runner: the depth image is back-projected every this many pixels (points captured with the image, inserted as a scan from the camera and given the answer's values)
   depth_stride_px: 4
+  # Episode runner: the points given the answer's values are the depth image back-projected every this many pixels (null = depth_stride_px). A uniform pixel stride puts most points on the ground within 1 m of the camera and leaves rows 0.3 m apart at 3 m; a finer stride labels the ground ahead densely (each voxel still gets one observation per answer, the mean of its points)
+  label_depth_stride_px: null
   # Episode runner: the LiDAR scan captured with an image is given the answer's values too (points hidden behind the surface the depth image saw get none), so that LiDAR-only obstacle voxels in view are labelled instead of vetoed; false = only the back-projected depth points
   label_lidar_points: false
   # A point captured with an image whose optical depth exceeds the depth image at its pixel by more than this is occluded and gets no value, metres

@@ -124,6 +124,32 @@ def test_insert_values_creates_voxels_without_occupancy_change():
     assert vm.insert_values([[1.0, 1.0, 0.0]], [np.nan]).n_value_voxels == 0
 
 
+@pytest.mark.parametrize("tol", [0.0, 0.02])
+def test_value_face_tolerance_labels_the_ground_layer_below_a_boundary(tol):
+    # flat ground exactly at z = 0: returns just above the face land in the free layer iz = 0,
+    # returns just below in the occupied ground layer iz = -1 (what the pillar reads)
+    cfg = MapConfig(value_face_tolerance_m=tol)
+    vm = VoxelMap(cfg)
+    xs = np.arange(1.05, 3.0, 0.1)
+    ground = np.column_stack([xs, np.full_like(xs, 0.05), np.full_like(xs, -1e-6)])
+    vm.insert_scan(ground, [0.05, 0.05, 0.45])
+    above = ground + [0.0, 0.0, 2e-6]  # the same surface, returned a hair above the face
+    mid = np.array([[2.05, 1.05, 0.05]])  # mid-voxel, in free air with no voxel below
+    n_before = vm.n_voxels
+    vm.insert_values(np.vstack([above, mid]), np.full(xs.size + 1, 0.9))
+    assert vm.n_voxels == n_before + 1  # only the mid point's own voxel is new: the rule creates none
+    g = vm.to_grid(center_xy=[2.0, 0.5], size_m=4.0)
+    iy, ix = g.world_to_cell(ground[:, :2])
+    count = g["count"][iy, ix]
+    if tol == 0.0:
+        assert np.all(count == 0)  # every value sits in the free layer above the ground
+    else:
+        np.testing.assert_allclose(count, 1.0)  # one observation per ground voxel
+        assert np.all(g["mean"][iy, ix] > 0.5)
+    q = vm.query(mid + [0.0, 0.0, -0.1])
+    assert q["known"][0] == 0.0  # the mid-voxel point labelled nothing below it
+
+
 def test_insert_scan_from_sensor_pose():
     vm = VoxelMap()
     T = np.eye(4)

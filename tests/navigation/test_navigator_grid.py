@@ -14,6 +14,7 @@ from zestnav.navigation.navigator import (
     command_enters_lethal,
     fill_unobserved,
     obstacle_shadow,
+    path_heading_error,
     release_vegetation_veto,
     soft_cvar_margin,
 )
@@ -450,3 +451,55 @@ def test_collision_monitor_body_never_exceeds_the_tiers_footprint():
     nav.tier = "tight"  # ... the bare outline, 0.175 m, on the last-resort tight tier
     assert not nav._command_enters_lethal(state, ahead)
     assert nav._command_enters_lethal(np.array([1.1, 0.9, 0.0]), ahead)  # 0.15 m beside: the outline hits it
+
+
+def test_path_heading_error_faces_the_point_a_lookahead_along_the_path():
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [2.0, 2.0]])
+    assert path_heading_error(path, [0.0, 0.0, 0.0], 1.0) == pytest.approx(0.0)
+    assert path_heading_error(path, [2.0, 0.0, 0.0], 1.0) == pytest.approx(np.pi / 2)  # at the corner: turn left
+    assert path_heading_error(path, [0.0, 0.0, np.pi / 2], 1.0) == pytest.approx(-np.pi / 2)
+    assert path_heading_error(path, [0.0, 0.0, np.pi], 1.0) == pytest.approx(-np.pi)  # wrapped to [-pi, pi)
+    assert path_heading_error(path, [2.0, 2.0, 1.0], 1.0) == 0.0  # at the end: nothing to face
+    with pytest.raises(InputError, match="lookahead_m"):
+        path_heading_error(path, [0.0, 0.0, 0.0], 0.0)
+    with pytest.raises(InputError, match="path"):
+        path_heading_error(np.zeros((0, 2)), [0.0, 0.0, 0.0], 1.0)
+
+
+@pytest.mark.parametrize("gate_rad", [0.0, 0.6])
+def test_rotation_shim_turns_in_place_to_face_the_path_before_driving(gate_rad):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(rotate_to_path_rad=gate_rad, clear_own_footprint=False))
+    nav = _GridNavigator(cfg, _open_grid(), goal_xy=[5.0, 1.05], seed=0)
+    state = np.array([1.1, 1.05, -1.2])  # the path runs east, the robot faces south-east (1.2 rad off)
+    nav.update(0.0, state)
+    nav.path = np.array([[1.1, 1.05, 0.0], [3.0, 1.05, 0.0], [5.0, 1.05, 0.0]])
+    nav._next_replan_s = 1e9
+    nav.mppi = _StraightOn()
+    out = nav.step(0.0, state)
+    if gate_rad:
+        assert out.status == "rotating" and nav.stats.n_rotations == 1
+        assert out.command[0] == 0.0 and out.command[1] == pytest.approx(0.6)  # counter-clockwise, towards east
+        # within the gate the controller drives
+        out2 = nav.step(0.2, np.array([1.1, 1.05, -0.3]))
+        assert out2.status == "tracking" and out2.command[0] == pytest.approx(0.6)
+    else:
+        assert out.status == "tracking" and out.command[0] == pytest.approx(0.6)
+        assert nav.stats.n_rotations == 0
+
+
+def test_rotation_shim_does_not_turn_into_an_obstacle():
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(rotate_to_path_rad=0.6, clear_own_footprint=False))
+    g = _open_grid()
+    state = np.array([2.0, 1.5, -1.2])
+    yy, xx = np.mgrid[0:g.shape[0], 0:g.shape[1]]
+    d = np.hypot((xx + 0.5) * 0.1 - state[0], (yy + 0.5) * 0.1 - state[1])
+    occ = np.where((d > 0.2) & (d < 0.5), 1.0, 0.0)  # boxed in: any turn sweeps a corner into an occupied cell
+    nav = _GridNavigator(cfg, g.with_layers(occupancy=occ), goal_xy=[5.0, 1.5], seed=0)
+    nav.update(0.0, state)
+    nav.path = np.array([[2.0, 1.5, 0.0], [5.0, 1.5, 0.0]])
+    nav._next_replan_s = 1e9
+    nav.mppi = _StraightOn()
+    out = nav.step(0.0, state)
+    assert out.status == "tracking" and nav.stats.n_rotations == 0  # the controller decides, not the shim

@@ -106,3 +106,27 @@ def test_navigator_rejects_missing_collaborators():
         ZestNavigator(cfg, object(), method="zest")
     with pytest.raises(InputError, match="bounds_xy"):
         ZestNavigator(cfg, method="geometric", bounds_xy=(1, 0, 0, 1))
+
+
+def test_label_depth_stride_labels_more_points_with_each_answer():
+    # the first answer's fusion: stride 2 back-projects about 4x the pixels of the default stride 4
+    class Stop(Exception):
+        pass
+
+    def first_fusion(cfg):
+        box = {}
+
+        def hook(t, s, out, nav):
+            if nav.stats.fusions:
+                box["n"] = nav.stats.fusions[0].n_points
+                raise Stop
+
+        with pytest.raises(Stop):
+            run_episode("easy", "zest", seed=0, episode=0, config=cfg, on_step=hook)
+        return box["n"]
+
+    cfg = _cfg(episode_timeout_s=20.0)
+    assert cfg.navigation.label_depth_stride_px is None and cfg.navigation.depth_stride_px == 4
+    n4 = first_fusion(cfg)
+    n2 = first_fusion(cfg.replace(navigation=cfg.navigation.replace(label_depth_stride_px=2)))
+    assert n4 > 0 and 3.0 * n4 < n2 < 5.0 * n4

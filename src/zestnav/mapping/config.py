@@ -36,6 +36,14 @@ class MapConfig(ConfigModel):
     kappa0: float = field(0.5, "NIG prior pseudo-count kappa0 of the mean", gt=0)
     a0: float = field(1.0, "NIG prior shape a0; must exceed 0.5 so nu = 2 a0 > 1 and CVaR exists", gt=0.5)
     b0: float = field(0.01, "NIG prior rate b0 (prior noise scale sqrt(b0/a0) = 0.1)", gt=0)
+    value_face_tolerance_m: float = field(
+        0.0,
+        "A fused traversability value also goes to the voxel across a horizontal voxel face lying within this "
+        "distance of its point, metres. Returns from a surface at a layer boundary (flat ground at z = 0) split "
+        "between two layers; the upper one is free space (passes outnumber its hits), so the values of half the "
+        "points would never reach the grid; 0 = only the point's own voxel",
+        ge=0,
+    )
     # -- pillar compression (DESIGN §4)
     band_below_ground_m: float = field(
         0.2, "Voxels down to this depth below ground_z belong to a column's band (ground surface)", ge=0

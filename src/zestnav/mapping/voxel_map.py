@@ -361,6 +361,9 @@ class VoxelMap:
         Used when an oracle answer arrives for points captured earlier with its image: each
         voxel holding at least one point with a finite value gets ONE NIG observation, the
         mean of those values (DESIGN §3). Voxels are created if absent (prior occupancy).
+        With ``MapConfig.value_face_tolerance_m > 0``, a point that close to a horizontal face of
+        its voxel also counts for the voxel across that face, if that voxel is stored (a surface
+        on a layer boundary: docs/mapping.md); this rule creates no voxel.
         There is no origin, hence no max-range limit: callers pass the points that were
         inserted (or are meant to be labelled) with the image.
 
@@ -392,7 +395,25 @@ class VoxelMap:
         return InsertStats(n_points=pts.shape[0], n_value_points=n_vp, n_value_voxels=n_vv, n_new_voxels=n_new)
 
     def _fuse_values(self, pts: NDArray[np.float64], vals: NDArray[np.float64]) -> tuple[int, int, int]:
-        idx = np.floor(pts / self.resolution_m).astype(np.int64)
+        r = self.resolution_m
+        idx = np.floor(pts / r).astype(np.int64)
+        tol = float(self._config.value_face_tolerance_m)
+        if tol > 0.0:
+            # a point within tol of its voxel's lower (upper) face also labels the voxel below (above),
+            # when a ray has observed that voxel (the neighbour rule never creates voxels)
+            dz_lo = pts[:, 2] - idx[:, 2] * r
+            extra = [idx]
+            ev = [vals]
+            for near, step in ((dz_lo <= tol, -1), ((r - dz_lo) <= tol, 1)):
+                if near.any():
+                    e = idx[near].copy()
+                    e[:, 2] += step
+                    found = K.lookup_keys(K.pack_keys(e), self._table_key, self._table_slot, self._shift) >= 0
+                    extra.append(e[found])
+                    ev.append(vals[near][found])
+            if len(extra) > 1:
+                idx = np.concatenate(extra)
+                vals = np.concatenate(ev)
         keys = K.pack_keys(idx)
         ukeys, inv = np.unique(keys, return_inverse=True)
         inv = inv.reshape(-1)

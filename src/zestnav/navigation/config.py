@@ -209,6 +209,17 @@ class NavigatorConfig(ConfigModel):
         0.15, "Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed "
         "if that enters no lethal cell (else stop); m/s, 0 = stop", ge=0
     )
+    rotate_to_path_rad: float = field(
+        0.0, "Rotation shim (as Nav2's RotationShimController): when the path point rotate_to_path_lookahead_m "
+        "ahead lies more than this far from the heading, turn in place towards it (if the swept body hits "
+        "nothing) instead of driving and turning at once, so the camera sees the ground before the robot "
+        "enters it; radians, 0 = off", ge=0
+    )
+    rotate_to_path_lookahead_m: float = field(
+        1.0, "Rotation shim: arc length along the path, past its point nearest the robot, of the point to face, "
+        "metres", gt=0
+    )
+    rotate_to_path_radps: float = field(0.6, "Rotation shim: yaw rate of the turn in place, rad/s", gt=0)
     stuck_timeout_s: float = field(
         40.0, "Episode runner: a timeout also ends an episode whose robot moved less than 0.5 m in this long "
         "(the episode's overall limit is sim.episode_timeout_s)", gt=0
@@ -216,6 +227,12 @@ class NavigatorConfig(ConfigModel):
     depth_stride_px: int = field(
         4, "Episode runner: the depth image is back-projected every this many pixels (points captured with "
         "the image, inserted as a scan from the camera and given the answer's values)", ge=1
+    )
+    label_depth_stride_px: int | None = field(
+        None, "Episode runner: the points given the answer's values are the depth image back-projected every this "
+        "many pixels (null = depth_stride_px). A uniform pixel stride puts most points on the ground within 1 m "
+        "of the camera and leaves rows 0.3 m apart at 3 m; a finer stride labels the ground ahead densely "
+        "(each voxel still gets one observation per answer, the mean of its points)", ge=1
     )
     label_lidar_points: bool = field(
         False, "Episode runner: the LiDAR scan captured with an image is given the answer's values too (points "

@@ -112,6 +112,7 @@ class NavigatorStats:
     n_kept_paths: int = 0
     n_command_vetoes: int = 0
     n_relaxed_shortcuts: int = 0
+    n_rotations: int = 0
     plan_statuses: dict[str, int] = field(default_factory=dict)
     fusions: list[FusionRecord] = field(default_factory=list)
     uncertain_fractions: list[float] = field(default_factory=list)
@@ -140,7 +141,8 @@ class NavStep:
         ``"tracking"``, ``"no_path"`` (recovery: turn in place to look around), ``"waiting"``
         (CoNVOI-style: no path chosen yet), ``"goal"`` (within tolerance: stop), ``"vetoed"``
         (the collision monitor, ``navigation.command_check_s``, replaced the controller's command
-        by a turn in place or a stop).
+        by a turn in place or a stop), ``"rotating"`` (``navigation.rotate_to_path_rad``: turning in
+        place to face the path before driving along it).
     """
 
     command: NDArray[np.float64]
@@ -261,6 +263,45 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
 def _path_length_m(path: NDArray[np.float64]) -> float:
     """Length of a path's (x, y) polyline, metres."""
     return float(np.hypot(*np.diff(np.asarray(path)[:, :2], axis=0).T).sum())
+
+
+def path_heading_error(path: ArrayLike, state: ArrayLike, lookahead_m: float) -> float:
+    """Heading error to the path point ``lookahead_m`` along the path past its point nearest the robot.
+
+    Parameters
+    ----------
+    path : (M, 2+) array_like
+        Path in the map frame (x, y first), M >= 1.
+    state : (3,) array_like
+        Robot pose (x, y, psi) in the map frame.
+    lookahead_m : float
+        Arc length past the nearest path point (> 0), metres.
+
+    Returns
+    -------
+    float
+        ``atan2`` bearing of that point minus ``psi``, wrapped to [-pi, pi), radians; 0 when the
+        point is within 0.2 m of the robot (nothing to face).
+
+    Raises
+    ------
+    InputError
+        Bad path, state or lookahead.
+    """
+    p = as_float_array(path, "path")
+    if p.ndim != 2 or p.shape[0] < 1 or p.shape[1] < 2:
+        raise InputError(f"path: expected shape (M, 2+) with M >= 1, got {p.shape}")
+    s = as_pose2d(state, "state")
+    if not np.isfinite(lookahead_m) or lookahead_m <= 0:
+        raise InputError(f"lookahead_m: must be a finite number > 0, got {lookahead_m!r}")
+    xy = p[:, :2]
+    i = int(np.argmin(np.hypot(xy[:, 0] - s[0], xy[:, 1] - s[1])))
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy[i:], axis=0).T))])
+    j = min(i + int(np.searchsorted(cum, lookahead_m)), xy.shape[0] - 1)
+    d = xy[j] - s[:2]
+    if np.hypot(*d) < 0.2:
+        return 0.0
+    return float((np.arctan2(d[1], d[0]) - s[2] + np.pi) % (2.0 * np.pi) - np.pi)
 
 
 def _disc(radius_m: float, resolution_m: float) -> NDArray[np.bool_] | None:
@@ -1227,18 +1268,20 @@ class ZestNavigator:
         old_cost = CostField.from_grid(self.grid, self.planner_config, self.config.robot).path_cost(rest[:, :2])
         return bool(np.isfinite(old_cost) and float(res.cost) >= (1.0 - gain) * old_cost)
 
-    def _safe_turn_direction(self, state: NDArray[np.float64], max_turn_rad: float = 0.3) -> float:
+    def _safe_turn_direction(self, state: NDArray[np.float64], max_turn_rad: float = 0.3,
+                             directions: tuple[float, ...] = (1.0, -1.0)) -> float:
         """+1 (counter-clockwise), -1 or 0: a direction in which turning in place adds no lethal cell under the body.
 
         The body (10 % over the robot's outline) is checked on the grid *before* the own-footprint
         clearing, at headings up to ``max_turn_rad`` away; cells already under the body are ignored
-        (the robot stands there).
+        (the robot stands there). ``directions`` are tried in order (the first is returned when nothing
+        is lethal nearby).
         """
         from zestnav.planning.footprint import lethal_from_layers
 
         g = self._base_grid if self._base_grid is not None else self.grid
         if g is None or "occupancy" not in g:
-            return 1.0
+            return directions[0]
         r = g.resolution_m
         half_l, half_w = 0.55 * self.config.robot.length_m, 0.55 * self.config.robot.width_m
         rad = float(np.hypot(half_l, half_w)) + r
@@ -1248,7 +1291,7 @@ class ZestNavigator:
         ix1 = min(int(np.ceil((state[0] + rad - g.origin_xy[0]) / r)), w)
         iy1 = min(int(np.ceil((state[1] + rad - g.origin_xy[1]) / r)), h)
         if ix1 <= ix0 or iy1 <= iy0:
-            return 1.0
+            return directions[0]
         pc = self.planner_config
         win = np.s_[iy0:iy1, ix0:ix1]
         occ = np.asarray(g["occupancy"])[win]
@@ -1259,12 +1302,12 @@ class ZestNavigator:
         else:
             lethal = occ >= pc.occupancy_lethal
         if not lethal.any():
-            return 1.0
+            return directions[0]
         dx = g.origin_xy[0] + (np.arange(ix0, ix1) + 0.5) * r - state[0]
         dy = g.origin_xy[1] + (np.arange(iy0, iy1) + 0.5) * r - state[1]
         DX, DY = np.meshgrid(dx, dy)
         now = _rect_mask(DX, DY, float(state[2]), half_l, half_w)
-        for direction in (1.0, -1.0):
+        for direction in directions:
             swept = np.zeros_like(now)
             for k in range(1, 7):
                 swept |= _rect_mask(DX, DY, float(state[2]) + direction * max_turn_rad * k / 6, half_l, half_w)
@@ -1340,6 +1383,16 @@ class ZestNavigator:
         if self.method.grid == "convoi" and np.hypot(*(self.path[-1, :2] - s[:2])) < 0.3:
             self._command = np.zeros(2)
             return NavStep(self._command.copy(), self.path, None, replanned, "waiting")
+        if self.nav.rotate_to_path_rad > 0:
+            # rotation shim (as Nav2's RotationShimController): face the path before driving along it, so the
+            # camera has looked at the ground the robot is about to enter (it only sees +/- hfov/2 ahead)
+            err = path_heading_error(self.path, s, self.nav.rotate_to_path_lookahead_m)
+            if abs(err) > self.nav.rotate_to_path_rad:
+                d = float(np.sign(err))
+                if self._safe_turn_direction(s, directions=(d,)) == d:
+                    self.stats.n_rotations += 1
+                    self._command = np.array([0.0, d * self.nav.rotate_to_path_radps])
+                    return NavStep(self._command.copy(), self.path, None, replanned, "rotating")
         if self.tier == "tight" and self.relaxed_grid is not None and self.tight_planner_config is not None:
             if self.mppi_tight is None:
                 self.mppi_tight = self._fallback_mppi(self.tight_planner_config, 2)
