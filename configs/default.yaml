@@ -202,7 +202,7 @@ mapping:
   a0: 1.0
   # NIG prior rate b0 (prior noise scale sqrt(b0/a0) = 0.1)
   b0: 0.01
-  # A fused traversability value also goes to the voxel across a horizontal voxel face lying within this distance of its point, metres. Returns from a surface at a layer boundary (flat ground at z = 0) split between two layers; the upper one is free space (passes outnumber its hits), so the values of half the points would never reach the grid; 0 = only the point's own voxel
+  # A fused traversability value also goes to the voxel across a horizontal voxel face lying within this distance of its point, metres. Returns from a surface at a layer boundary (flat ground at z = 0) split between two layers; the upper one is free space (passes outnumber its hits), so the values of half the points would never reach the grid; 0 = only the point's own voxel; below resolution_m / 2
   value_face_tolerance_m: 0.0
   # Voxels down to this depth below ground_z belong to a column's band (ground surface)
   band_below_ground_m: 0.2

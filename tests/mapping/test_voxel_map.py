@@ -148,6 +148,8 @@ def test_value_face_tolerance_labels_the_ground_layer_below_a_boundary(tol):
         assert np.all(g["mean"][iy, ix] > 0.5)
     q = vm.query(mid + [0.0, 0.0, -0.1])
     assert q["known"][0] == 0.0  # the mid-voxel point labelled nothing below it
+    with pytest.raises(ValueError, match="value_face_tolerance_m"):
+        MapConfig(value_face_tolerance_m=0.05)  # half the voxel: near both faces at once
 
 
 def test_insert_scan_from_sensor_pose():

@@ -15,6 +15,8 @@ Prior choice (documented in ``docs/mapping.md``):
 
 from __future__ import annotations
 
+from pydantic import model_validator
+
 from zestnav.config_base import ConfigModel, field, paper
 
 __all__ = ["MapConfig"]
@@ -41,7 +43,7 @@ class MapConfig(ConfigModel):
         "A fused traversability value also goes to the voxel across a horizontal voxel face lying within this "
         "distance of its point, metres. Returns from a surface at a layer boundary (flat ground at z = 0) split "
         "between two layers; the upper one is free space (passes outnumber its hits), so the values of half the "
-        "points would never reach the grid; 0 = only the point's own voxel",
+        "points would never reach the grid; 0 = only the point's own voxel; below resolution_m / 2",
         ge=0,
     )
     # -- pillar compression (DESIGN §4)
@@ -65,3 +67,12 @@ class MapConfig(ConfigModel):
         "scan; bigger scans fall back to a slower hash-stamp pass",
         ge=0,
     )
+
+    @model_validator(mode="after")
+    def _check_face_tolerance(self) -> MapConfig:
+        if self.value_face_tolerance_m >= 0.5 * self.resolution_m:
+            raise ValueError(
+                f"value_face_tolerance_m ({self.value_face_tolerance_m}) must be below half of resolution_m "
+                f"({self.resolution_m}): a point cannot lie near both faces of its voxel"
+            )
+        return self

@@ -261,6 +261,7 @@ def run_episode(
                 p_map = p_opt @ T_mo[:3, :3].T + T_mo[:3, 3]
                 navigator.on_scan(t, p_map, T_mb, T_base_sensor=T_base_optical)
                 if nav.label_depth_stride_px is not None and nav.label_depth_stride_px != nav.depth_stride_px:
+                    # the points given the answer's values: the depth image at its own stride
                     p_opt = camera.depth_to_points(depth, stride=nav.label_depth_stride_px)
                     p_map = p_opt @ T_mo[:3, :3].T + T_mo[:3, 3]
                 if nav.label_lidar_points and last_scan is not None:
