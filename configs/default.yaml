@@ -453,6 +453,8 @@ navigation:
   release_vegetation_veto: true
   # Map-based methods: a cell whose band (the heights the robot touches) nothing has seen but that holds occupied voxels above the band, up to this height, is occupied (a rock or trunk standing in tall grass that hides its base), metres; 0 = off
   occluded_solid_height_m: 2.0
+  # Map-based methods: with occluded_solid_height_m, only returns above the band whose top lies higher than this count (a camera mounted above the vegetation sees its tops over a band it hides: set this to the vegetation's height so that grass tops are not taken for solids), metres; 0 = every return above the band
+  occluded_solid_min_top_m: 0.0
   # Map-based methods: cells never seen by any ray or label, within 0.6 m of labelled vegetation and within this distance of a solid (labelled with a low mean, or occluded: occluded_solid_height_m) are occupied: the unseen continuation of a rock hidden in tall grass (navigator.obstacle_shadow), metres; 0 = off
   obstacle_shadow_m: 0.3
   # Map-based methods: never-seen cells within 0.6 m of labelled vegetation take the CVaR and count of observed flat hazards (mud, water) within this distance: the stream goes on behind the tall grass the camera cannot see over, metres; 0 = off

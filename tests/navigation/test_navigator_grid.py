@@ -265,6 +265,23 @@ def test_occluded_solid_top_over_an_unseen_band_is_an_obstacle(height):
         assert out["occupancy"][rock] == 0.0
 
 
+@pytest.mark.parametrize("min_top", [0.0, 0.75])
+def test_occluded_solid_min_top_tells_a_grass_top_from_a_rock_top(min_top):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(occluded_solid_min_top_m=min_top, obstacle_shadow_m=0.0,
+                                                        release_vegetation_veto=False))
+    nav = ZestNavigator(cfg, method="geometric", seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    # seen from a camera above both, over bands nothing sees: a grass top at 0.6 m and a rock top at 0.75 m
+    nav.voxels.insert_scan([[2.05, 0.05, 0.62]], [0.0, 0.05, 1.5])
+    nav.voxels.insert_scan([[3.05, 0.05, 0.75]], [0.0, 0.05, 1.5])
+    g = nav._build_grid_layers(np.array([0.0, 0.05, 0.0]))
+    out = nav._refine_geometry(g)
+    grass, rock = g.world_to_cell([2.05, 0.05]), g.world_to_cell([3.05, 0.05])
+    assert out["occupancy"][rock] == 1.0  # top face 0.8 m: a solid either way
+    assert out["occupancy"][grass] == (1.0 if min_top == 0.0 else 0.0)  # top face 0.7 m: only the default calls it one
+
+
 def test_fill_unobserved_fills_only_the_target_holes():
     cvar = np.full((5, 9), -0.23)
     count = np.zeros((5, 9))

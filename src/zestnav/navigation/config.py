@@ -166,6 +166,12 @@ class NavigatorConfig(ConfigModel):
         "occupied voxels above the band, up to this height, is occupied (a rock or trunk standing in tall grass that "
         "hides its base), metres; 0 = off", ge=0,
     )
+    occluded_solid_min_top_m: float = field(
+        0.0, "Map-based methods: with occluded_solid_height_m, only returns above the band whose top lies higher "
+        "than this count (a camera mounted above the vegetation sees its tops over a band it hides: set this to "
+        "the vegetation's height so that grass tops are not taken for solids), metres; 0 = every return above "
+        "the band", ge=0,
+    )
     obstacle_shadow_m: float = field(
         0.3, "Map-based methods: cells never seen by any ray or label, within 0.6 m of labelled vegetation and within "
         "this distance of a solid (labelled with a low mean, or occluded: occluded_solid_height_m) are occupied: the "

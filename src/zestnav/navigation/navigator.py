@@ -923,7 +923,9 @@ class ZestNavigator:
         if nav.occluded_solid_height_m > 0 and "above_elevation" in g:
             # returns above the band over a band nothing has seen: the top of a solid whose lower part is
             # hidden (a rock standing in tall grass higher than the sensors); a real overhang has seen free space under it
-            hidden = ~known & np.isfinite(np.asarray(g["above_elevation"]))
+            top = np.asarray(g["above_elevation"])
+            with np.errstate(invalid="ignore"):
+                hidden = ~known & np.isfinite(top) & (top > nav.occluded_solid_min_top_m)
         if nav.release_vegetation_veto:
             occ, cv, cn = release_vegetation_veto(occ, cv, cn, raised, pc.cvar_lethal, pc.occupancy_lethal)
         if hidden.any():
