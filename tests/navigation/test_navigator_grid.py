@@ -240,13 +240,19 @@ def test_obstacle_shadow_occupies_only_never_seen_cells_near_obstacles():
     np.testing.assert_array_equal(obstacle_shadow(occ, never_seen, obstacle, 0.05, 0.1), occ)  # below a cell: off
 
 
-@pytest.mark.parametrize("height", [2.0, 0.0])
-def test_occluded_solid_top_over_an_unseen_band_is_an_obstacle(height):
+def _refinement_navigator(**nav_keys):
+    """A navigator without camera or oracle whose grid refinement runs as ZeST's (shadows and veto release off)."""
     cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(occluded_solid_height_m=height, obstacle_shadow_m=0.0,
-                                                        release_vegetation_veto=False))
+    cfg = cfg.replace(navigation=cfg.navigation.replace(obstacle_shadow_m=0.0, release_vegetation_veto=False,
+                                                        **nav_keys))
     nav = ZestNavigator(cfg, method="geometric", seed=0)
     nav.method = dataclasses.replace(nav.method, grid="zest")  # the refinement is gated on the map-based grid
+    return nav
+
+
+@pytest.mark.parametrize("height", [2.0, 0.0])
+def test_occluded_solid_top_over_an_unseen_band_is_an_obstacle(height):
+    nav = _refinement_navigator(occluded_solid_height_m=height)
     # from 1.5 m up, the top of something at 0.65 m whose base nothing sees (a rock behind tall grass) ...
     nav.voxels.insert_scan([[2.05, 0.05, 0.65]], [0.0, 0.05, 1.5])
     # ... and a return at the same height over a band a low ray has passed through (an overhang)
@@ -267,11 +273,7 @@ def test_occluded_solid_top_over_an_unseen_band_is_an_obstacle(height):
 
 @pytest.mark.parametrize("min_top", [0.0, 0.75])
 def test_occluded_solid_min_top_tells_a_grass_top_from_a_rock_top(min_top):
-    cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(occluded_solid_min_top_m=min_top, obstacle_shadow_m=0.0,
-                                                        release_vegetation_veto=False))
-    nav = ZestNavigator(cfg, method="geometric", seed=0)
-    nav.method = dataclasses.replace(nav.method, grid="zest")
+    nav = _refinement_navigator(occluded_solid_min_top_m=min_top)
     # seen from a camera above both, over bands nothing sees: a grass top at 0.6 m and a rock top at 0.75 m
     nav.voxels.insert_scan([[2.05, 0.05, 0.62]], [0.0, 0.05, 1.5])
     nav.voxels.insert_scan([[3.05, 0.05, 0.75]], [0.0, 0.05, 1.5])
