@@ -260,9 +260,15 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
     return False
 
 
+def _arc_lengths(xy: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cumulative arc length ``(M,)`` along an ``(M, 2+)`` polyline's (x, y), starting at 0, metres."""
+    xy = np.asarray(xy)
+    return np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1])))])
+
+
 def _path_length_m(path: NDArray[np.float64]) -> float:
     """Length of a path's (x, y) polyline, metres."""
-    return float(np.hypot(*np.diff(np.asarray(path)[:, :2], axis=0).T).sum())
+    return float(_arc_lengths(path)[-1])
 
 
 def path_heading_error(path: ArrayLike, state: ArrayLike, lookahead_m: float) -> float:
@@ -296,7 +302,7 @@ def path_heading_error(path: ArrayLike, state: ArrayLike, lookahead_m: float) ->
         raise InputError(f"lookahead_m: must be a finite number > 0, got {lookahead_m!r}")
     xy = p[:, :2]
     i = int(np.argmin(np.hypot(xy[:, 0] - s[0], xy[:, 1] - s[1])))
-    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy[i:], axis=0).T))])
+    cum = _arc_lengths(xy[i:])
     j = min(i + int(np.searchsorted(cum, lookahead_m)), xy.shape[0] - 1)
     d = xy[j] - s[:2]
     if np.hypot(*d) < 0.2:
@@ -1083,8 +1089,7 @@ class ZestNavigator:
         i0 = int(np.argmin(d))
         seg = path[i0:]
         # densify to the grid resolution
-        steps = np.hypot(np.diff(seg[:, 0]), np.diff(seg[:, 1]))
-        s = np.concatenate([[0.0], np.cumsum(steps)])
+        s = _arc_lengths(seg)
         s_max = min(float(s[-1]), self.nav.path_check_lookahead_m)
         q = np.arange(0.0, s_max + 1e-9, grid.resolution_m)
         if q.size == 0:
