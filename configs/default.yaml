@@ -455,6 +455,8 @@ navigation:
   occluded_solid_height_m: 2.0
   # Map-based methods: with occluded_solid_height_m, only returns above the band whose top lies higher than this count (a camera mounted above the vegetation sees its tops over a band it hides: set this to the vegetation's height so that grass tops are not taken for solids), metres; 0 = every return above the band
   occluded_solid_min_top_m: 0.0
+  # Map-based methods: with occluded_solid_height_m, the labels of the voxels above the band override occluded_solid_min_top_m: a column whose lowest labelled mean there is >= 0.3 (tall grass whose tops a camera mounted above the vegetation sees) is never an occluded solid, one below 0.3 (a rock's top) always is; unlabelled returns go by the height
+  occluded_solid_use_labels: false
   # Map-based methods: cells never seen by any ray or label, within 0.6 m of labelled vegetation and within this distance of a solid (labelled with a low mean, or occluded: occluded_solid_height_m) are occupied: the unseen continuation of a rock hidden in tall grass (navigator.obstacle_shadow), metres; 0 = off
   obstacle_shadow_m: 0.3
   # Map-based methods: never-seen cells within 0.6 m of labelled vegetation take the CVaR and count of observed flat hazards (mud, water) within this distance: the stream goes on behind the tall grass the camera cannot see over, metres; 0 = off

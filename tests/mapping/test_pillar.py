@@ -185,6 +185,29 @@ def test_above_band_layer_is_the_taller_bands_top_in_the_same_pass():
             vm.to_grid(ROBOT, RISK, above_band_height_m=bad, **kw)
 
 
+def test_above_mean_layer_is_the_lowest_label_above_the_band():
+    """``above_mean``: the lowest posterior mean of labelled voxels (occupied or free) above the band; NaN where
+    nothing above the band is labelled, and labels inside the band do not count."""
+    vm = _scene_map()  # the wall (1 m) is labelled 0.0 on its left half (y < 0), unlabelled on its right half
+    origin = [0.05, 0.05, 1.5]
+    vm.insert_scan([[0.55, 0.55, 0.65]], origin, values=[0.8])  # a labelled return above the band
+    vm.insert_scan([[0.55, 0.55, 0.75]], origin, values=[0.6])  # and a second, lower label in the same column
+    vm.insert_values([[0.95, 0.55, 0.65]], [0.7])  # a free voxel the low rays to the wall passed through
+    kw = dict(center_xy=(0.5, 0.0), size_m=(4.0, 3.0))
+    g = vm.to_grid(ROBOT, RISK, above_band_height_m=2.0, **kw)
+    assert g["above_mean"].shape == g.shape
+    py, px = g.world_to_cell([0.55, 0.55])
+    assert g["above_mean"][py, px] == pytest.approx(min(
+        vm.query([[0.55, 0.55, 0.65], [0.55, 0.55, 0.75]])["gamma"]))
+    assert 0.55 < g["above_mean"][py, px] < 0.8
+    wall = vm.query([[2.05, -0.75, z] for z in (0.55, 0.65, 0.75, 0.85, 0.95)])["gamma"]  # the labelled wall
+    assert g["above_mean"][g.world_to_cell([2.05, -0.75])] == pytest.approx(wall.min()) and wall.max() < 0.2
+    assert np.isnan(g["above_mean"][g.world_to_cell([2.05, 0.75])])  # the unlabelled half
+    assert np.isnan(g["above_mean"][g.world_to_cell([1.0, -1.0])])  # ground labels lie in the band
+    free = vm.query([[0.95, 0.55, 0.65]])
+    assert free["p_occ"][0] < 0.5 and g["above_mean"][g.world_to_cell([0.95, 0.55])] == pytest.approx(free["gamma"][0])
+
+
 def test_to_grid_equals_pure_function_on_the_map_arrays():
     vm = _scene_map()
     kw = dict(center_xy=(0.3, -0.2), size_m=(3.7, 2.9), ground_z=0.0)

@@ -284,6 +284,28 @@ def test_occluded_solid_min_top_tells_a_grass_top_from_a_rock_top(min_top):
     assert out["occupancy"][grass] == (1.0 if min_top == 0.0 else 0.0)  # top face 0.7 m: only the default calls it one
 
 
+@pytest.mark.parametrize(("use_labels", "min_top"), [(False, 0.0), (True, 0.0), (False, 0.75), (True, 0.75)])
+def test_occluded_solid_use_labels_overrides_the_height_rule(use_labels, min_top):
+    nav = _refinement_navigator(occluded_solid_use_labels=use_labels, occluded_solid_min_top_m=min_top)
+    # seen from a camera above all four, over bands nothing sees: a grass top labelled passable, a rock top
+    # (upper face 0.7 m) labelled a solid, an unlabelled low return and an unlabelled tall one
+    origin = [0.0, 0.05, 1.5]
+    nav.voxels.insert_scan([[2.05, 0.05, 0.55]], origin, values=[0.7])
+    nav.voxels.insert_scan([[3.05, 0.05, 0.65]], origin, values=[0.05])
+    nav.voxels.insert_scan([[4.05, 0.05, 0.55]], origin)
+    nav.voxels.insert_scan([[5.05, 0.05, 0.85]], origin)
+    g = nav._build_grid_layers(np.array([0.0, 0.05, 0.0]))
+    out = nav._refine_geometry(g)
+    grass, rock, low, tall = (g.world_to_cell([x, 0.05]) for x in (2.05, 3.05, 4.05, 5.05))
+    assert np.asarray(g["above_mean"])[grass] > 0.3 > np.asarray(g["above_mean"])[rock]
+    assert np.isnan(np.asarray(g["above_mean"])[low])
+    occupied = {name: out["occupancy"][c] == 1.0 for name, c in
+                (("grass", grass), ("rock", rock), ("low", low), ("tall", tall))}
+    by_height = min_top == 0.0  # every top clears 0, only the tall one clears 0.75
+    assert occupied == {"grass": by_height and not use_labels, "rock": by_height or use_labels,
+                        "low": by_height, "tall": True}
+
+
 def test_fill_unobserved_fills_only_the_target_holes():
     cvar = np.full((5, 9), -0.23)
     count = np.zeros((5, 9))

@@ -487,19 +487,22 @@ def pillar_reduce_arrays(cx, cy, iz, p_occ, n_obs, w, h, iz_lo, iz_hi, iz_obs, o
 
 
 @numba.njit(cache=True)
-def pillar_reduce_slots(slot_key, n_used, alpha, beta, nig_idx, nig_kappa, kappa0, ix0, iy0, w, h, iz_lo, iz_hi,
-                        iz_obs, occ_thr, min_obs, iz_above_hi):
+def pillar_reduce_slots(slot_key, n_used, alpha, beta, nig_idx, nig_gamma, nig_kappa, kappa0, ix0, iy0, w, h, iz_lo,
+                        iz_hi, iz_obs, occ_thr, min_obs, iz_above_hi):
     """:func:`pillar_reduce_arrays` straight from the map's storage (no intermediate arrays).
 
     ``cand_idx`` holds NIG row indices (into the map's NIG arrays) instead of voxel indices.
     One more reduction in the same pass: ``above_iz``, the highest occupied layer in
     ``(iz_hi, iz_above_hi]`` per column (``INDEX_MIN - 1`` where none; none at all when
-    ``iz_above_hi <= iz_hi``), for the navigator's occluded-solid cue.
+    ``iz_above_hi <= iz_hi``), for the navigator's occluded-solid cue; and ``above_gamma``, the
+    lowest posterior mean (gamma) of the labelled voxels (occupied or free) in those layers (NaN
+    where none is labelled): what the oracle said about what stands above the band.
     """
     n_cols = w * h
     occ = np.zeros(n_cols)
     top_iz = np.full(n_cols, INDEX_MIN - 1, dtype=np.int64)
     above_iz = np.full(n_cols, INDEX_MIN - 1, dtype=np.int64)
+    above_gamma = np.full(n_cols, np.nan)
     known = np.zeros(n_cols, dtype=np.bool_)
     cand_col = np.empty(1024, dtype=np.int64)
     cand_idx = np.empty(1024, dtype=np.int64)
@@ -519,12 +522,16 @@ def pillar_reduce_slots(slot_key, n_used, alpha, beta, nig_idx, nig_kappa, kappa
         c = y * w + x
         a = np.float64(alpha[s])
         p = a / (a + beta[s])
+        ni = nig_idx[s]
         if z > iz_hi:
             if p > occ_thr and z > above_iz[c]:
                 above_iz[c] = z
+            if ni >= 0 and nig_kappa[ni] - kappa0 > 1e-9:
+                g = nig_gamma[ni]
+                if not (g >= above_gamma[c]):  # NaN (none yet) or lower
+                    above_gamma[c] = g
             continue
         known[c] = True
-        ni = nig_idx[s]
         cnt = nig_kappa[ni] - kappa0 if ni >= 0 else 0.0
         if p > occ_thr:
             if z > top_iz[c]:
@@ -542,7 +549,7 @@ def pillar_reduce_slots(slot_key, n_used, alpha, beta, nig_idx, nig_kappa, kappa
                 m += 1
         if z >= iz_obs and cnt < min_obs and p > occ[c]:
             occ[c] = p
-    return occ, top_iz, known, cand_col[:m], cand_idx[:m], above_iz
+    return occ, top_iz, known, cand_col[:m], cand_idx[:m], above_iz, above_gamma
 
 
 @numba.njit(cache=True)

@@ -545,13 +545,15 @@ class VoxelMap:
         above_band_height_m : float, optional
             Also reduce, in the same pass, the occupied voxels above the band up to the top of
             the band of a robot this tall (metres): layer ``above_elevation`` is the top of the
-            highest of them per column (metres, NaN where there is none).
+            highest of them per column (metres, NaN where there is none), and layer
+            ``above_mean`` the lowest posterior mean of the labelled voxels (occupied or free)
+            in those layers (NaN where none is labelled).
 
         Returns
         -------
         GridMap
             Cells of the map's resolution aligned with the voxel columns; all standard layers
-            (and ``above_elevation`` with ``above_band_height_m``).
+            (and ``above_elevation``, ``above_mean`` with ``above_band_height_m``).
 
         Raises
         ------
@@ -596,8 +598,8 @@ class VoxelMap:
             if not (math.isfinite(hm) and hm >= 0):
                 raise InputError(f"above_band_height_m: expected a finite height >= 0, got {above_band_height_m!r}")
             iz_above_hi = band_indices(r, ground_z, robot.replace(height_m=max(hm, robot.height_m)), c).iz_hi
-        occ, top_iz, known, cand_col, cand_nig, above_iz = K.pillar_reduce_slots(
-            self._slot_key, self.n_voxels, self._alpha, self._beta, self._nig_idx, self._nig[1],
+        occ, top_iz, known, cand_col, cand_nig, above_iz, above_gamma = K.pillar_reduce_slots(
+            self._slot_key, self.n_voxels, self._alpha, self._beta, self._nig_idx, self._nig[0], self._nig[1],
             float(self._prior.kappa), ix0, iy0, w, h, band.iz_lo, band.iz_hi, band.iz_obstacle,
             float(c.occupancy_threshold), float(c.obstacle_min_observations), iz_above_hi)
         nig = self._nig[:, cand_nig]
@@ -605,7 +607,8 @@ class VoxelMap:
                           shape=(h, w), resolution_m=r, risk=risk, config=c)
         if above_band_height_m is None:
             return g
-        return g.with_layers(above_elevation=top_face_m(above_iz, r).reshape(h, w))
+        return g.with_layers(above_elevation=top_face_m(above_iz, r).reshape(h, w),
+                             above_mean=above_gamma.reshape(h, w))
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | os.PathLike[str], *, compress: bool = True) -> None:

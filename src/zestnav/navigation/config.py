@@ -172,6 +172,12 @@ class NavigatorConfig(ConfigModel):
         "the vegetation's height so that grass tops are not taken for solids), metres; 0 = every return above "
         "the band", ge=0,
     )
+    occluded_solid_use_labels: bool = field(
+        False, "Map-based methods: with occluded_solid_height_m, the labels of the voxels above the band override "
+        "occluded_solid_min_top_m: a column whose lowest labelled mean there is >= 0.3 (tall grass whose tops a camera "
+        "mounted above the vegetation sees) is never an occluded solid, one below 0.3 (a rock's top) always is; "
+        "unlabelled returns go by the height"
+    )
     obstacle_shadow_m: float = field(
         0.3, "Map-based methods: cells never seen by any ray or label, within 0.6 m of labelled vegetation and within "
         "this distance of a solid (labelled with a low mean, or occluded: occluded_solid_height_m) are occupied: the "

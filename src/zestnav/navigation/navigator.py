@@ -931,7 +931,13 @@ class ZestNavigator:
             # hidden (a rock standing in tall grass higher than the sensors); a real overhang has seen free space under it
             top = np.asarray(g["above_elevation"])
             with np.errstate(invalid="ignore"):
-                hidden = ~known & np.isfinite(top) & (top > nav.occluded_solid_min_top_m)
+                tall = top > nav.occluded_solid_min_top_m
+                if nav.occluded_solid_use_labels and "above_mean" in g:
+                    # what the oracle said about the returns above the band overrides their height: grass tops
+                    # seen from above read passable, a rock's top does not; unlabelled returns go by the height
+                    above_mean = np.asarray(g["above_mean"])
+                    tall = (tall | (above_mean < SHADOW_MAX_MEAN)) & ~(above_mean >= SHADOW_MAX_MEAN)
+                hidden = ~known & np.isfinite(top) & tall
         if nav.release_vegetation_veto:
             occ, cv, cn = release_vegetation_veto(occ, cv, cn, raised, pc.cvar_lethal, pc.occupancy_lethal)
         if hidden.any():
