@@ -22,6 +22,14 @@ def test_shipped_default_yaml_matches_models():
     assert shipped == dump_config_yaml(), "regenerate with: zest config dump -o configs/default.yaml"
 
 
+def test_shipped_profiles_load_and_change_only_their_keys():
+    cfg = load_config(REPO / "configs" / "mast-camera.yaml")
+    assert cfg.sim.camera.mount_xyz_m == pytest.approx((0.2, 0.0, 0.75))
+    assert cfg.navigation.occluded_solid_use_labels and cfg.navigation.occluded_solid_min_top_m == 0.65
+    default = ZestConfig()
+    assert cfg.replace(sim=default.sim, navigation=default.navigation) == default
+
+
 def test_dumped_yaml_round_trips(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text(dump_config_yaml())
