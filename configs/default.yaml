@@ -449,6 +449,8 @@ navigation:
   tight_footprint_scale: 1.15
   # Seconds without a strict or relaxed path before the tight footprint is tried
   tight_after_s: 4.0
+  # Map-based methods, last tier: after this many seconds without any path (strict, relaxed, tight), plan and drive at the relaxed footprint on the grid without the margins and without the values no answer gave (hazard_shadow_m, fill_unobserved_m: inferred water behind grass, hole filling), which can wall the robot in for good; null = off
+  uninferred_after_s: null
   # Map-based methods: an occupied cell whose 3x3 neighbourhood holds raised, labelled cells that are all non-lethal (tall grass) takes their CVaR instead of vetoing (navigator.release_vegetation_veto); a neighbouring labelled obstacle keeps the veto
   release_vegetation_veto: true
   # Map-based methods: a cell whose band (the heights the robot touches) nothing has seen but that holds occupied voxels above the band, up to this height, is occupied (a rock or trunk standing in tall grass that hides its base), metres; 0 = off

@@ -163,6 +163,39 @@ def test_tight_footprint_is_tried_only_after_tight_after_s_without_any_path(tigh
         assert np.all((nav.path[:, 1] > 1.0) & (nav.path[:, 1] < 1.9))
 
 
+@pytest.mark.parametrize("after", [None, 1.0])
+def test_uninferred_tier_plans_through_a_gap_only_hole_filling_closes(after):
+    cfg = ZestConfig()
+    # a band of observed water across the whole grid but for a 0.6 m gap nothing has seen; hole filling
+    # (0.3 m, on every other tier) extends the water over the gap
+    nav_cfg = cfg.navigation.replace(footprint_scale=1.3, relaxed_footprint_scale=1.3, tight_after_s=0.5,
+                                     uninferred_after_s=after, clear_own_footprint=False)
+    cfg = cfg.replace(navigation=nav_cfg)
+    g = _open_grid()
+    cvar, count = np.array(g["cvar"]), np.array(g["count"])
+    cvar[:, 25:30], count[:, 25:30] = -0.4, 2.0
+    cvar[12:18, 25:30], count[12:18, 25:30] = -0.23, 0.0
+    g = g.with_layers(cvar=cvar, count=count)
+    nav = _GridNavigator(cfg, g, goal_xy=[5.5, 1.5], seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")  # hole filling is gated on the map-based grid
+    state = [0.5, 1.5, 0.0]
+    assert nav.step(0.0, state).status == "no_path"
+    assert nav.step(0.6, state).status == "no_path"  # the tight tier (after 0.5 s) is walled in too
+    assert nav.uninferred_grid is None or nav.stats.n_uninferred_plans == 0
+    out = nav.step(1.2, state)
+    if after is None:
+        assert out.status == "no_path" and nav.path is None and nav.uninferred_grid is None
+    else:
+        assert nav.tier == "uninferred" and nav.plan_status.endswith("_uninferred")
+        assert nav.stats.n_uninferred_plans == 1 and out.status == "tracking" and nav.mppi_uninferred is not None
+        p = nav.path[:, :2]
+        dense = np.concatenate([a + np.linspace(0, 1, 20, endpoint=False)[:, None] * (b - a) for a, b in zip(p[:-1], p[1:])])
+        crossing = dense[(dense[:, 0] > 2.5) & (dense[:, 0] < 3.0)]
+        assert len(crossing) > 0 and np.all((crossing[:, 1] > 1.2) & (crossing[:, 1] < 1.8))  # through the gap
+        assert nav.path[-1, 0] > 4.5
+        np.testing.assert_array_equal(np.asarray(nav._tier_grid()["count"])[12:18, 25:30], 0.0)  # not filled
+
+
 def test_goal_substitute_is_one_the_planner_accepts_at_every_heading():
     cfg = ZestConfig()
     cfg = cfg.replace(navigation=cfg.navigation.replace(clear_own_footprint=False, relaxed_fallback=False))

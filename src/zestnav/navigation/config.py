@@ -156,6 +156,12 @@ class NavigatorConfig(ConfigModel):
     tight_after_s: float = field(
         4.0, "Seconds without a strict or relaxed path before the tight footprint is tried", ge=0
     )
+    uninferred_after_s: Optional[float] = field(
+        None, "Map-based methods, last tier: after this many seconds without any path (strict, relaxed, tight), plan and drive at the "
+        "relaxed footprint on the grid without the margins and without the values no answer gave (hazard_shadow_m, "
+        "fill_unobserved_m: inferred water behind grass, hole filling), which can wall the robot in for good; "
+        "null = off", ge=0,
+    )
     release_vegetation_veto: bool = field(
         True, "Map-based methods: an occupied cell whose 3x3 neighbourhood holds raised, labelled cells that are "
         "all non-lethal (tall grass) takes their CVaR instead of vetoing (navigator.release_vegetation_veto); "

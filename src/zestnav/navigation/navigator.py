@@ -109,6 +109,7 @@ class NavigatorStats:
     n_escapes: int = 0
     n_relaxed_plans: int = 0
     n_tight_plans: int = 0
+    n_uninferred_plans: int = 0
     n_kept_paths: int = 0
     n_command_vetoes: int = 0
     n_relaxed_shortcuts: int = 0
@@ -622,6 +623,7 @@ class ZestNavigator:
                                      self.planner_config.replace(footprint_scale=self.nav.tight_footprint_scale))
         self.mppi_relaxed: Any = None
         self.mppi_tight: Any = None
+        self.mppi_uninferred: Any = None
         self._no_path_since_s: float | None = None
         self.goal_xy: NDArray[np.float64] | None = None
         if goal_xy is not None:
@@ -630,6 +632,8 @@ class ZestNavigator:
         self.stats = NavigatorStats()
         self.grid: GridMap | None = None
         self._relaxed_grid: GridMap | None = None
+        self._uninferred_grid: GridMap | None = None
+        self._raw_grid: GridMap | None = None  # the map's layers before any refinement
         self._base_grid: GridMap | None = None  # the grid before margins and own-footprint clearing
         self._base_state: NDArray[np.float64] | None = None  # the pose it was built at
         self.tier: str = "strict"
@@ -893,11 +897,13 @@ class ZestNavigator:
 
     # ------------------------------------------------------------------ grid and plan
     def _rebuild_grids(self, state: NDArray[np.float64]) -> None:
-        """The planning grid (with the margins); the relaxed one is derived when first needed."""
-        base = self._refine_geometry(self._build_grid_layers(state))
+        """The planning grid (with the margins); the relaxed and uninferred ones are derived when first needed."""
+        raw = self._build_grid_layers(state)
+        base = self._refine_geometry(raw)
         self.grid = self._finish_grid(self._with_margins(base), state)
-        self._base_grid, self._base_state = base, state
+        self._raw_grid, self._base_grid, self._base_state = raw, base, state
         self._relaxed_grid = None
+        self._uninferred_grid = None
 
     @property
     def relaxed_grid(self) -> GridMap | None:
@@ -909,11 +915,21 @@ class ZestNavigator:
             self._relaxed_grid = self._finish_grid(base, state)
         return self._relaxed_grid
 
-    def _refine_geometry(self, g: GridMap) -> GridMap:
+    @property
+    def uninferred_grid(self) -> GridMap | None:
+        """The grid without the margins and without inferred values (``uninferred_after_s``; map-based methods), or None."""
+        if (self._uninferred_grid is None and self.nav.uninferred_after_s is not None and self._raw_grid is not None
+                and self.method.grid == "zest"):
+            base = self._refine_geometry(self._raw_grid, infer=False)
+            self._uninferred_grid = self._finish_grid(base, self._base_state)
+        return self._uninferred_grid
+
+    def _refine_geometry(self, g: GridMap, infer: bool = True) -> GridMap:
         """:func:`release_vegetation_veto`, occluded solids, then :func:`obstacle_shadow` (map-based methods).
 
-        See ``NavigatorConfig.release_vegetation_veto``, ``occluded_solid_height_m`` and
-        ``obstacle_shadow_m``; other methods' grids are returned unchanged.
+        See ``NavigatorConfig.release_vegetation_veto``, ``occluded_solid_height_m``,
+        ``obstacle_shadow_m`` and ``hazard_shadow_m`` (skipped when not ``infer``); other methods'
+        grids are returned unchanged.
         """
         if self.method.grid != "zest" or not {"occupancy", "cvar", "count", "known"} <= set(g.layers):
             return g
@@ -958,7 +974,7 @@ class ZestNavigator:
                 # door seen from afar must stay open)
                 obstacle = (labelled & (cv < pc.cvar_lethal) & (mean < SHADOW_MAX_MEAN)) | hidden
                 occ = obstacle_shadow(occ, behind_veg, obstacle, nav.obstacle_shadow_m, g.resolution_m)
-            if nav.hazard_shadow_m > 0:
+            if nav.hazard_shadow_m > 0 and infer:
                 # a stream or a mud patch seen on one side of the grass goes on behind it, where the camera
                 # (lower than the grass) never looks
                 hazard = ~raised & (cn > 0) & (cv < pc.cvar_lethal)
@@ -1233,6 +1249,15 @@ class ZestNavigator:
                 tier = "tight"
                 if path is not None:
                     self.stats.n_tight_plans += 1
+        if path is None and self.nav.uninferred_after_s is not None and self.uninferred_grid is not None and (
+                self.tier == "uninferred" or (self._no_path_since_s is not None
+                                              and time_s - self._no_path_since_s >= self.nav.uninferred_after_s)):
+            # walled in by values no answer gave (water inferred behind grass, filled holes) after turning
+            # round: plan on what was observed; the camera labels that ground as the robot approaches it
+            res, path = self._plan_on(self.uninferred_grid, self.relaxed_planner_config, state)
+            tier = "uninferred"
+            if path is not None:
+                self.stats.n_uninferred_plans += 1
         if path is not None:
             self._no_path_since_s = None
         elif self._no_path_since_s is None:
@@ -1335,9 +1360,13 @@ class ZestNavigator:
         return MPPI(self._mppi_config(), self.config.robot, planner_config, seed=self.seed + seed_offset)
 
     def _tier_grid(self) -> GridMap | None:
+        if self.tier == "uninferred" and self.uninferred_grid is not None:
+            return self.uninferred_grid
         return self.relaxed_grid if self.tier != "strict" and self.relaxed_grid is not None else self.grid
 
     def _tier_pc(self) -> Any:
+        if self.tier == "uninferred":
+            return self.relaxed_planner_config
         if self.tier == "tight" and self.tight_planner_config is not None:
             return self.tight_planner_config
         return self.relaxed_planner_config if self.tier == "relaxed" else self.planner_config
@@ -1406,7 +1435,11 @@ class ZestNavigator:
                     self.stats.n_rotations += 1
                     self._command = np.array([0.0, d * self.nav.rotate_to_path_radps])
                     return NavStep(self._command.copy(), self.path, None, replanned, "rotating")
-        if self.tier == "tight" and self.relaxed_grid is not None and self.tight_planner_config is not None:
+        if self.tier == "uninferred" and self.uninferred_grid is not None:
+            if self.mppi_uninferred is None:
+                self.mppi_uninferred = self._fallback_mppi(self.relaxed_planner_config, 3)
+            res = self.mppi_uninferred.step(s, self.uninferred_grid, self.path)
+        elif self.tier == "tight" and self.relaxed_grid is not None and self.tight_planner_config is not None:
             if self.mppi_tight is None:
                 self.mppi_tight = self._fallback_mppi(self.tight_planner_config, 2)
             res = self.mppi_tight.step(s, self.relaxed_grid, self.path)
