@@ -636,7 +636,7 @@ class ZestNavigator:
         self._raw_grid: GridMap | None = None  # the map's layers before any refinement
         self._base_grid: GridMap | None = None  # the grid before margins and own-footprint clearing
         self._base_state: NDArray[np.float64] | None = None  # the pose it was built at
-        self.tier: str = "strict"
+        self.tier: str = "strict"  # or "relaxed", "tight", "uninferred": the grid and footprint being driven
         self.path: NDArray[np.float64] | None = None
         self.plan_status: str = "none"
         self._dirty = True
