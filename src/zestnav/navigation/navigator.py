@@ -952,7 +952,7 @@ class ZestNavigator:
                     # what the oracle said about the returns above the band overrides their height: grass tops
                     # seen from above read passable, a rock's top does not; unlabelled returns go by the height
                     above_mean = np.asarray(g["above_mean"])
-                    tall = (tall | (above_mean < SHADOW_MAX_MEAN)) & ~(above_mean >= SHADOW_MAX_MEAN)
+                    tall = np.where(np.isnan(above_mean), tall, above_mean < SHADOW_MAX_MEAN)
                 hidden = ~known & np.isfinite(top) & tall
         if nav.release_vegetation_veto:
             occ, cv, cn = release_vegetation_veto(occ, cv, cn, raised, pc.cvar_lethal, pc.occupancy_lethal)
