@@ -92,7 +92,7 @@ def test_relaxed_fallback_plans_through_a_corridor_the_planning_footprint_does_n
     if fallback:
         assert nav.tier == "relaxed" and nav.path is not None
         assert nav.plan_status.endswith("_relaxed") and nav.stats.n_relaxed_plans == 1
-        assert out.status == "tracking" and nav.mppi_relaxed is not None
+        assert out.status == "tracking" and "relaxed" in nav.fallback_mppi
         assert nav.path[-1, 0] > 4.5  # through the corridor to the goal (clamped into the window)
         assert np.all((nav.path[:, 1] > 1.0) & (nav.path[:, 1] < 1.9))  # stays in the corridor
     else:
@@ -159,7 +159,7 @@ def test_tight_footprint_is_tried_only_after_tight_after_s_without_any_path(tigh
         assert out.status == "no_path" and nav.path is None and nav.stats.n_tight_plans == 0
     else:
         assert nav.tier == "tight" and nav.plan_status.endswith("_tight") and nav.stats.n_tight_plans == 1
-        assert out.status == "tracking" and nav.mppi_tight is not None
+        assert out.status == "tracking" and "tight" in nav.fallback_mppi
         assert np.all((nav.path[:, 1] > 1.0) & (nav.path[:, 1] < 1.9))
 
 
@@ -187,13 +187,13 @@ def test_uninferred_tier_plans_through_a_gap_only_hole_filling_closes(after):
         assert out.status == "no_path" and nav.path is None and nav.uninferred_grid is None
     else:
         assert nav.tier == "uninferred" and nav.plan_status.endswith("_uninferred")
-        assert nav.stats.n_uninferred_plans == 1 and out.status == "tracking" and nav.mppi_uninferred is not None
+        assert nav.stats.n_uninferred_plans == 1 and out.status == "tracking" and "uninferred" in nav.fallback_mppi
         p = nav.path[:, :2]
         dense = np.concatenate([a + np.linspace(0, 1, 20, endpoint=False)[:, None] * (b - a) for a, b in zip(p[:-1], p[1:])])
         crossing = dense[(dense[:, 0] > 2.5) & (dense[:, 0] < 3.0)]
         assert len(crossing) > 0 and np.all((crossing[:, 1] > 1.2) & (crossing[:, 1] < 1.8))  # through the gap
         assert nav.path[-1, 0] > 4.5
-        np.testing.assert_array_equal(np.asarray(nav._tier_grid()["count"])[12:18, 25:30], 0.0)  # not filled
+        np.testing.assert_array_equal(np.asarray(nav.uninferred_grid["count"])[12:18, 25:30], 0.0)  # not filled
 
 
 def test_goal_substitute_is_one_the_planner_accepts_at_every_heading():

@@ -43,6 +43,8 @@ __all__ = ["ZestNavigator", "NavStep", "NavigatorStats", "ImageContext", "Fusion
 
 #: Count claimed by grids that carry no epistemic uncertainty (geometric / CoNVOI baselines).
 SATURATED_COUNT = 1000.0
+# the fallback tiers, in the order they are tried when the strict grid has no path (``ZestNavigator._replan``)
+_FALLBACK_TIERS = ("relaxed", "tight", "uninferred")
 
 
 @dataclass(frozen=True, eq=False)
@@ -621,9 +623,8 @@ class ZestNavigator:
         self.relaxed_planner_config = self.planner_config.replace(footprint_scale=self.nav.relaxed_footprint_scale)
         self.tight_planner_config = (None if self.nav.tight_footprint_scale is None else
                                      self.planner_config.replace(footprint_scale=self.nav.tight_footprint_scale))
-        self.mppi_relaxed: Any = None
-        self.mppi_tight: Any = None
-        self.mppi_uninferred: Any = None
+        # the controller of each fallback tier driven so far (built when first needed; strict uses ``mppi``)
+        self.fallback_mppi: dict[str, Any] = {}
         self._no_path_since_s: float | None = None
         self.goal_xy: NDArray[np.float64] | None = None
         if goal_xy is not None:
@@ -1236,28 +1237,18 @@ class ZestNavigator:
                     res, path, tier = res_r, path_r, "relaxed"
                     self.stats.n_relaxed_plans += 1
                     self.stats.n_relaxed_shortcuts += 1
-        if path is None and self.relaxed_grid is not None:
-            # walled in by the margins: plan on the grid without them at the robot's own size
-            res, path = self._plan_on(self.relaxed_grid, self.relaxed_planner_config, state)
-            tier = "relaxed"
+        for fallback in _FALLBACK_TIERS:
             if path is not None:
-                self.stats.n_relaxed_plans += 1
-            elif self.tight_planner_config is not None and (self.tier == "tight" or (
-                    self._no_path_since_s is not None and time_s - self._no_path_since_s >= self.nav.tight_after_s)):
-                # still nothing after looking around: a gap narrower than the relaxed footprint
-                res, path = self._plan_on(self.relaxed_grid, self.tight_planner_config, state)
-                tier = "tight"
-                if path is not None:
-                    self.stats.n_tight_plans += 1
-        if path is None and self.nav.uninferred_after_s is not None and self.uninferred_grid is not None and (
-                self.tier == "uninferred" or (self._no_path_since_s is not None
-                                              and time_s - self._no_path_since_s >= self.nav.uninferred_after_s)):
-            # walled in by values no answer gave (water inferred behind grass, filled holes) after turning
-            # round: plan on what was observed; the camera labels that ground as the robot approaches it
-            res, path = self._plan_on(self.uninferred_grid, self.relaxed_planner_config, state)
-            tier = "uninferred"
+                break
+            if not self._tier_due(fallback, time_s):
+                continue
+            grid, pc = self._tier_setup(fallback)
+            if grid is None or pc is None:
+                continue
+            res, path = self._plan_on(grid, pc, state)
+            tier = fallback
             if path is not None:
-                self.stats.n_uninferred_plans += 1
+                setattr(self.stats, f"n_{fallback}_plans", getattr(self.stats, f"n_{fallback}_plans") + 1)
         if path is not None:
             self._no_path_since_s = None
         elif self._no_path_since_s is None:
@@ -1274,7 +1265,8 @@ class ZestNavigator:
             return True
         self.plan_status = res.status
         self.stats.n_plan_failures += 1
-        if self.path is not None and not self.path_is_valid(self._tier_grid(), self.path, state, self._tier_pc()):
+        grid, pc = self._tier_setup()
+        if self.path is not None and not self.path_is_valid(grid, self.path, state, pc):
             self.path = None
         # retry soon: the map changes as the robot looks around
         self._next_replan_s = time_s + min(self.nav.replan_period_s, 0.5)
@@ -1359,17 +1351,47 @@ class ZestNavigator:
 
         return MPPI(self._mppi_config(), self.config.robot, planner_config, seed=self.seed + seed_offset)
 
-    def _tier_grid(self) -> GridMap | None:
-        if self.tier == "uninferred" and self.uninferred_grid is not None:
-            return self.uninferred_grid
-        return self.relaxed_grid if self.tier != "strict" and self.relaxed_grid is not None else self.grid
+    def _tier_due(self, tier: str, time_s: float) -> bool:
+        """Whether the fallback ``tier`` may be tried now (with no strict path).
 
-    def _tier_pc(self) -> Any:
-        if self.tier == "uninferred":
-            return self.relaxed_planner_config
-        if self.tier == "tight" and self.tight_planner_config is not None:
-            return self.tight_planner_config
-        return self.relaxed_planner_config if self.tier == "relaxed" else self.planner_config
+        relaxed: always (walled in by the margins); tight: once there has been no path for
+        ``tight_after_s`` (the robot has looked around) or while it is driven; uninferred: likewise
+        after ``uninferred_after_s`` (off when None). The tiers are tried in :data:`_FALLBACK_TIERS` order.
+        """
+        if tier == "relaxed":
+            return True
+        after = self.nav.tight_after_s if tier == "tight" else self.nav.uninferred_after_s
+        if after is None:
+            return False
+        waited = self._no_path_since_s is not None and time_s - self._no_path_since_s >= after
+        return self.tier == tier or waited
+
+    def _tier_setup(self, tier: str | None = None) -> tuple[GridMap | None, Any]:
+        """The grid and planner config ``tier`` (default: the one being driven) plans and drives on.
+
+        strict: the grid with the margins at the planning footprint; relaxed: the grid without the
+        margins (``relaxed_grid``) at ``relaxed_footprint_scale``; tight: the same grid at
+        ``tight_footprint_scale`` (config None when that is off); uninferred: without the margins and
+        without the inferred values (``uninferred_grid``) at the relaxed footprint. The grid is None
+        when the tier is off or no grid has been built yet.
+        """
+        tier = self.tier if tier is None else tier
+        if tier == "strict":
+            return self.grid, self.planner_config
+        if tier == "uninferred":
+            return self.uninferred_grid, self.relaxed_planner_config
+        if tier == "tight":
+            return self.relaxed_grid, self.tight_planner_config
+        return self.relaxed_grid, self.relaxed_planner_config
+
+    def _tier_controller(self) -> Any:
+        """The MPPI of the tier being driven: ``mppi``, or a fallback tier's own (its footprint, its noise stream)."""
+        if self.tier == "strict":
+            return self.mppi
+        if self.tier not in self.fallback_mppi:
+            self.fallback_mppi[self.tier] = self._fallback_mppi(self._tier_setup()[1],
+                                                                1 + _FALLBACK_TIERS.index(self.tier))
+        return self.fallback_mppi[self.tier]
 
     def update(self, time_s: float, state: ArrayLike) -> bool:
         """Fuse arrived answers, rebuild the grid and replan as due. Returns whether it replanned."""
@@ -1385,9 +1407,11 @@ class ZestNavigator:
         if self.method.grid == "convoi" or self.goal_xy is None or self.grid is None:
             return False
         need = self.path is None or time_s >= self._next_replan_s
-        if not need and new_grid and not self.path_is_valid(self._tier_grid(), self.path, s, self._tier_pc()):
-            self.stats.n_invalid_path_replans += 1
-            need = True
+        if not need and new_grid:
+            grid, pc = self._tier_setup()
+            if not self.path_is_valid(grid, self.path, s, pc):
+                self.stats.n_invalid_path_replans += 1
+                need = True
         if need:
             return self._replan(float(time_s), s)
         return False
@@ -1435,20 +1459,7 @@ class ZestNavigator:
                     self.stats.n_rotations += 1
                     self._command = np.array([0.0, d * self.nav.rotate_to_path_radps])
                     return NavStep(self._command.copy(), self.path, None, replanned, "rotating")
-        if self.tier == "uninferred" and self.uninferred_grid is not None:
-            if self.mppi_uninferred is None:
-                self.mppi_uninferred = self._fallback_mppi(self.relaxed_planner_config, 3)
-            res = self.mppi_uninferred.step(s, self.uninferred_grid, self.path)
-        elif self.tier == "tight" and self.relaxed_grid is not None and self.tight_planner_config is not None:
-            if self.mppi_tight is None:
-                self.mppi_tight = self._fallback_mppi(self.tight_planner_config, 2)
-            res = self.mppi_tight.step(s, self.relaxed_grid, self.path)
-        elif self.tier == "relaxed" and self.relaxed_grid is not None:
-            if self.mppi_relaxed is None:
-                self.mppi_relaxed = self._fallback_mppi(self.relaxed_planner_config, 1)
-            res = self.mppi_relaxed.step(s, self.relaxed_grid, self.path)
-        else:
-            res = self.mppi.step(s, self.grid, self.path)
+        res = self._tier_controller().step(s, self._tier_setup()[0], self.path)
         self._command = np.asarray(res.command, dtype=np.float64).reshape(2).copy()
         self._rollout = None if getattr(res, "rollout", None) is None else np.asarray(res.rollout)
         if self.nav.command_check_s > 0 and self._command_enters_lethal(s, self._command):
@@ -1502,7 +1513,7 @@ class ZestNavigator:
         g, lethal = got
         # the last-resort tier squeezes through gaps barely wider than the robot: there only the outline counts
         m = 0.0 if self.tier == "tight" else self.nav.command_check_margin_m
-        scale = self._tier_pc().footprint_scale  # never larger than the footprint the tier plans with
+        scale = self._tier_setup()[1].footprint_scale  # never larger than the footprint the tier plans with
         half_l = min(0.5 * self.config.robot.length_m + m, 0.5 * self.config.robot.length_m * max(scale, 1.0))
         half_w = min(0.5 * self.config.robot.width_m + m, 0.5 * self.config.robot.width_m * max(scale, 1.0))
         return command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, self.nav.command_check_s,
