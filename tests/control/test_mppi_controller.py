@@ -271,3 +271,34 @@ def test_warm_start_shift_follows_the_call_period():
     st = r1.cost_stats
     assert st["min"] == r1.cost_min and st["ess"] == r1.effective_sample_size
     assert set(st) == {"min", "mean", "optimal", "ess", "lethal_fraction"}
+
+
+@pytest.mark.parametrize("gain", [0.0, 3.0])
+def test_graded_lethal_cost_steers_out_when_every_sample_starts_lethal(gain):
+    # a 0.4 m corridor (lethal below y = 1.1 m and above 1.5 m) narrower than the footprint (0.46 m
+    # at 1.3x): every predicted state of every sample is lethal. The robot stands at y = 1.0 with
+    # the path along y = 1.0. With the binary penalty every sample pays the same lethal cost and the
+    # path holds the robot where it is; the graded one prefers the samples that shrink the
+    # footprint's overlap, i.e. move into the corridor (+y).
+    from zestnav.planning.footprint import footprint_lethal_share
+
+    grid = _open_grid()
+    occ = np.array(grid["occupancy"])
+    row = lambda y: int(round((y - grid.origin_xy[1]) / grid.resolution_m))  # noqa: E731
+    occ[: row(1.1), :] = 1.0
+    occ[row(1.5):, :] = 1.0
+    grid = grid.with_layers(occupancy=occ)
+    pc = PlannerConfig(footprint_scale=1.3)
+    path = _straight(0.0, 5.0, y=1.0)
+    ctrl = MPPI(MPPIConfig(lethal_overlap_gain=gain, **SMALL), RobotConfig(), pc, seed=0)
+    states, _, results = _run(ctrl, grid, path, np.array([0.0, 1.0, 0.0]), 20)
+    assert all(r.all_samples_lethal for r in results)
+    model = FootprintModel.from_robot(RobotConfig(), pc.footprint_scale, grid.resolution_m, pc.n_heading_bins)
+    lethal = (occ >= 0.5).astype(np.uint8)
+    share = [footprint_lethal_share(lethal, *grid.origin_xy, grid.resolution_m, model.offsets, model.n_cells, *s)
+             for s in states]
+    assert share[0] == pytest.approx(0.6)
+    if gain > 0:
+        assert states[-1][1] > 1.15 and share[-1] < 0.4  # into the corridor
+    else:
+        assert abs(states[-1][1] - 1.0) < 0.05 and min(share) == pytest.approx(0.6)  # no pull out

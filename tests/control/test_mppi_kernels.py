@@ -76,14 +76,17 @@ def _kernel_inputs(grid, x0, n_steps=25):
     return ctrl, cvar, count, lethal, fp, prm
 
 
+@pytest.mark.parametrize("lgain", [0.0, 3.0])
 @pytest.mark.parametrize("x0", [(3.0, 1.0, 0.4), (-0.85, -1.8, 2.5), (6.9, 3.9, -1.0)])
-def test_fused_kernel_cost_equals_reference_simulation(x0):
-    """score_samples (inline footprint on the packed window) == simulate (planning's footprint_stats)."""
+def test_fused_kernel_cost_equals_reference_simulation(x0, lgain):
+    """score_samples (inline footprint on the packed window) == simulate (planning's footprint_stats),
+    with the binary lethal penalty and with the graded one."""
     grid = _grid()
     x0 = np.array(x0)
     n_steps = 25
     ctrl, cvar, count, lethal, fp, prm = _kernel_inputs(grid, x0, n_steps)
     prm[K.P_GAMMA] = 0.05  # exercise the information term too
+    prm[K.P_LGAIN] = lgain
     path = np.array([[x0[0], x0[1], 0.0], [x0[0] + 3.0, x0[1] + 1.0, 0.0], [x0[0] + 4.0, x0[1] - 2.0, 0.0]])
     ref_x = np.empty((n_steps + 1, 3))
     ref_u = np.empty((n_steps, 2))
@@ -102,7 +105,9 @@ def test_fused_kernel_cost_equals_reference_simulation(x0):
                                           fp.offsets, fp.n_cells, x0[0], x0[1], x0[2])
     if not np.isfinite(cv0):
         cv0, n0 = 0.0, 0.0
-    fp0 = np.array([cv0, n0, 1.0 if (le0 or not in0) else 0.0])
+    bad0 = bool(le0 or not in0)
+    share0 = K.footprint_lethal_share(lethal, prm[K.P_OX], prm[K.P_OY], res, fp.offsets, fp.n_cells, *x0) if bad0 else 0.0
+    fp0 = np.array([cv0, n0, 1.0 if bad0 else 0.0, share0])
     ki, wi, fi = ziggurat_tables()
     n_samples = 64
     u_nom = np.tile([0.5, 0.2], (n_steps, 1))

@@ -5,14 +5,17 @@ perturbed controls to the limits and rate limits, integrate the unicycle, look u
 footprint statistics and accumulate the rollout cost of DESIGN §6 / the paper's
 Eq. (zest-optimization)::
 
-    S_k = sum_{i=0}^{N-1} ( ||x_i - x_i^r||^2_Q + J_i - W1 CVaR_fp(x_i) + P [x_i lethal] )
-          + ||x_N - x_N^r||^2_{Q_N} - W1 CVaR_fp(x_N) + P [x_N lethal]
+    S_k = sum_{i=0}^{N-1} ( ||x_i - x_i^r||^2_Q + J_i - W1 CVaR_fp(x_i) + P_i )
+          + ||x_N - x_N^r||^2_{Q_N} - W1 CVaR_fp(x_N) + P_N
           (+ gamma sum_i u_nom_i^T Sigma^-1 (u_i - u_nom_i), MPPI's information term, 0 by default)
 
     J_i = ||u_i - u_i^r f(n_i)||^2_R ,   f(n) = clip(1 - exp((n0 - n) W2), 0, 1)
 
-where ``n_i`` is the footprint count at ``x_i`` and "lethal" means the footprint touches a
-lethal cell or leaves the map. Scalars travel in one float64 vector ``prm`` (indices below).
+where ``n_i`` is the footprint count at ``x_i`` and ``P_i = P (1 + g s_i) [x_i lethal]``:
+"lethal" means the footprint touches a lethal cell or leaves the map, ``s_i`` is the share of
+its cells that are lethal or outside, ``P`` the lethal penalty and ``g`` the overlap gain (0 by
+default: the paper's binary penalty; with g > 0 the cost still steers when every sample starts
+on lethal cells). Scalars travel in one float64 vector ``prm`` (indices below).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import numpy as np
 from numba import prange
 
 from zestnav.control._rng import fill_std_normal_row, stream_seed
-from zestnav.planning.footprint import footprint_stats
+from zestnav.planning.footprint import footprint_lethal_share, footprint_stats
 
 # indices into prm
 P_DT = 0
@@ -52,7 +55,8 @@ P_PLAIN_NORM = 21  # 1.0 = unsquared norm
 P_OX = 22
 P_OY = 23
 P_RES = 24
-P_SIZE = 25
+P_LGAIN = 25  # overlap gain g of the graded lethal cost
+P_SIZE = 26
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -119,17 +123,24 @@ def _clamp(u, lo, hi):
 
 @numba.njit(cache=True, inline="always")
 def _fp(x, y, psi, cvar, count, lethal, offsets, n_cells, prm):
-    """Footprint statistics with NaN-free outputs: (cvar, count, bad = lethal or outside)."""
+    """Footprint statistics with NaN-free outputs: (cvar, count, bad = lethal or outside, lethal share).
+
+    The share is computed only when it is used (``bad`` and a positive overlap gain), else 1.0 or 0.0.
+    """
     cv, n, le, inside = footprint_stats(cvar, count, lethal, prm[P_OX], prm[P_OY], prm[P_RES],
                                         offsets, n_cells, x, y, psi)
     if not (cv == cv):  # NaN: no covered cell inside the map
         cv = 0.0
         n = 0.0
-    return cv, n, (le or not inside)
+    bad = le or not inside
+    share = 1.0 if bad else 0.0
+    if bad and prm[P_LGAIN] > 0.0:
+        share = footprint_lethal_share(lethal, prm[P_OX], prm[P_OY], prm[P_RES], offsets, n_cells, x, y, psi)
+    return cv, n, bad, share
 
 
 @numba.njit(cache=True, inline="always")
-def _stage_cost(x, y, psi, v, w, i, ref_x, ref_u, cv, n, bad, prm):
+def _stage_cost(x, y, psi, v, w, i, ref_x, ref_u, cv, n, bad, share, prm):
     ex = x - ref_x[i, 0]
     ey = y - ref_x[i, 1]
     ep = wrap_angle(psi - ref_x[i, 2])
@@ -142,18 +153,18 @@ def _stage_cost(x, y, psi, v, w, i, ref_x, ref_u, cv, n, bad, prm):
         a = math.sqrt(a)
     cost += a - prm[P_W1] * cv
     if bad:
-        cost += prm[P_LETHAL]
+        cost += prm[P_LETHAL] * (1.0 + prm[P_LGAIN] * share)
     return cost
 
 
 @numba.njit(cache=True, inline="always")
-def _terminal_cost(x, y, psi, n_idx, ref_x, cv, bad, prm):
+def _terminal_cost(x, y, psi, n_idx, ref_x, cv, bad, share, prm):
     ex = x - ref_x[n_idx, 0]
     ey = y - ref_x[n_idx, 1]
     ep = wrap_angle(psi - ref_x[n_idx, 2])
     cost = prm[P_QNX] * ex * ex + prm[P_QNY] * ey * ey + prm[P_QNPSI] * ep * ep - prm[P_W1] * cv
     if bad:
-        cost += prm[P_LETHAL]
+        cost += prm[P_LETHAL] * (1.0 + prm[P_LGAIN] * share)
     return cost
 
 
@@ -212,7 +223,8 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
     (window cell, heading bin) pair ``mi`` are computed once per control step and memoized:
     ``slot[mi]`` (-1 = not yet) indexes the compact table ``memo (cap, 4)`` = (CVaR, count,
     f, lethal), ``keys`` lists the used ``mi`` and ``mcount[0]`` counts them (when ``cap`` is
-    full, further pairs are computed without memo). The K x N rollouts revisit only a few
+    full, further pairs are computed without memo; the lethal column holds the lethal share,
+    0 = not lethal). The K x N rollouts revisit only a few
     hundred to a few thousand pairs, so the table stays in cache.
     """
     n_steps = u_nom.shape[0]
@@ -233,6 +245,7 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
     w2 = prm[P_W2]
     n0 = prm[P_N0]
     pen = prm[P_LETHAL]
+    lgain = prm[P_LGAIN]
     gamma = prm[P_GAMMA]
     plain = prm[P_PLAIN_NORM] != 0.0
     ox = prm[P_OX]
@@ -257,6 +270,7 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
         cv = fp0[0]
         n = fp0[1]
         bad = fp0[2] != 0.0
+        share = fp0[3]
         f = min(max(1.0 - math.exp((n0 - n) * w2), 0.0), 1.0)
         cost = 0.0
         nbad = 0
@@ -281,7 +295,7 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
                 a = math.sqrt(a)
             cost += qx * ex * ex + qy * ey * ey + qp * ep * ep + a - w1 * cv
             if bad:
-                cost += pen
+                cost += pen * (1.0 + lgain * share)
                 nbad += 1
             if gamma > 0.0:
                 cost += gamma * (u_nom[i, 0] * (v - u_nom[i, 0]) / (sig_v * sig_v)
@@ -331,6 +345,7 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
                     cv = sc / m
                     n = sn / m
                     bad = sl > 0.0
+                    share = sl / m
                     f = 1.0 - math.exp((n0 - n) * w2)
                     f = min(max(f, 0.0), 1.0)
                     if use_memo and mcount[0] < memo.shape[0]:
@@ -338,7 +353,7 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
                         memo[js, 0] = cv
                         memo[js, 1] = n
                         memo[js, 2] = f
-                        memo[js, 3] = 1.0 if bad else 0.0
+                        memo[js, 3] = share
                         keys[js] = mi
                         slot[mi] = js
                         mcount[0] = js + 1
@@ -346,7 +361,8 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
                     cv = memo[js, 0]
                     n = memo[js, 1]
                     f = memo[js, 2]
-                    bad = memo[js, 3] != 0.0
+                    share = memo[js, 3]
+                    bad = share != 0.0
             else:
                 cv, n, le, inside = footprint_stats(cvar, count, lethal, ox, oy, res, offsets, n_cells,
                                                     x, y, psi)
@@ -354,6 +370,9 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
                     cv = 0.0
                     n = 0.0
                 bad = le or not inside
+                share = 1.0 if bad else 0.0
+                if bad and lgain > 0.0:
+                    share = footprint_lethal_share(lethal, ox, oy, res, offsets, n_cells, x, y, psi)
                 f = 1.0 - math.exp((n0 - n) * w2)
                 f = min(max(f, 0.0), 1.0)
             vp = v
@@ -364,7 +383,7 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
         ep = wrap_angle(psi - ref_x[n_steps, 2])
         cost += prm[P_QNX] * ex * ex + prm[P_QNY] * ey * ey + prm[P_QNPSI] * ep * ep - w1 * cv
         if bad:
-            cost += pen
+            cost += pen * (1.0 + lgain * share)
             nbad += 1
         costs[k] = cost
         nbad_out[k] = nbad
@@ -454,7 +473,7 @@ def simulate(x0, u, ref_x, ref_u, cvar, count, lethal, offsets, n_cells, prm, st
     psi = x0[2]
     c = math.cos(psi)
     s = math.sin(psi)
-    cv, n, bad = _fp(x, y, psi, cvar, count, lethal, offsets, n_cells, prm)
+    cv, n, bad, share = _fp(x, y, psi, cvar, count, lethal, offsets, n_cells, prm)
     cost = 0.0
     for i in range(n_steps):
         states[i, 0] = x
@@ -466,16 +485,16 @@ def simulate(x0, u, ref_x, ref_u, cvar, count, lethal, offsets, n_cells, prm, st
         f_out[i] = speed_factor(n, prm[P_N0], prm[P_W2])
         v = u[i, 0]
         w = u[i, 1]
-        cost += _stage_cost(x, y, psi, v, w, i, ref_x, ref_u, cv, n, bad, prm)
+        cost += _stage_cost(x, y, psi, v, w, i, ref_x, ref_u, cv, n, bad, share, prm)
         x, y, psi, c, s = unicycle_step(x, y, psi, c, s, v, w, dt)
-        cv, n, bad = _fp(x, y, psi, cvar, count, lethal, offsets, n_cells, prm)
+        cv, n, bad, share = _fp(x, y, psi, cvar, count, lethal, offsets, n_cells, prm)
     states[n_steps, 0] = x
     states[n_steps, 1] = y
     states[n_steps, 2] = psi
     cv_out[n_steps] = cv
     n_out[n_steps] = n
     bad_out[n_steps] = bad
-    cost += _terminal_cost(x, y, psi, n_steps, ref_x, cv, bad, prm)
+    cost += _terminal_cost(x, y, psi, n_steps, ref_x, cv, bad, share, prm)
     return cost
 
 
@@ -625,7 +644,7 @@ def build_reference(path, x0, n_steps, v_ref, a_brake, condition, heading_mode, 
         ref_u[i, 1] = w
         f = 1.0
         if condition:
-            _, n, _ = _fp(px, py, ppsi, cvar, count, lethal, offsets, n_cells, prm)
+            _, n, _, _ = _fp(px, py, ppsi, cvar, count, lethal, offsets, n_cells, prm)
             f = speed_factor(n, prm[P_N0], prm[P_W2])
         s += v * f * dt
         if s > total:

@@ -85,6 +85,13 @@ class MPPIConfig(ConfigModel):
     lethal_penalty: float = field(
         1.0e4, "Cost added per predicted state whose footprint touches a lethal cell or leaves the map", ge=0
     )
+    lethal_overlap_gain: float = field(
+        0.0,
+        "Graded lethal cost: a lethal state costs lethal_penalty * (1 + gain * s), s the share of its "
+        "footprint cells that are lethal or outside the map. 0 = the binary penalty; > 0 still steers "
+        "(out of the overlap) when every sample starts on lethal cells",
+        ge=0,
+    )
 
     # --- reference ------------------------------------------------------------------------
     reference_speed_mps: float = field(

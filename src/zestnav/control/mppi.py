@@ -43,7 +43,7 @@ from zestnav.control.config import MPPIConfig
 from zestnav.errors import InputError
 from zestnav.mapping.grid import GridMap
 from zestnav.planning.config import PlannerConfig
-from zestnav.planning.footprint import FootprintModel, grid_layers, lethal_from_layers
+from zestnav.planning.footprint import FootprintModel, footprint_lethal_share, grid_layers, lethal_from_layers
 from zestnav.robot import RobotConfig
 from zestnav.validation import as_float_array, as_pose2d
 
@@ -303,6 +303,7 @@ class MPPI:
         prm[K.P_W2] = c.w2
         prm[K.P_N0] = c.n0
         prm[K.P_LETHAL] = c.lethal_penalty
+        prm[K.P_LGAIN] = c.lethal_overlap_gain
         prm[K.P_GAMMA] = c.info_gamma
         prm[K.P_PLAIN_NORM] = 1.0 if c.action_norm == "plain" else 0.0
         prm[K.P_OX] = float(grid.origin_xy[0])
@@ -401,7 +402,12 @@ class MPPI:
                                                x0[0], x0[1], x0[2])
         if not np.isfinite(cv0):
             cv0, n0_ = 0.0, 0.0
-        fp0 = np.array([cv0, n0_, 1.0 if (le0 or not in0) else 0.0])
+        bad0 = bool(le0 or not in0)
+        share0 = 1.0 if bad0 else 0.0
+        if bad0 and c.lethal_overlap_gain > 0:
+            share0 = float(footprint_lethal_share(lethal, prm[K.P_OX], prm[K.P_OY], prm[K.P_RES], fp.offsets,
+                                                  fp.n_cells, x0[0], x0[1], x0[2]))
+        fp0 = np.array([cv0, n0_, 1.0 if bad0 else 0.0, share0])
 
         # pack the cells the rollouts can reach (speed limit x horizon) for the fused kernel
         res = float(grid.resolution_m)

@@ -392,6 +392,29 @@ def footprint_stats(cvar, count, lethal_u8, origin_x, origin_y, res, offsets, n_
 
 
 @numba.njit(cache=True)
+def footprint_lethal_share(lethal_u8, origin_x, origin_y, res, offsets, n_cells, x, y, psi):
+    """Share of a pose's footprint cells that are lethal or outside the map (numba kernel).
+
+    Parameters are those of :func:`footprint_stats`. Returns a float in [0, 1] (0 for an empty
+    footprint). MPPI's graded lethal cost (``MPPIConfig.lethal_overlap_gain``) uses it.
+    """
+    h, w = lethal_u8.shape
+    k = heading_bin(psi, offsets.shape[0])
+    ix0 = int(math.floor((x - origin_x) / res))
+    iy0 = int(math.floor((y - origin_y) / res))
+    m = n_cells[k]
+    if m == 0:
+        return 0.0
+    bad = 0
+    for j in range(m):
+        iy = iy0 + offsets[k, j, 0]
+        ix = ix0 + offsets[k, j, 1]
+        if iy < 0 or iy >= h or ix < 0 or ix >= w or lethal_u8[iy, ix] != 0:
+            bad += 1
+    return bad / m
+
+
+@numba.njit(cache=True)
 def _footprints_batch(cvar, count, lethal_u8, origin_x, origin_y, res, offsets, n_cells, poses):
     m = poses.shape[0]
     c_out = np.empty(m)
