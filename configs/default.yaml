@@ -321,6 +321,8 @@ control:
   n0: -1.0
   # Cost added per predicted state whose footprint touches a lethal cell or leaves the map
   lethal_penalty: 10000.0
+  # Graded lethal cost: a lethal state costs lethal_penalty * (1 + gain * s), s the share of its footprint cells that are lethal or outside the map. 0 = the binary penalty; > 0 still steers (out of the overlap) when every sample starts on lethal cells
+  lethal_overlap_gain: 0.0
   # Reference speed along the planner's path, m/s (capped at the speed limit)
   reference_speed_mps: 0.6
   # Advance the reference states at reference_speed * f(n) of the path's footprint count, so tracking does not fight the speed conditioning
@@ -450,7 +452,7 @@ navigation:
   # Seconds without a strict or relaxed path before the tight footprint is tried
   tight_after_s: 4.0
   # Map-based methods, last tier: after this many seconds without any path (strict, relaxed, tight), plan and drive at the relaxed footprint on the grid without the margins and without the values no answer gave (hazard_shadow_m, fill_unobserved_m: inferred water behind grass, hole filling), which can wall the robot in for good; null = off
-  uninferred_after_s: null
+  uninferred_after_s: 12.0
   # Map-based methods: an occupied cell whose 3x3 neighbourhood holds raised, labelled cells that are all non-lethal (tall grass) takes their CVaR instead of vetoing (navigator.release_vegetation_veto); a neighbouring labelled obstacle keeps the veto
   release_vegetation_veto: true
   # Map-based methods: a cell whose band (the heights the robot touches) nothing has seen but that holds occupied voxels above the band, up to this height, is occupied (a rock or trunk standing in tall grass that hides its base), metres; 0 = off
@@ -475,10 +477,12 @@ navigation:
   query_policy:
     # 'every_image': as the paper, send each image while no query is in flight; 'information': send only when enough of the visible ground is still uncertain
     kind: every_image
-    # information policy: a visible ground cell is uncertain while its count is below this
-    count_threshold: 2.0
-    # information policy: query when at least this fraction of visible ground cells is uncertain
-    min_uncertain_fraction: 0.4
+    # information policy: what the uncertain fraction is taken over: 'image', the image's depth points (its visible area); 'cells', the distinct grid cells they hit (far cells dominate)
+    weighting: image
+    # information policy: a visible ground cell is uncertain while its count (oracle answers) is below this
+    count_threshold: 1.0
+    # information policy: query when at least this fraction of the visible ground is uncertain
+    min_uncertain_fraction: 0.05
     # information policy: query anyway when no query was sent for this long (safety net), seconds
     max_interval_s: 8.0
     # information policy: ground cells farther than this from the camera do not count, metres

@@ -24,11 +24,17 @@ class QueryPolicyConfig(ConfigModel):
         "'every_image': as the paper, send each image while no query is in flight; "
         "'information': send only when enough of the visible ground is still uncertain",
     )
+    weighting: Literal["image", "cells"] = field(
+        "image",
+        "information policy: what the uncertain fraction is taken over: 'image', the image's depth points "
+        "(its visible area); 'cells', the distinct grid cells they hit (far cells dominate)",
+    )
     count_threshold: float = field(
-        2.0, "information policy: a visible ground cell is uncertain while its count is below this", ge=0
+        1.0, "information policy: a visible ground cell is uncertain while its count (oracle answers) is below this",
+        ge=0,
     )
     min_uncertain_fraction: float = field(
-        0.4, "information policy: query when at least this fraction of visible ground cells is uncertain",
+        0.05, "information policy: query when at least this fraction of the visible ground is uncertain",
         ge=0, le=1,
     )
     max_interval_s: float = field(
@@ -157,7 +163,7 @@ class NavigatorConfig(ConfigModel):
         4.0, "Seconds without a strict or relaxed path before the tight footprint is tried", ge=0
     )
     uninferred_after_s: Optional[float] = field(
-        None, "Map-based methods, last tier: after this many seconds without any path (strict, relaxed, tight), plan and drive at the "
+        12.0, "Map-based methods, last tier: after this many seconds without any path (strict, relaxed, tight), plan and drive at the "
         "relaxed footprint on the grid without the margins and without the values no answer gave (hazard_shadow_m, "
         "fill_unobserved_m: inferred water behind grass, hole filling), which can wall the robot in for good; "
         "null = off", ge=0,

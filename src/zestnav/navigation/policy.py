@@ -2,9 +2,10 @@
 
 The paper sends an image at every step while no query is in flight (:class:`EveryImagePolicy`).
 :class:`InformationPolicy` sends one only when enough of the ground the camera sees is still
-uncertain, i.e. holds fewer than ``count_threshold`` oracle observations in the current grid —
-the count is the map's epistemic uncertainty (DESIGN §3), so an image of well-observed ground
-adds little and is skipped.
+uncertain, i.e. lies on grid cells with fewer than ``count_threshold`` oracle answers — the count
+is the map's epistemic uncertainty (DESIGN §3), so an image of well-observed ground adds little and
+is skipped. "Enough" is measured over the image (the share of its depth points, i.e. of its
+visible area, on uncertain cells; the default) or over the distinct grid cells those points hit.
 """
 
 from __future__ import annotations
@@ -54,8 +55,16 @@ def uncertain_ground_fraction(
     camera_xy: NDArray[np.float64],
     count_threshold: float,
     visible_range_m: float,
+    weighting: str = "image",
 ) -> float:
-    """Fraction of the distinct grid cells hit by visible ground points whose count is low.
+    """Fraction of the visible ground whose grid count is low.
+
+    With ``weighting="cells"`` every distinct grid cell hit by a visible point counts once;
+    the many far cells that a depth image grazes in sparse stripes then dominate, and nearly every
+    image reads as uncertain (0.9-1.0 in the simulator's episodes). With ``weighting="image"``
+    every point counts once, so the fraction is the share of the image's visible area that shows
+    uncertain ground (a depth image sampled at a fixed pixel stride); points outside the grid are
+    uncertain (nothing is known there).
 
     Parameters
     ----------
@@ -68,13 +77,23 @@ def uncertain_ground_fraction(
     count_threshold : float
         A cell is uncertain while ``count < count_threshold``.
     visible_range_m : float
+    weighting : {"cells", "image"}
+        What one unit of the fraction is: a distinct grid cell, or a point (image area).
 
     Returns
     -------
     float
-        In [0, 1]; 1.0 when no visible cell lies inside the grid (nothing known: query).
+        In [0, 1]; 1.0 when no visible point lies inside the grid (nothing known: query).
+
+    Raises
+    ------
+    ValueError
+        ``weighting`` is neither ``"cells"`` nor ``"image"``.
     """
+    if weighting not in ("cells", "image"):
+        raise ValueError(f"weighting: expected 'cells' or 'image', got {weighting!r}")
     pts = np.asarray(ground_points_map, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1)]
     if pts.shape[0] == 0:
         return 1.0
     d = np.hypot(pts[:, 0] - camera_xy[0], pts[:, 1] - camera_xy[1])
@@ -85,6 +104,10 @@ def uncertain_ground_fraction(
     if not inside.any():
         return 1.0
     iy, ix = grid.world_to_cell(pts[inside, :2])
+    if weighting == "image":
+        counts = np.asarray(grid["count"])[iy, ix]
+        n_uncertain = int(np.count_nonzero(counts < count_threshold)) + int(np.count_nonzero(~inside))
+        return n_uncertain / pts.shape[0]
     h, w = grid.shape
     cells = np.unique(iy.astype(np.int64) * w + ix.astype(np.int64))
     counts = np.asarray(grid["count"]).reshape(-1)[cells]
@@ -114,8 +137,8 @@ class InformationPolicy:
             return QueryDecision(query=False)
         if grid is None or "count" not in grid:
             return QueryDecision(query=True, uncertain_fraction=1.0)
-        frac = uncertain_ground_fraction(grid, ground_points_map, camera_xy,
-                                         self.config.count_threshold, self.config.visible_range_m)
+        frac = uncertain_ground_fraction(grid, ground_points_map, camera_xy, self.config.count_threshold,
+                                         self.config.visible_range_m, weighting=self.config.weighting)
         due = last_query_time_s is None or (time_s - last_query_time_s) >= self.config.max_interval_s
         return QueryDecision(query=bool(frac >= self.config.min_uncertain_fraction or due),
                              uncertain_fraction=frac)
