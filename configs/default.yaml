@@ -519,7 +519,7 @@ navigation:
     lidar_points_per_ring: 360
   # Collision monitor: a command that, held this long, would move the robot's body (plus command_check_margin_m) onto an observed lethal cell of the map that it is not on now is replaced by a turn in place in a safe direction, else a back-off, else a stop, and a replan follows; seconds, 0 = off
   command_check_s: 0.0
-  # Collision monitor: added to each side of the robot's outline, metres; the monitored body never exceeds the footprint of the tier being driven, and on the last-resort tight tier it is the bare outline (with the margin the monitor stopped the robot in the gaps that tier plans through)
+  # Collision monitor: added to each side of the robot's outline, metres; the monitored body never exceeds the footprint of the tier being driven, and on the tight tier (the smallest footprint) it is the bare outline (with the margin the monitor stopped the robot in the gaps that tier plans through)
   command_check_margin_m: 0.05
   # Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed if that enters no lethal cell (else stop); m/s, 0 = stop
   command_check_reverse_mps: 0.15

@@ -226,8 +226,8 @@ class NavigatorConfig(ConfigModel):
     )
     command_check_margin_m: float = field(
         0.05, "Collision monitor: added to each side of the robot's outline, metres; the monitored body never "
-        "exceeds the footprint of the tier being driven, and on the last-resort tight tier it is the bare outline "
-        "(with the margin the monitor stopped the robot in the gaps that tier plans through)", ge=0
+        "exceeds the footprint of the tier being driven, and on the tight tier (the smallest footprint) it is "
+        "the bare outline (with the margin the monitor stopped the robot in the gaps that tier plans through)", ge=0
     )
     command_check_reverse_mps: float = field(
         0.15, "Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed "

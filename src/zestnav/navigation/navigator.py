@@ -1354,9 +1354,12 @@ class ZestNavigator:
     def _tier_due(self, tier: str, time_s: float) -> bool:
         """Whether the fallback ``tier`` may be tried now (with no strict path).
 
-        relaxed: always (walled in by the margins); tight: once there has been no path for
-        ``tight_after_s`` (the robot has looked around) or while it is driven; uninferred: likewise
-        after ``uninferred_after_s`` (off when None). The tiers are tried in :data:`_FALLBACK_TIERS` order.
+        relaxed: always (walled in by the margins: plan without them at the robot's own size);
+        tight: once there has been no path for ``tight_after_s`` (the robot has looked around; a gap
+        narrower than the relaxed footprint) or while it is driven; uninferred: likewise after
+        ``uninferred_after_s`` (off when None; walled in by values no answer gave, water inferred
+        behind grass or filled holes: plan on what was observed, the camera labels that ground as
+        the robot approaches it). The tiers are tried in :data:`_FALLBACK_TIERS` order.
         """
         if tier == "relaxed":
             return True
@@ -1511,7 +1514,7 @@ class ZestNavigator:
         if got is None:  # monitor off, or no grid yet
             return False
         g, lethal = got
-        # the last-resort tier squeezes through gaps barely wider than the robot: there only the outline counts
+        # the tight tier squeezes through gaps barely wider than the robot: there only the outline counts
         m = 0.0 if self.tier == "tight" else self.nav.command_check_margin_m
         scale = self._tier_setup()[1].footprint_scale  # never larger than the footprint the tier plans with
         half_l = min(0.5 * self.config.robot.length_m + m, 0.5 * self.config.robot.length_m * max(scale, 1.0))
