@@ -83,6 +83,46 @@ def test_an_answer_is_not_fused_before_its_arrival_time():
     nav.close()
 
 
+@pytest.mark.parametrize("kind", ["every_image", "information"])
+def test_information_policy_skips_a_view_the_map_already_holds(kind):
+    """A robot standing still sees the same image every 0.5 s: the paper's policy sends it whenever no
+    query is in flight, the information policy only the first time and when its safety net is due."""
+    from zestnav.oracle import SimulatedOracle
+    from zestnav.sim.render import CameraRenderer, T_base_optical_from_config, camera_from_config
+
+    cfg = _fixed_latency_config(1.0)
+    qp = cfg.navigation.query_policy.replace(kind=kind)
+    cfg = cfg.replace(navigation=cfg.navigation.replace(query_policy=qp))
+    world = make_scenario_world("easy", episode_seeds(0, "easy", 0)["world"], cfg)
+    cam = camera_from_config(cfg.sim.camera)
+    T_bo = T_base_optical_from_config(cfg.sim.camera)
+    oracle = SimulatedOracle(world.class_traversability(), cfg.oracle, seed=3)
+    nav = ZestNavigator(cfg, oracle, cam, T_bo, None, goal_xy=world.goal[:2], seed=1)
+    state = np.array(world.start)
+    T_mb = pose_to_T(state)
+    T_mo = T_mb @ T_bo
+    frame = CameraRenderer(cam, cfg.sim.camera).render(world, T_mo)
+    depth = np.where(frame.depth < 8.0, frame.depth, np.nan)
+    pts = cam.depth_to_points(depth, stride=4) @ T_mo[:3, :3].T + T_mo[:3, 3]
+    sent = []
+    for k in range(121):  # 12 s at 10 Hz, an image every 0.5 s
+        t = round(0.1 * k, 6)
+        if k % 5 == 0:
+            nav.on_scan(t, pts, T_mb, T_base_sensor=T_bo)
+            if nav.on_image(t, frame.rgb, T_mb, pts, frame.class_ids):
+                sent.append(t)
+        nav.update(t, state)
+    if kind == "every_image":
+        # one per latency, rounded up to the camera period (1.0 s answered, sent at the next image)
+        assert sent == pytest.approx(np.arange(0.0, 12.01, 1.5).tolist())
+        assert nav.stats.uncertain_fractions == []
+    else:
+        assert sent == pytest.approx([0.0, qp.max_interval_s])  # the first view, then the safety net only
+        fr = np.array(nav.stats.uncertain_fractions)
+        assert fr[0] == 1.0 and np.all(fr[1:] < qp.min_uncertain_fraction)  # nothing new once answered
+    nav.close()
+
+
 @pytest.mark.parametrize("scenario, episode", [("mud_trap", 0), ("grass_passage", 6)])
 def test_zest_handles_the_semantic_trap_where_geometry_fails(scenario, episode):
     cfg = _cfg(episode_timeout_s=80.0)
