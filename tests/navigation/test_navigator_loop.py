@@ -48,11 +48,14 @@ def _fixed_latency_config(latency_s):
     return cfg.replace(oracle=cfg.oracle.replace(sim=sim))
 
 
-def test_an_answer_is_not_fused_before_its_arrival_time():
+def _standing_robot(cfg):
+    """A navigator with the simulated oracle at the easy world's start, and the camera frame it sees there.
+
+    Returns ``(nav, state, T_map_base, T_base_optical, frame, points_map)``.
+    """
     from zestnav.oracle import SimulatedOracle
     from zestnav.sim.render import CameraRenderer, T_base_optical_from_config, camera_from_config
 
-    cfg = _fixed_latency_config(2.0)
     world = make_scenario_world("easy", episode_seeds(0, "easy", 0)["world"], cfg)
     cam = camera_from_config(cfg.sim.camera)
     T_bo = T_base_optical_from_config(cfg.sim.camera)
@@ -64,6 +67,11 @@ def test_an_answer_is_not_fused_before_its_arrival_time():
     frame = CameraRenderer(cam, cfg.sim.camera).render(world, T_mo)
     depth = np.where(frame.depth < 8.0, frame.depth, np.nan)
     pts = cam.depth_to_points(depth, stride=4) @ T_mo[:3, :3].T + T_mo[:3, 3]
+    return nav, state, T_mb, T_bo, frame, pts
+
+
+def test_an_answer_is_not_fused_before_its_arrival_time():
+    nav, state, T_mb, T_bo, frame, pts = _standing_robot(_fixed_latency_config(2.0))
     nav.on_scan(0.0, pts, T_mb, T_base_sensor=T_bo)
     t_capture = 0.5
     assert nav.on_image(t_capture, frame.rgb, T_mb, pts, frame.class_ids)
@@ -87,23 +95,10 @@ def test_an_answer_is_not_fused_before_its_arrival_time():
 def test_information_policy_skips_a_view_the_map_already_holds(kind):
     """A robot standing still sees the same image every 0.5 s: the paper's policy sends it whenever no
     query is in flight, the information policy only the first time and when its safety net is due."""
-    from zestnav.oracle import SimulatedOracle
-    from zestnav.sim.render import CameraRenderer, T_base_optical_from_config, camera_from_config
-
     cfg = _fixed_latency_config(1.0)
     qp = cfg.navigation.query_policy.replace(kind=kind)
     cfg = cfg.replace(navigation=cfg.navigation.replace(query_policy=qp))
-    world = make_scenario_world("easy", episode_seeds(0, "easy", 0)["world"], cfg)
-    cam = camera_from_config(cfg.sim.camera)
-    T_bo = T_base_optical_from_config(cfg.sim.camera)
-    oracle = SimulatedOracle(world.class_traversability(), cfg.oracle, seed=3)
-    nav = ZestNavigator(cfg, oracle, cam, T_bo, None, goal_xy=world.goal[:2], seed=1)
-    state = np.array(world.start)
-    T_mb = pose_to_T(state)
-    T_mo = T_mb @ T_bo
-    frame = CameraRenderer(cam, cfg.sim.camera).render(world, T_mo)
-    depth = np.where(frame.depth < 8.0, frame.depth, np.nan)
-    pts = cam.depth_to_points(depth, stride=4) @ T_mo[:3, :3].T + T_mo[:3, 3]
+    nav, state, T_mb, T_bo, frame, pts = _standing_robot(cfg)
     sent = []
     for k in range(121):  # 12 s at 10 Hz, an image every 0.5 s
         t = round(0.1 * k, 6)
