@@ -101,12 +101,7 @@ def test_fused_kernel_cost_equals_reference_simulation(x0, lgain):
     lin4 = np.zeros(fp.offsets.shape[:2], dtype=np.int64)
     win = np.zeros(5, dtype=np.int64)
     K.build_window(cvar, count, lethal, iy_c, ix_c, radius, reach, fp.offsets, fp.n_cells, tab, lin4, win)
-    cv0, n0, le0, in0 = K.footprint_stats(cvar, count, lethal, prm[K.P_OX], prm[K.P_OY], res,
-                                          fp.offsets, fp.n_cells, x0[0], x0[1], x0[2])
-    if not np.isfinite(cv0):
-        cv0, n0 = 0.0, 0.0
-    bad0 = bool(le0 or not in0)
-    share0 = K.footprint_lethal_share(lethal, prm[K.P_OX], prm[K.P_OY], res, fp.offsets, fp.n_cells, *x0) if bad0 else 0.0
+    cv0, n0, bad0, share0 = K.footprint_terms(x0[0], x0[1], x0[2], cvar, count, lethal, fp.offsets, fp.n_cells, prm)
     fp0 = np.array([cv0, n0, 1.0 if bad0 else 0.0, share0])
     ki, wi, fi = ziggurat_tables()
     n_samples = 64

@@ -122,7 +122,7 @@ def _clamp(u, lo, hi):
 
 
 @numba.njit(cache=True, inline="always")
-def _fp(x, y, psi, cvar, count, lethal, offsets, n_cells, prm):
+def footprint_terms(x, y, psi, cvar, count, lethal, offsets, n_cells, prm):
     """Footprint statistics with NaN-free outputs: (cvar, count, bad = lethal or outside, lethal share).
 
     The share is computed only when it is used (``bad`` and a positive overlap gain), else 1.0 or 0.0.
@@ -473,7 +473,7 @@ def simulate(x0, u, ref_x, ref_u, cvar, count, lethal, offsets, n_cells, prm, st
     psi = x0[2]
     c = math.cos(psi)
     s = math.sin(psi)
-    cv, n, bad, share = _fp(x, y, psi, cvar, count, lethal, offsets, n_cells, prm)
+    cv, n, bad, share = footprint_terms(x, y, psi, cvar, count, lethal, offsets, n_cells, prm)
     cost = 0.0
     for i in range(n_steps):
         states[i, 0] = x
@@ -487,7 +487,7 @@ def simulate(x0, u, ref_x, ref_u, cvar, count, lethal, offsets, n_cells, prm, st
         w = u[i, 1]
         cost += _stage_cost(x, y, psi, v, w, i, ref_x, ref_u, cv, n, bad, share, prm)
         x, y, psi, c, s = unicycle_step(x, y, psi, c, s, v, w, dt)
-        cv, n, bad, share = _fp(x, y, psi, cvar, count, lethal, offsets, n_cells, prm)
+        cv, n, bad, share = footprint_terms(x, y, psi, cvar, count, lethal, offsets, n_cells, prm)
     states[n_steps, 0] = x
     states[n_steps, 1] = y
     states[n_steps, 2] = psi
@@ -644,7 +644,7 @@ def build_reference(path, x0, n_steps, v_ref, a_brake, condition, heading_mode, 
         ref_u[i, 1] = w
         f = 1.0
         if condition:
-            _, n, _, _ = _fp(px, py, ppsi, cvar, count, lethal, offsets, n_cells, prm)
+            _, n, _, _ = footprint_terms(px, py, ppsi, cvar, count, lethal, offsets, n_cells, prm)
             f = speed_factor(n, prm[P_N0], prm[P_W2])
         s += v * f * dt
         if s > total:

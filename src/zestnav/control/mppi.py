@@ -43,7 +43,7 @@ from zestnav.control.config import MPPIConfig
 from zestnav.errors import InputError
 from zestnav.mapping.grid import GridMap
 from zestnav.planning.config import PlannerConfig
-from zestnav.planning.footprint import FootprintModel, footprint_lethal_share, grid_layers, lethal_from_layers
+from zestnav.planning.footprint import FootprintModel, grid_layers, lethal_from_layers
 from zestnav.robot import RobotConfig
 from zestnav.validation import as_float_array, as_pose2d
 
@@ -397,16 +397,9 @@ class MPPI:
             guess = ref_u * f_r[:, None]
             u_nom = K.clamp_sequence(np.ascontiguousarray(guess), u_last, prm, np.empty((n_steps, 2)))
 
-        cv0, n0_, le0, in0 = K.footprint_stats(cvar, count, lethal, prm[K.P_OX], prm[K.P_OY],
-                                               prm[K.P_RES], fp.offsets, fp.n_cells,
-                                               x0[0], x0[1], x0[2])
-        if not np.isfinite(cv0):
-            cv0, n0_ = 0.0, 0.0
-        bad0 = bool(le0 or not in0)
-        share0 = 1.0 if bad0 else 0.0
-        if bad0 and c.lethal_overlap_gain > 0:
-            share0 = float(footprint_lethal_share(lethal, prm[K.P_OX], prm[K.P_OY], prm[K.P_RES], fp.offsets,
-                                                  fp.n_cells, x0[0], x0[1], x0[2]))
+        # the footprint terms at x_0, as the kernels compute them at every later state
+        cv0, n0_, bad0, share0 = K.footprint_terms(x0[0], x0[1], x0[2], cvar, count, lethal, fp.offsets,
+                                                   fp.n_cells, prm)
         fp0 = np.array([cv0, n0_, 1.0 if bad0 else 0.0, share0])
 
         # pack the cells the rollouts can reach (speed limit x horizon) for the fused kernel

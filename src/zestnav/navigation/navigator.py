@@ -634,7 +634,7 @@ class ZestNavigator:
         self.grid: GridMap | None = None
         self._relaxed_grid: GridMap | None = None
         self._uninferred_grid: GridMap | None = None
-        self._raw_grid: GridMap | None = None  # the map's layers before any refinement
+        self._uninferred_base: GridMap | None = None  # the refined grid before the hazard shadow
         self._base_grid: GridMap | None = None  # the grid before margins and own-footprint clearing
         self._base_state: NDArray[np.float64] | None = None  # the pose it was built at
         self.tier: str = "strict"  # or "relaxed", "tight", "uninferred": the grid and footprint being driven
@@ -899,10 +899,9 @@ class ZestNavigator:
     # ------------------------------------------------------------------ grid and plan
     def _rebuild_grids(self, state: NDArray[np.float64]) -> None:
         """The planning grid (with the margins); the relaxed and uninferred ones are derived when first needed."""
-        raw = self._build_grid_layers(state)
-        base = self._refine_geometry(raw)
+        base, uninferred = self._refine_geometry_pair(self._build_grid_layers(state))
         self.grid = self._finish_grid(self._with_margins(base), state)
-        self._raw_grid, self._base_grid, self._base_state = raw, base, state
+        self._uninferred_base, self._base_grid, self._base_state = uninferred, base, state
         self._relaxed_grid = None
         self._uninferred_grid = None
 
@@ -919,25 +918,32 @@ class ZestNavigator:
     @property
     def uninferred_grid(self) -> GridMap | None:
         """The grid without the margins and without inferred values (``uninferred_after_s``; map-based methods), or None."""
-        if (self._uninferred_grid is None and self.nav.uninferred_after_s is not None and self._raw_grid is not None
-                and self.method.grid == "zest"):
-            base = self._refine_geometry(self._raw_grid, infer=False)
-            self._uninferred_grid = self._finish_grid(base, self._base_state)
+        if (self._uninferred_grid is None and self.nav.uninferred_after_s is not None
+                and self._uninferred_base is not None and self.method.grid == "zest"):
+            self._uninferred_grid = self._finish_grid(self._uninferred_base, self._base_state)
         return self._uninferred_grid
 
-    def _refine_geometry(self, g: GridMap, infer: bool = True) -> GridMap:
-        """:func:`release_vegetation_veto`, occluded solids, then :func:`obstacle_shadow` (map-based methods).
+    def _refine_geometry(self, g: GridMap) -> GridMap:
+        """:func:`release_vegetation_veto`, occluded solids, :func:`obstacle_shadow`, then the hazard shadow.
 
-        See ``NavigatorConfig.release_vegetation_veto``, ``occluded_solid_height_m``,
-        ``obstacle_shadow_m`` and ``hazard_shadow_m`` (skipped when not ``infer``); other methods'
-        grids are returned unchanged.
+        The first grid of :meth:`_refine_geometry_pair`.
+        """
+        return self._refine_geometry_pair(g)[0]
+
+    def _refine_geometry_pair(self, g: GridMap) -> tuple[GridMap, GridMap]:
+        """The refined grid, and the same grid before the hazard shadow (the uninferred tier's base), in one pass.
+
+        :func:`release_vegetation_veto`, occluded solids, then :func:`obstacle_shadow` (map-based
+        methods; see ``NavigatorConfig.release_vegetation_veto``, ``occluded_solid_height_m``,
+        ``obstacle_shadow_m``), and last the hazard shadow (``hazard_shadow_m``), which only the
+        first grid gets. Other methods' grids are returned unchanged (twice).
         """
         if self.method.grid != "zest" or not {"occupancy", "cvar", "count", "known"} <= set(g.layers):
-            return g
+            return g, g
         nav = self.nav
         if not nav.release_vegetation_veto and max(nav.obstacle_shadow_m, nav.hazard_shadow_m,
                                                    nav.occluded_solid_height_m) <= 0:
-            return g
+            return g, g
         raised = ~self._flat_cells(g)
         pc = self.planner_config
         occ, cv, cn = np.asarray(g["occupancy"]), np.asarray(g["cvar"]), np.asarray(g["count"])
@@ -964,6 +970,7 @@ class ZestNavigator:
         mean = np.asarray(g["mean"]) if "mean" in g else cv
         labelled = raised & (cn > 0)
         veg = labelled & (mean >= SHADOW_MAX_MEAN)
+        cv_seen, cn_seen = cv, cn
         if (nav.obstacle_shadow_m > 0 or nav.hazard_shadow_m > 0) and veg.any():
             from scipy import ndimage
 
@@ -975,13 +982,16 @@ class ZestNavigator:
                 # door seen from afar must stay open)
                 obstacle = (labelled & (cv < pc.cvar_lethal) & (mean < SHADOW_MAX_MEAN)) | hidden
                 occ = obstacle_shadow(occ, behind_veg, obstacle, nav.obstacle_shadow_m, g.resolution_m)
-            if nav.hazard_shadow_m > 0 and infer:
+            if nav.hazard_shadow_m > 0:
                 # a stream or a mud patch seen on one side of the grass goes on behind it, where the camera
                 # (lower than the grass) never looks
                 hazard = ~raised & (cn > 0) & (cv < pc.cvar_lethal)
                 cv, cn = fill_unobserved(cv, cn, nav.hazard_shadow_m, g.resolution_m, sources=hazard,
                                          targets=behind_veg)
-        return g.with_layers(occupancy=occ, cvar=cv, count=cn)
+        refined = g.with_layers(occupancy=occ, cvar=cv, count=cn)
+        if cv is cv_seen:
+            return refined, refined
+        return refined, g.with_layers(occupancy=occ, cvar=cv_seen, count=cn_seen)
 
     def _with_margins(self, g: GridMap, margins: bool = True) -> GridMap:
         """Hole filling, then (``margins``) soft and hard CVaR margins of the map-based methods (see NavigatorConfig)."""
