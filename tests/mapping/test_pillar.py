@@ -208,13 +208,99 @@ def test_above_mean_layer_is_the_lowest_label_above_the_band():
     assert free["p_occ"][0] < 0.5 and g["above_mean"][g.world_to_cell([0.95, 0.55])] == pytest.approx(free["gamma"][0])
 
 
-def test_to_grid_equals_pure_function_on_the_map_arrays():
+@pytest.mark.parametrize("above_band_height_m", [None, 1.0])
+def test_to_grid_equals_pure_function_on_the_map_arrays(above_band_height_m):
     vm = _scene_map()
-    kw = dict(center_xy=(0.3, -0.2), size_m=(3.7, 2.9), ground_z=0.0)
+    kw = dict(center_xy=(0.3, -0.2), size_m=(3.7, 2.9), ground_z=0.0, above_band_height_m=above_band_height_m)
     g = vm.to_grid(ROBOT, RISK, **kw)
     alpha, beta = vm.counts()
     pure = compress_pillars(vm.voxel_keys(), alpha / (alpha + beta), *vm.nig_params(),
                             ix0=int(round(g.origin_xy[0] / 0.1)), iy0=int(round(g.origin_xy[1] / 0.1)),
-                            shape=g.shape, resolution_m=0.1, robot=ROBOT, risk=RISK, config=vm.config)
+                            shape=g.shape, resolution_m=0.1, robot=ROBOT, risk=RISK, config=vm.config,
+                            above_band_height_m=above_band_height_m)
+    assert sorted(pure.layers) == sorted(g.layers)
+    if above_band_height_m is not None:  # the scene has labelled and occupied voxels above the band
+        assert np.isfinite(pure["above_mean"]).any() and np.isfinite(pure["above_elevation"]).any()
     for name in g.layers:
         np.testing.assert_array_equal(g[name], pure[name], err_msg=name)
+
+
+def test_pure_function_rejects_a_bad_above_band_height():
+    with pytest.raises(InputError, match="above_band_height_m"):
+        compress_pillars(np.zeros((1, 3), int), [0.9], [0.5], [1], [1], [1], ix0=0, iy0=0, shape=(1, 1),
+                         resolution_m=0.1, above_band_height_m=float("nan"))
+
+
+def _random_labelled_map(seed):
+    """A seeded random map: scans of points scattered from below the band to above a tall robot's band, half of
+    them labelled, then labels fused into some free voxels (free labelled voxels above the band)."""
+    rng = np.random.default_rng(seed)
+    vm = VoxelMap(MapConfig(resolution_m=0.1))
+    for _ in range(4):
+        origin = np.array([*rng.uniform(-0.3, 0.3, 2), rng.uniform(0.3, 1.2)])
+        n = 300
+        pts = np.column_stack([rng.uniform(-1.2, 1.2, n), rng.uniform(-1.2, 1.2, n), rng.uniform(-0.3, 1.8, n)])
+        vm.insert_scan(pts, origin, values=np.where(rng.random(n) < 0.5, rng.random(n), np.nan))
+    free = vm.voxel_centers()[~vm.occupied_mask()]
+    vm.insert_values(free[rng.choice(free.shape[0], 60, replace=False)], rng.random(60))
+    return vm
+
+
+def test_pillar_reduce_arrays_equals_slots_kernel_on_a_random_map():
+    """The array reference and the storage kernel agree on every output, the above-band ones included."""
+    from zestnav.mapping import _kernels as K
+
+    vm = _random_labelled_map(7)
+    c = vm.config
+    kappa0 = float(P0.kappa)
+    keys = vm.voxel_keys()  # slot order
+    alpha, beta = vm.counts()
+    gamma, kappa, _, _ = vm.nig_params()
+    p_occ = alpha / (alpha + beta)
+    n_obs = np.maximum(kappa - kappa0, 0.0)
+    nig_row = vm._nig_idx[: vm.n_voxels].astype(np.int64)  # voxel -> NIG row, as the slots kernel's cand_idx
+    ix0, iy0, w, h = -8, -10, 15, 17  # the window cuts off some of the map's columns
+    band = band_indices(0.1, 0.0, ROBOT, c)
+    tall_hi = band_indices(0.1, 0.0, ROBOT.replace(height_m=1.5), c).iz_hi
+    assert keys[:, 2].max() > tall_hi and keys[:, 2].min() < band.iz_lo  # voxels beyond both ends
+    assert (keys[:, 0] < ix0).any() and (keys[:, 1] >= iy0 + h).any()  # and outside the window
+    inputs = (keys[:, 0] - ix0, keys[:, 1] - iy0, keys[:, 2], p_occ, n_obs, gamma)
+    before = [a.copy() for a in inputs]
+    for iz_above_hi in (tall_hi, band.iz_hi, band.iz_hi - 2):
+        ref = K.pillar_reduce_arrays(*inputs, w, h, band.iz_lo, band.iz_hi, band.iz_obstacle,
+                                     float(c.occupancy_threshold), float(c.obstacle_min_observations), iz_above_hi)
+        got = K.pillar_reduce_slots(vm._slot_key, vm.n_voxels, vm._alpha, vm._beta, vm._nig_idx, vm._nig[0],
+                                    vm._nig[1], kappa0, ix0, iy0, w, h, band.iz_lo, band.iz_hi, band.iz_obstacle,
+                                    float(c.occupancy_threshold), float(c.obstacle_min_observations), iz_above_hi)
+        assert len(ref) == len(got) == 7
+        occ, top_iz, known, cand_col, cand_idx, above_iz, above_gamma = ref
+        for name, a, b in (("occ", occ, got[0]), ("top_iz", top_iz, got[1]), ("known", known, got[2]),
+                           ("above_iz", above_iz, got[5]), ("above_gamma", above_gamma, got[6])):
+            assert a.shape == b.shape == (h * w,) and a.dtype == b.dtype, name
+            np.testing.assert_array_equal(a, b, err_msg=name)  # NaNs at the same places
+        pairs_ref = list(zip(cand_col.tolist(), nig_row[cand_idx].tolist()))
+        pairs_got = list(zip(got[3].tolist(), got[4].tolist()))
+        assert len(set(pairs_ref)) == len(pairs_ref) and set(pairs_ref) == set(pairs_got)
+        assert len(pairs_got) == len(pairs_ref)
+        # not vacuous: candidates, obstacle vetoes, occupied and labelled voxels in the band, and above it
+        assert len(pairs_ref) > 10 and (occ > 0).sum() > 10 and (top_iz > K.INDEX_MIN - 1).sum() > 10
+        if iz_above_hi > band.iz_hi:
+            col_ok = (keys[:, 0] >= ix0) & (keys[:, 0] < ix0 + w) & (keys[:, 1] >= iy0) & (keys[:, 1] < iy0 + h)
+            above = col_ok & (keys[:, 2] > band.iz_hi) & (keys[:, 2] <= iz_above_hi)
+            lab = n_obs > 1e-9
+            occd = p_occ > c.occupancy_threshold
+            assert (above & lab & occd).sum() > 10 and (above & lab & ~occd).sum() > 10
+            assert (above & occd & ~lab).sum() > 10
+            assert (col_ok & lab & (keys[:, 2] > iz_above_hi)).any()  # labels beyond the tall band: ignored
+            assert (above_iz > K.INDEX_MIN - 1).sum() > 10 and np.isfinite(above_gamma).sum() > 10
+            # some column's lowest label above the band is a free voxel's (occupancy does not matter)
+            free_min = np.full(h * w, np.inf)
+            sel = above & lab & ~occd
+            cols = (keys[sel, 1] - iy0) * w + (keys[sel, 0] - ix0)
+            np.minimum.at(free_min, cols, gamma[sel])
+            assert (free_min == above_gamma).any()
+            assert (np.isfinite(above_gamma) != (above_iz > K.INDEX_MIN - 1)).any()  # the two differ somewhere
+        else:
+            assert (above_iz == K.INDEX_MIN - 1).all() and np.isnan(above_gamma).all()
+    for a, b in zip(inputs, before):
+        np.testing.assert_array_equal(a, b)  # a pure function

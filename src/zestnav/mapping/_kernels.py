@@ -438,11 +438,15 @@ def column_extent(slot_key, n_used):
 
 
 @numba.njit(cache=True)
-def pillar_reduce_arrays(cx, cy, iz, p_occ, n_obs, w, h, iz_lo, iz_hi, iz_obs, occ_thr, min_obs):
+def pillar_reduce_arrays(cx, cy, iz, p_occ, n_obs, gamma, w, h, iz_lo, iz_hi, iz_obs, occ_thr, min_obs,
+                         iz_above_hi):
     """Per-column reductions of pillar compression over voxel arrays (one pass).
 
     ``cx, cy`` are column indices relative to the window; voxels outside the window or the
-    band ``[iz_lo, iz_hi]`` are skipped.
+    layers ``[iz_lo, max(iz_hi, iz_above_hi)]`` are skipped. Voxels in ``[iz_lo, iz_hi]`` form
+    the band; those in ``(iz_hi, iz_above_hi]`` (none when ``iz_above_hi <= iz_hi``) only feed
+    the above-band reductions. A voxel is *labelled* when ``n_obs > 0`` (more than 1e-9). The
+    inputs are not modified.
 
     Returns
     -------
@@ -453,27 +457,43 @@ def pillar_reduce_arrays(cx, cy, iz, p_occ, n_obs, w, h, iz_lo, iz_hi, iz_obs, o
         Highest ``iz`` among occupied voxels (``p_occ > occ_thr``), ``INDEX_MIN - 1`` if none.
     known : (h*w,) bool
         The column's band holds at least one voxel.
-    cand_col, cand_idx : int64 arrays
-        Column and voxel index of every CVaR candidate (occupied, ``n_obs > 0``).
+    cand_col, cand_idx : (m,) int64
+        Column and voxel index of every CVaR candidate (occupied, ``n_obs > 0``), in input order.
+    above_iz : (h*w,) int64
+        Highest ``iz`` among occupied voxels in ``(iz_hi, iz_above_hi]``, ``INDEX_MIN - 1`` if none.
+    above_gamma : (h*w,) float64
+        Lowest ``gamma`` among labelled voxels (occupied or free) in ``(iz_hi, iz_above_hi]``,
+        NaN if none is labelled.
     """
     n_cols = w * h
     occ = np.zeros(n_cols)
     top_iz = np.full(n_cols, INDEX_MIN - 1, dtype=np.int64)
+    above_iz = np.full(n_cols, INDEX_MIN - 1, dtype=np.int64)
+    above_gamma = np.full(n_cols, np.nan)
     known = np.zeros(n_cols, dtype=np.bool_)
     n = cx.shape[0]
     cand_col = np.empty(n, dtype=np.int64)
     cand_idx = np.empty(n, dtype=np.int64)
     m = 0
+    iz_max = max(iz_hi, iz_above_hi)
     for i in range(n):
         x = cx[i]
         y = cy[i]
         z = iz[i]
-        if x < 0 or x >= w or y < 0 or y >= h or z < iz_lo or z > iz_hi:
+        if x < 0 or x >= w or y < 0 or y >= h or z < iz_lo or z > iz_max:
             continue
         c = y * w + x
-        known[c] = True
         p = p_occ[i]
         cnt = n_obs[i]
+        if z > iz_hi:
+            if p > occ_thr and z > above_iz[c]:
+                above_iz[c] = z
+            if cnt > 1e-9:
+                g = gamma[i]
+                if not (g >= above_gamma[c]):  # NaN (none yet) or lower
+                    above_gamma[c] = g
+            continue
+        known[c] = True
         if p > occ_thr:
             if z > top_iz[c]:
                 top_iz[c] = z
@@ -483,7 +503,7 @@ def pillar_reduce_arrays(cx, cy, iz, p_occ, n_obs, w, h, iz_lo, iz_hi, iz_obs, o
                 m += 1
         if z >= iz_obs and cnt < min_obs and p > occ[c]:
             occ[c] = p
-    return occ, top_iz, known, cand_col[:m], cand_idx[:m]
+    return occ, top_iz, known, cand_col[:m], cand_idx[:m], above_iz, above_gamma
 
 
 @numba.njit(cache=True)
@@ -491,12 +511,14 @@ def pillar_reduce_slots(slot_key, n_used, alpha, beta, nig_idx, nig_gamma, nig_k
                         iz_hi, iz_obs, occ_thr, min_obs, iz_above_hi):
     """:func:`pillar_reduce_arrays` straight from the map's storage (no intermediate arrays).
 
-    ``cand_idx`` holds NIG row indices (into the map's NIG arrays) instead of voxel indices.
-    One more reduction in the same pass: ``above_iz``, the highest occupied layer in
-    ``(iz_hi, iz_above_hi]`` per column (``INDEX_MIN - 1`` where none; none at all when
-    ``iz_above_hi <= iz_hi``), for the navigator's occluded-solid cue; and ``above_gamma``, the
-    lowest posterior mean (gamma) of the labelled voxels (occupied or free) in those layers (NaN
-    where none is labelled): what the oracle said about what stands above the band.
+    ``cand_idx`` holds NIG row indices (into the map's NIG arrays) instead of voxel indices;
+    ``p_occ = alpha / (alpha + beta)``, ``n_obs = kappa - kappa0`` (0 without NIG row) and
+    ``gamma`` come from the slots. The above-band reductions, as in the reference:
+    ``above_iz``, the highest occupied layer in ``(iz_hi, iz_above_hi]`` per column
+    (``INDEX_MIN - 1`` where none; none at all when ``iz_above_hi <= iz_hi``), for the
+    navigator's occluded-solid cue; and ``above_gamma``, the lowest posterior mean (gamma) of the
+    labelled voxels (occupied or free) in those layers (NaN where none is labelled): what the
+    oracle said about what stands above the band.
     """
     n_cols = w * h
     occ = np.zeros(n_cols)

@@ -127,6 +127,7 @@ def compress_pillars(
     risk: RiskConfig | None = None,
     config: MapConfig | None = None,
     ground_z: float = 0.0,
+    above_band_height_m: float | None = None,
 ) -> GridMap:
     """Compress voxel columns into a :class:`GridMap` (pure; see the module docstring).
 
@@ -149,18 +150,24 @@ def compress_pillars(
         Robot size (band height, max step), CVaR settings, map priors and band margins.
     ground_z : float
         Ground height in the map frame, metres.
+    above_band_height_m : float, optional
+        As :meth:`zestnav.mapping.VoxelMap.to_grid`: also read the layers above the band up to
+        the band top of a robot this tall, into ``above_elevation`` (upper face of the highest
+        occupied voxel there, NaN where none) and ``above_mean`` (lowest posterior mean of the
+        labelled voxels there, occupied or free; NaN where none is labelled).
 
     Returns
     -------
     GridMap
-        Layers ``cvar, count, mean, variance, occupancy, elevation, known`` of shape ``(H, W)``;
+        Layers ``cvar, count, mean, variance, occupancy, elevation, known`` of shape ``(H, W)``
+        (and ``above_elevation``, ``above_mean`` with ``above_band_height_m``);
         ``origin_xy = (ix0 r, iy0 r)``.
 
     Raises
     ------
     InputError
-        ``ixyz`` not integer ``(M, 3)``, mismatched lengths, a bad shape, invalid NIG parameters
-        (from :func:`zestnav.risk.cvar`).
+        ``ixyz`` not integer ``(M, 3)``, mismatched lengths, a bad shape, a negative or non-finite
+        ``above_band_height_m``, invalid NIG parameters (from :func:`zestnav.risk.cvar`).
     """
     robot = robot or RobotConfig()
     risk = risk or RiskConfig()
@@ -184,13 +191,24 @@ def compress_pillars(
             raise InputError(f"{name}: length {arr.shape[0]} differs from {m} voxels")
     p, g, k, aa, bb = arrays
     band = band_indices(r, ground_z, robot, config)
+    iz_above_hi = band.iz_hi  # no layers above the band unless asked
+    if above_band_height_m is not None:
+        hm = float(above_band_height_m)
+        if not (math.isfinite(hm) and hm >= 0):
+            raise InputError(f"above_band_height_m: expected a finite height >= 0, got {above_band_height_m!r}")
+        iz_above_hi = band_indices(r, ground_z, robot.replace(height_m=max(hm, robot.height_m)), config).iz_hi
     p0 = nig_prior(config)
     n_obs = np.maximum(k - p0.kappa, 0.0)
-    occ, top_iz, known, cand_col, cand_idx = K.pillar_reduce_arrays(
-        idx[:, 0] - int(ix0), idx[:, 1] - int(iy0), idx[:, 2], p, n_obs, w, h, band.iz_lo, band.iz_hi,
-        band.iz_obstacle, float(config.occupancy_threshold), float(config.obstacle_min_observations))
-    return assemble_grid(occ, top_iz, known, cand_col, g[cand_idx], k[cand_idx], aa[cand_idx], bb[cand_idx],
+    occ, top_iz, known, cand_col, cand_idx, above_iz, above_gamma = K.pillar_reduce_arrays(
+        idx[:, 0] - int(ix0), idx[:, 1] - int(iy0), idx[:, 2], p, n_obs, g, w, h, band.iz_lo, band.iz_hi,
+        band.iz_obstacle, float(config.occupancy_threshold), float(config.obstacle_min_observations),
+        iz_above_hi)
+    grid = assemble_grid(occ, top_iz, known, cand_col, g[cand_idx], k[cand_idx], aa[cand_idx], bb[cand_idx],
                          ix0=int(ix0), iy0=int(iy0), shape=(h, w), resolution_m=r, risk=risk, config=config)
+    if above_band_height_m is None:
+        return grid
+    return grid.with_layers(above_elevation=top_face_m(above_iz, r).reshape(h, w),
+                            above_mean=above_gamma.reshape(h, w))
 
 
 def top_face_m(top_iz: NDArray[np.int64], resolution_m: float) -> NDArray[np.float64]:
