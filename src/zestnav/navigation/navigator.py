@@ -94,7 +94,11 @@ class FusionRecord:
 
 @dataclass
 class NavigatorStats:
-    """Counters of one navigator's life (read them; the navigator updates them)."""
+    """Counters of one navigator's life (read them; the navigator updates them).
+
+    ``tier_plans`` counts the plans adopted from each fallback tier (keys ``relaxed``, ``tight``,
+    ``uninferred``); ``n_relaxed_plans``, ``n_tight_plans`` and ``n_uninferred_plans`` read it.
+    """
 
     n_images: int = 0
     n_queries: int = 0
@@ -109,9 +113,7 @@ class NavigatorStats:
     n_plan_failures: int = 0
     n_grid_search_fallbacks: int = 0
     n_escapes: int = 0
-    n_relaxed_plans: int = 0
-    n_tight_plans: int = 0
-    n_uninferred_plans: int = 0
+    tier_plans: dict[str, int] = field(default_factory=lambda: dict.fromkeys(_FALLBACK_TIERS, 0))
     n_kept_paths: int = 0
     n_command_vetoes: int = 0
     n_relaxed_shortcuts: int = 0
@@ -124,6 +126,21 @@ class NavigatorStats:
     def tokens(self) -> int:
         """Prompt + completion tokens (reported by the backend, or estimated)."""
         return self.prompt_tokens + self.completion_tokens
+
+    @property
+    def n_relaxed_plans(self) -> int:
+        """Plans adopted from the relaxed tier (fallbacks and shortcuts): ``tier_plans["relaxed"]``."""
+        return self.tier_plans["relaxed"]
+
+    @property
+    def n_tight_plans(self) -> int:
+        """Plans adopted from the tight tier: ``tier_plans["tight"]``."""
+        return self.tier_plans["tight"]
+
+    @property
+    def n_uninferred_plans(self) -> int:
+        """Plans adopted from the uninferred tier: ``tier_plans["uninferred"]``."""
+        return self.tier_plans["uninferred"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -1245,7 +1262,7 @@ class ZestNavigator:
                 res_r, path_r = self._plan_on(self.relaxed_grid, self.relaxed_planner_config, state)
                 if path_r is not None and ratio * _path_length_m(path_r) < length:
                     res, path, tier = res_r, path_r, "relaxed"
-                    self.stats.n_relaxed_plans += 1
+                    self.stats.tier_plans["relaxed"] += 1
                     self.stats.n_relaxed_shortcuts += 1
         for fallback in _FALLBACK_TIERS:
             if path is not None:
@@ -1258,7 +1275,7 @@ class ZestNavigator:
             res, path = self._plan_on(grid, pc, state)
             tier = fallback
             if path is not None:
-                setattr(self.stats, f"n_{fallback}_plans", getattr(self.stats, f"n_{fallback}_plans") + 1)
+                self.stats.tier_plans[fallback] += 1
         if path is not None:
             self._no_path_since_s = None
         elif self._no_path_since_s is None:
