@@ -118,6 +118,47 @@ def test_margins_apply_to_flat_label_only_ground_not_to_solid_obstacles():
     assert nav.method.grid == "zest"
 
 
+
+@pytest.mark.parametrize("from_filled", [True, False])
+def test_margins_from_filled_decides_whether_filled_holes_spread_the_margins(from_filled):
+    """Water seen as stripes (rows 0-10 and 12) with an unlabelled row 11 between; unlabelled ground in
+    rows 13-16, labelled grass from row 17 on.
+
+    Hole filling (0.3 m) closes the gap and fills rows 13-15 of the unlabelled ground with the water's
+    value, row 16 with the grass's. With ``margins_from_filled`` the margins then spread from the filled
+    cells too (row 15 is 0.1-0.2 m from rows 16-17); without, only from the water the map holds values
+    for (row 12, 0.4-0.5 m away)."""
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(fill_unobserved_m=0.3, cvar_slope_per_m=1.5,
+                                                        cvar_margin_m=0.15, margins_from_filled=from_filled))
+    nav = ZestNavigator(cfg, method="geometric", seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    h, w = 30, 20
+    cvar = np.full((h, w), 0.8)
+    count = np.full((h, w), 2.0)
+    cvar[:13, :] = -0.45  # water (observed) ...
+    cvar[11, :], count[11, :] = -0.23, 0.0  # ... with an unlabelled row between two stripes
+    cvar[13:17, :], count[13:17, :] = -0.23, 0.0  # unlabelled ground (prior CVaR, count 0)
+    layers = {"cvar": cvar, "count": count, "occupancy": np.zeros((h, w)), "mean": np.full((h, w), 0.5),
+              "variance": np.full((h, w), 0.01), "elevation": np.full((h, w), np.nan)}
+    g = GridMap(layers=layers, resolution_m=0.1, origin_xy=np.zeros(2))
+    out = nav._with_margins(g)
+    cv, cn = np.asarray(out["cvar"]), np.asarray(out["count"])
+    lethal = (cn > 0) & (cv < cfg.planning.cvar_lethal)
+    col = 10
+    assert lethal[11, col] and cn[11, col] == 2.0  # the gap between the stripes is closed either way
+    assert lethal[13:16, col].all()  # filled from the water 0.1-0.3 m away
+    assert cn[16, col] == 2.0  # nearer the grass than the water's fill radius: the grass's value
+    np.testing.assert_array_equal(cvar, g["cvar"])  # the input grid is not modified
+    if from_filled:
+        assert lethal[16:19, col].all()  # the margins grew again from the filled row 15
+    else:
+        # soft margin from row 12 only (its cone starts at the lowest level, -0.3, + 1.5 per metre: 0.30,
+        # 0.45, 0.60, 0.75 at 0.4-0.7 m), then the hard margin's min over the neighbouring held rows
+        # (row 16 is filled, not held: not lowered, and it lowers nothing)
+        np.testing.assert_allclose(cv[16:20, col], [0.30, 0.45, 0.45, 0.60], atol=1e-9)
+        assert not lethal[16:, col].any()
+
 def _open_grid():
     h, w, r = 30, 60, 0.1
     layers = {"cvar": np.full((h, w), 0.8), "count": np.full((h, w), 5.0), "occupancy": np.zeros((h, w)),

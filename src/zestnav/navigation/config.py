@@ -127,6 +127,12 @@ class NavigatorConfig(ConfigModel):
         "CVaR and lowest count (sparse points at range leave holes in mud patches that would otherwise be valid), "
         "metres; 0 = off", ge=0,
     )
+    margins_from_filled: bool = field(
+        True, "Map-based methods: the soft and hard margins (cvar_slope_per_m, cvar_margin_m) also spread from the "
+        "cells hole filling (fill_unobserved_m) gave a value; false = only from cells the map itself holds values for "
+        "(labelled, or lent by hazard_shadow_m), so the filled cells close the gaps between stripes of labels without "
+        "growing the lethal zone by the margins once more"
+    )
     path_switch_gain: float = field(
         0.0, "Hysteresis of periodic replanning: the current (valid) path is kept unless a new plan to the same "
         "place costs less than (1 - this) times the current path's remainder; 0 = always take the new plan",

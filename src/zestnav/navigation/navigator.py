@@ -1013,19 +1013,25 @@ class ZestNavigator:
     def _with_margins(self, g: GridMap, margins: bool = True) -> GridMap:
         """Hole filling, then (``margins``) soft and hard CVaR margins of the map-based methods (see NavigatorConfig)."""
         slope = self.nav.cvar_slope_per_m if margins else 0.0
+        observed: NDArray[np.bool_] | None = None  # the margins' sources (None: every cell with a count)
         if (self.nav.fill_unobserved_m > 0 or slope > 0) and self.method.grid == "zest" \
                 and "cvar" in g and "count" in g:
             # label-only extents (flat ground: mud, water) are where a region value's position is uncertain;
             # a solid obstacle's extent is measured by the range sensors
             flat = self._flat_cells(g)
             cv, cn = np.asarray(g["cvar"]), np.asarray(g["count"])
+            held = cn > 0  # the cells the map holds values for, before hole filling
             if self.nav.fill_unobserved_m > 0:
                 cv, cn = fill_unobserved(cv, cn, self.nav.fill_unobserved_m, g.resolution_m, sources=flat)
+            if not self.nav.margins_from_filled:
+                observed = held
             if slope > 0:
-                cv = soft_cvar_margin(cv, (cn > 0) & flat, slope, g.resolution_m)
+                cv = soft_cvar_margin(cv, (observed if observed is not None else cn > 0) & flat, slope,
+                                      g.resolution_m)
             g = g.with_layers(cvar=cv, count=cn)
         if margins and self.nav.cvar_margin_m > 0 and "cvar" in g and self.method.grid == "zest":
-            observed = np.asarray(g["count"]) > 0 if "count" in g else np.ones(g.shape, bool)
+            if observed is None:
+                observed = np.asarray(g["count"]) > 0 if "count" in g else np.ones(g.shape, bool)
             g = g.with_layers(cvar=_cvar_margin(np.asarray(g["cvar"]), observed, self.nav.cvar_margin_m,
                                                 g.resolution_m))
         return g
