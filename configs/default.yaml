@@ -435,6 +435,8 @@ navigation:
   cvar_slope_per_m: 1.5
   # Map-based methods: a never-observed cell with observed cells within this radius takes their worst CVaR and lowest count (sparse points at range leave holes in mud patches that would otherwise be valid), metres; 0 = off
   fill_unobserved_m: 0.3
+  # Map-based methods: hole filling (fill_unobserved_m) gives a hole a lethal value only where lethal cells enclose it (inside the morphological closing of the lethal cells by the fill disc: the gaps between stripes of labels on mud or water); a hole on a lethal patch's outer edge takes the worst non-lethal value around it instead. false = every hole takes the worst value within fill_unobserved_m, which grows every lethal patch by that radius
+  fill_lethal_enclosed_only: false
   # Map-based methods: the soft and hard margins (cvar_slope_per_m, cvar_margin_m) also spread from the cells hole filling (fill_unobserved_m) gave a value; false = only from cells the map itself holds values for (labelled, or lent by hazard_shadow_m), so the filled cells close the gaps between stripes of labels without growing the lethal zone by the margins once more
   margins_from_filled: true
   # Hysteresis of periodic replanning: the current (valid) path is kept unless a new plan to the same place costs less than (1 - this) times the current path's remainder; 0 = always take the new plan

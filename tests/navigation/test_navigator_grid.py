@@ -58,6 +58,36 @@ def test_soft_cvar_margin_is_a_lower_envelope_of_cones():
     np.testing.assert_allclose(np.delete(out2[0], 20), 0.8)
 
 
+
+def test_fill_unobserved_lethal_below_fills_gaps_between_lethal_stripes_not_the_outer_edge():
+    """Mud seen as two stripes (rows 4 and 6) with a gap (row 5); unobserved ground around; grass at row 12."""
+    cvar = np.full((15, 11), -0.23)  # the prior
+    count = np.zeros((15, 11))
+    cvar[4, 2:9], count[4, 2:9] = -0.3, 1.0
+    cvar[6, 2:9], count[6, 2:9] = -0.3, 1.0
+    cvar[12:, :], count[12:, :] = 0.7, 3.0  # grass, observed, 0.6 m from the mud
+    cv_in, cn_in = cvar.copy(), count.copy()
+    plain_cv, plain_cn = fill_unobserved(cvar, count, radius_m=0.2, resolution_m=0.1)
+    cv, cn = fill_unobserved(cvar, count, radius_m=0.2, resolution_m=0.1, lethal_below=0.1)
+    np.testing.assert_array_equal(cvar, cv_in)  # inputs untouched
+    np.testing.assert_array_equal(count, cn_in)
+    # the gap between the stripes is closed by both fills
+    assert plain_cv[5, 5] == pytest.approx(-0.3) and cv[5, 5] == pytest.approx(-0.3) and cn[5, 5] == 1.0
+    # the plain fill grows the patch outwards by the radius; the enclosed-only fill does not
+    assert plain_cv[2, 5] == pytest.approx(-0.3) and plain_cv[8, 5] == pytest.approx(-0.3)
+    assert plain_cv[4, 0] == pytest.approx(-0.3)  # beyond a stripe's end, 0.2 m out
+    assert cn[2, 5] == 0 and cn[8, 5] == 0 and cn[3, 5] == 0 and cn[7, 5] == 0 and cn[4, 0] == 0
+    np.testing.assert_array_equal(cv[cn == 0], cvar[cn == 0])  # left unobserved: the prior
+    # a hole by the grass takes the grass either way; one between the mud's edge and the grass (row 10:
+    # mud 0.4 m away, beyond the radius) too
+    assert cv[10, 5] == pytest.approx(0.7) and plain_cv[10, 5] == pytest.approx(0.7)
+    # a hole near both a lethal edge and safe ground takes the safe value with the enclosed-only fill
+    cvar2, count2 = cvar.copy(), count.copy()
+    cvar2[8, :], count2[8, :] = 0.6, 2.0  # short grass 0.2 m below the lower stripe
+    cv2, cn2 = fill_unobserved(cvar2, count2, radius_m=0.2, resolution_m=0.1, lethal_below=0.1)
+    assert cv2[7, 5] == pytest.approx(0.6) and cn2[7, 5] == 2.0  # plain would give -0.3
+    assert fill_unobserved(cvar2, count2, radius_m=0.2, resolution_m=0.1)[0][7, 5] == pytest.approx(-0.3)
+
 def _corridor_grid():
     """A 6 m x 3 m grid: a corridor 0.9 m wide between two walls of low, observed CVaR."""
     h, w, r = 30, 60, 0.1

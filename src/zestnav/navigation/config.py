@@ -127,6 +127,13 @@ class NavigatorConfig(ConfigModel):
         "CVaR and lowest count (sparse points at range leave holes in mud patches that would otherwise be valid), "
         "metres; 0 = off", ge=0,
     )
+    fill_lethal_enclosed_only: bool = field(
+        False, "Map-based methods: hole filling (fill_unobserved_m) gives a hole a lethal value only where lethal "
+        "cells enclose it (inside the morphological closing of the lethal cells by the fill disc: the gaps between "
+        "stripes of labels on mud or water); a hole on a lethal patch's outer edge takes the worst non-lethal value "
+        "around it instead. false = every hole takes the worst value within fill_unobserved_m, which grows every "
+        "lethal patch by that radius"
+    )
     margins_from_filled: bool = field(
         True, "Map-based methods: the soft and hard margins (cvar_slope_per_m, cvar_margin_m) also spread from the "
         "cells hole filling (fill_unobserved_m) gave a value; false = only from cells the map itself holds values for "

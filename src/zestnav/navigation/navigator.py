@@ -340,7 +340,8 @@ def _disc(radius_m: float, resolution_m: float) -> NDArray[np.bool_] | None:
 
 def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radius_m: float,
                     resolution_m: float, sources: NDArray[np.bool_] | None = None,
-                    targets: NDArray[np.bool_] | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                    targets: NDArray[np.bool_] | None = None, lethal_below: float | None = None,
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Give never-observed cells near observed ones the worst CVaR and the lowest count around them.
 
     Depth and LiDAR points are sparse at range (a 10 cm grid seen from 4 m at a grazing angle
@@ -362,6 +363,13 @@ def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radiu
         Only observed cells where this is True give their values (default: every observed cell).
     targets : (H, W) bool, optional
         Only never-observed cells where this is True are filled (default: every one).
+    lethal_below : float, optional
+        Fill with lethal values (CVaR below this) only the holes *enclosed* by lethal sources:
+        those inside the morphological closing (dilation, then erosion, by the disc) of the
+        lethal sources, such as the gaps between stripes of labels on a mud patch. A hole on the
+        outer edge of a lethal patch takes the worst non-lethal source in its disc instead, or
+        stays unobserved when there is none, so that the filling closes gaps without growing the
+        patch by ``radius_m``. Default: every hole takes the worst source (the plain fill).
 
     Returns
     -------
@@ -380,7 +388,19 @@ def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radiu
     hole = (count <= 0) & np.isfinite(worst)
     if targets is not None:
         hole &= targets
-    return np.where(hole, worst, cvar), np.where(hole, fewest, count)
+    if lethal_below is None:
+        return np.where(hole, worst, cvar), np.where(hole, fewest, count)
+    lethal_src = src & (cvar < lethal_below)
+    enclosed = ndimage.binary_erosion(ndimage.binary_dilation(lethal_src, structure=disc), structure=disc,
+                                      border_value=1)
+    safe = src & ~lethal_src
+    worst_safe = ndimage.minimum_filter(np.where(safe, cvar, np.inf), footprint=disc, mode="nearest")
+    fewest_safe = ndimage.minimum_filter(np.where(safe, count, np.inf), footprint=disc, mode="nearest")
+    plain = hole & ((worst >= lethal_below) | enclosed)  # no lethal source near, or a gap between them
+    edge = hole & ~plain & np.isfinite(worst_safe)  # outside the lethal patch: the safe sources decide
+    cv = np.where(plain, worst, np.where(edge, worst_safe, cvar))
+    cn = np.where(plain, fewest, np.where(edge, fewest_safe, count))
+    return cv, cn
 
 
 def release_vegetation_veto(occupancy: NDArray[np.float64], cvar: NDArray[np.float64], count: NDArray[np.float64],
@@ -1022,7 +1042,9 @@ class ZestNavigator:
             cv, cn = np.asarray(g["cvar"]), np.asarray(g["count"])
             held = cn > 0  # the cells the map holds values for, before hole filling
             if self.nav.fill_unobserved_m > 0:
-                cv, cn = fill_unobserved(cv, cn, self.nav.fill_unobserved_m, g.resolution_m, sources=flat)
+                cv, cn = fill_unobserved(cv, cn, self.nav.fill_unobserved_m, g.resolution_m, sources=flat,
+                                         lethal_below=(self.planner_config.cvar_lethal
+                                                       if self.nav.fill_lethal_enclosed_only else None))
             if not self.nav.margins_from_filled:
                 observed = held
             if slope > 0:
