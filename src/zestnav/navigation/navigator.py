@@ -709,6 +709,8 @@ class ZestNavigator:
             "footprint_scale": self.nav.footprint_scale,
             "footprint_coverage": self.nav.footprint_coverage,
         }
+        if self.nav.occupancy_lethal is not None:
+            changes["occupancy_lethal"] = self.nav.occupancy_lethal
         if not self.method.count_cost:
             changes["w2"] = 0.0
         return p.replace(**changes)
