@@ -13,6 +13,7 @@ from zestnav.navigation.navigator import (
     ZestNavigator,
     command_enters_lethal,
     fill_unobserved,
+    inferred_cells,
     obstacle_shadow,
     path_heading_error,
     release_vegetation_veto,
@@ -188,6 +189,41 @@ def test_margins_from_filled_decides_whether_filled_holes_spread_the_margins(fro
         # (row 16 is filled, not held: not lowered, and it lowers nothing)
         np.testing.assert_allclose(cv[16:20, col], [0.30, 0.45, 0.45, 0.60], atol=1e-9)
         assert not lethal[16:, col].any()
+
+
+@pytest.mark.parametrize("from_inferred", [True, False])
+def test_margins_from_inferred_decides_whether_the_hazard_shadow_spreads_the_margins(from_inferred):
+    """Observed water (rows 0-4), water the hazard shadow lent behind grass (rows 5-9, count 1 there and
+    0 before the shadow), observed gravel from row 10 on (a ford beside the grass)."""
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(fill_unobserved_m=0.0, cvar_slope_per_m=1.5,
+                                                        cvar_margin_m=0.15))
+    nav = ZestNavigator(cfg, method="geometric", seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    h, w = 24, 10
+    cvar = np.full((h, w), 0.8)
+    count = np.full((h, w), 2.0)
+    cvar[:10, :] = -0.45
+    layers = {"occupancy": np.zeros((h, w)), "mean": np.full((h, w), 0.5), "variance": np.full((h, w), 0.01),
+              "elevation": np.full((h, w), np.nan)}
+    seen_count = count.copy()
+    seen_count[5:10, :] = 0.0
+    refined = GridMap(layers={**layers, "cvar": cvar, "count": count}, resolution_m=0.1, origin_xy=np.zeros(2))
+    seen = refined.with_layers(cvar=np.where(seen_count > 0, cvar, -0.23), count=seen_count)
+    mask = inferred_cells(refined, seen)
+    assert mask[5:10].all() and not mask[:5].any() and not mask[10:].any()
+    assert inferred_cells(refined, refined) is None
+    with pytest.raises(InputError, match="shapes differ"):
+        inferred_cells(refined, GridMap(layers={"count": np.zeros((3, 3))}, resolution_m=0.1))
+    out = np.asarray(nav._with_margins(refined, inferred=None if from_inferred else mask)["cvar"])
+    col = 5
+    np.testing.assert_allclose(out[5:10, col], -0.45)  # the lent cells keep the lent value either way
+    if from_inferred:
+        assert (out[10:12, col] < cfg.planning.cvar_lethal).all()  # the margins spread from row 9 over the gravel
+    else:
+        # only from the observed water (row 4): -0.3 (lowest level) + 1.5 per metre, 0.6-0.8 m away, then
+        # the hard margin's min over the neighbouring rows
+        np.testing.assert_allclose(out[10:13, col], [0.6, 0.6, 0.75], atol=1e-9)
 
 def _open_grid():
     h, w, r = 30, 60, 0.1

@@ -39,7 +39,7 @@ from zestnav.navigation.policy import make_query_policy
 from zestnav.validation import as_float_array, as_pose2d, as_transform
 
 __all__ = ["ZestNavigator", "NavStep", "NavigatorStats", "ImageContext", "FusionRecord", "crop_grid", "fill_unobserved",
-           "soft_cvar_margin", "command_enters_lethal"]
+           "soft_cvar_margin", "command_enters_lethal", "inferred_cells"]
 
 #: Count claimed by grids that carry no epistemic uncertainty (geometric / CoNVOI baselines).
 SATURATED_COUNT = 1000.0
@@ -401,6 +401,24 @@ def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radiu
     cv = np.where(plain, worst, np.where(edge, worst_safe, cvar))
     cn = np.where(plain, fewest, np.where(edge, fewest_safe, count))
     return cv, cn
+
+
+def inferred_cells(grid: GridMap, seen: GridMap) -> NDArray[np.bool_] | None:
+    """Cells that hold a value in ``grid`` and none in ``seen``: the values a rule lent, no answer gave.
+
+    ``grid`` is the refined grid, ``seen`` the same grid before the hazard shadow (the pair of
+    :meth:`ZestNavigator._refine_geometry_pair`); None when they are one grid or carry no count.
+
+    Raises
+    ------
+    InputError
+        The two grids differ in shape.
+    """
+    if grid is seen or "count" not in grid or "count" not in seen:
+        return None
+    if grid.shape != seen.shape:
+        raise InputError(f"grid, seen: shapes differ ({grid.shape} vs {seen.shape})")
+    return (np.asarray(grid["count"]) > 0) & (np.asarray(seen["count"]) <= 0)
 
 
 def release_vegetation_veto(occupancy: NDArray[np.float64], cvar: NDArray[np.float64], count: NDArray[np.float64],
@@ -939,7 +957,8 @@ class ZestNavigator:
     def _rebuild_grids(self, state: NDArray[np.float64]) -> None:
         """The planning grid (with the margins); the relaxed and uninferred ones are derived when first needed."""
         base, uninferred = self._refine_geometry_pair(self._build_grid_layers(state))
-        self.grid = self._finish_grid(self._with_margins(base), state)
+        inferred = None if self.nav.margins_from_inferred else inferred_cells(base, uninferred)
+        self.grid = self._finish_grid(self._with_margins(base, inferred=inferred), state)
         self._uninferred_base, self._base_grid, self._base_state = uninferred, base, state
         self._relaxed_grid = None
         self._uninferred_grid = None
@@ -1032,8 +1051,11 @@ class ZestNavigator:
             return refined, refined
         return refined, g.with_layers(occupancy=occ, cvar=cv_seen, count=cn_seen)
 
-    def _with_margins(self, g: GridMap, margins: bool = True) -> GridMap:
-        """Hole filling, then (``margins``) soft and hard CVaR margins of the map-based methods (see NavigatorConfig)."""
+    def _with_margins(self, g: GridMap, margins: bool = True, inferred: NDArray[np.bool_] | None = None) -> GridMap:
+        """Hole filling, then (``margins``) soft and hard CVaR margins of the map-based methods (see NavigatorConfig).
+
+        ``inferred`` (H, W) bool: cells that are no source of the margins (``margins_from_inferred``).
+        """
         slope = self.nav.cvar_slope_per_m if margins else 0.0
         observed: NDArray[np.bool_] | None = None  # the margins' sources (None: every cell with a count)
         if (self.nav.fill_unobserved_m > 0 or slope > 0) and self.method.grid == "zest" \
@@ -1049,6 +1071,8 @@ class ZestNavigator:
                                                        if self.nav.fill_lethal_enclosed_only else None))
             if not self.nav.margins_from_filled:
                 observed = held
+            if inferred is not None:
+                observed = (observed if observed is not None else cn > 0) & ~inferred
             if slope > 0:
                 cv = soft_cvar_margin(cv, (observed if observed is not None else cn > 0) & flat, slope,
                                       g.resolution_m)
