@@ -224,6 +224,11 @@ def test_margins_from_inferred_decides_whether_the_hazard_shadow_spreads_the_mar
         # only from the observed water (row 4): -0.3 (lowest level) + 1.5 per metre, 0.6-0.8 m away, then
         # the hard margin's min over the neighbouring rows
         np.testing.assert_allclose(out[10:13, col], [0.6, 0.6, 0.75], atol=1e-9)
+    # the hard margin alone (no fill, no soft margin) honours the mask too
+    hard_only = nav.nav.replace(cvar_slope_per_m=0.0)
+    nav.nav = hard_only
+    out = np.asarray(nav._with_margins(refined, inferred=None if from_inferred else mask)["cvar"])
+    np.testing.assert_allclose(out[10, col], -0.45 if from_inferred else 0.8)
 
 def _open_grid():
     h, w, r = 30, 60, 0.1

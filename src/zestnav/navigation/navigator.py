@@ -1080,6 +1080,8 @@ class ZestNavigator:
         if margins and self.nav.cvar_margin_m > 0 and "cvar" in g and self.method.grid == "zest":
             if observed is None:
                 observed = np.asarray(g["count"]) > 0 if "count" in g else np.ones(g.shape, bool)
+            if inferred is not None:  # also when neither hole filling nor the soft margin ran
+                observed = observed & ~inferred
             g = g.with_layers(cvar=_cvar_margin(np.asarray(g["cvar"]), observed, self.nav.cvar_margin_m,
                                                 g.resolution_m))
         return g
