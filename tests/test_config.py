@@ -28,6 +28,7 @@ def test_shipped_profiles_load_and_change_only_their_keys():
     assert cfg.navigation.occluded_solid_use_labels and cfg.navigation.occluded_solid_min_top_m == 0.65
     assert cfg.navigation.uninferred_after_s is None  # measured without the last tier
     assert cfg.navigation.occupancy_lethal is None  # and with the planning value of the occupancy veto
+    assert cfg.navigation.margins_from_inferred  # and margins from the hazard shadow's cells
     default = ZestConfig()
     assert cfg.replace(sim=default.sim, navigation=default.navigation) == default
 

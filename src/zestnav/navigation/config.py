@@ -141,9 +141,10 @@ class NavigatorConfig(ConfigModel):
         "growing the lethal zone by the margins once more"
     )
     margins_from_inferred: bool = field(
-        True, "Map-based methods: the soft and hard margins also spread from the cells only the hazard shadow "
-        "(hazard_shadow_m) gave a value (water or mud guessed behind tall grass); false = not from those cells, "
-        "which keep the lent value themselves (a ford next to a grass patch stays open beside them)"
+        False, "Map-based methods: the soft and hard margins also spread from the cells only the hazard shadow "
+        "(hazard_shadow_m) gave a value (water or mud guessed behind tall grass); false (default since session 11) "
+        "= not from those cells, which keep the lent value themselves (a ford next to a grass patch stays open "
+        "beside them)"
     )
     path_switch_gain: float = field(
         0.0, "Hysteresis of periodic replanning: the current (valid) path is kept unless a new plan to the same "
