@@ -45,7 +45,8 @@ from zestnav.mapping.nig import prior as nig_prior
 from zestnav.risk.config import RiskConfig
 from zestnav.robot import RobotConfig
 
-__all__ = ["Band", "band_indices", "compress_pillars", "assemble_grid", "nig_scale_sq"]
+__all__ = ["Band", "band_indices", "compress_pillars", "assemble_grid", "nig_scale_sq", "above_band_top",
+           "with_above_band_layers"]
 
 _EPS = 1e-9
 
@@ -191,12 +192,7 @@ def compress_pillars(
             raise InputError(f"{name}: length {arr.shape[0]} differs from {m} voxels")
     p, g, k, aa, bb = arrays
     band = band_indices(r, ground_z, robot, config)
-    iz_above_hi = band.iz_hi  # no layers above the band unless asked
-    if above_band_height_m is not None:
-        hm = float(above_band_height_m)
-        if not (math.isfinite(hm) and hm >= 0):
-            raise InputError(f"above_band_height_m: expected a finite height >= 0, got {above_band_height_m!r}")
-        iz_above_hi = band_indices(r, ground_z, robot.replace(height_m=max(hm, robot.height_m)), config).iz_hi
+    iz_above_hi = above_band_top(band, r, ground_z, robot, config, above_band_height_m)
     p0 = nig_prior(config)
     n_obs = np.maximum(k - p0.kappa, 0.0)
     occ, top_iz, known, cand_col, cand_idx, above_iz, above_gamma = K.pillar_reduce_arrays(
@@ -205,10 +201,36 @@ def compress_pillars(
         iz_above_hi)
     grid = assemble_grid(occ, top_iz, known, cand_col, g[cand_idx], k[cand_idx], aa[cand_idx], bb[cand_idx],
                          ix0=int(ix0), iy0=int(iy0), shape=(h, w), resolution_m=r, risk=risk, config=config)
+    return grid if above_band_height_m is None else with_above_band_layers(grid, above_iz, above_gamma)
+
+
+def above_band_top(band: Band, resolution_m: float, ground_z: float, robot: RobotConfig, config: MapConfig,
+                   above_band_height_m: float | None) -> int:
+    """Highest layer read above the band: the band top of a robot ``above_band_height_m`` tall.
+
+    ``band.iz_hi`` (no layer above the band) when ``above_band_height_m`` is None.
+
+    Raises
+    ------
+    InputError
+        ``above_band_height_m`` negative or not finite.
+    """
     if above_band_height_m is None:
-        return grid
-    return grid.with_layers(above_elevation=top_face_m(above_iz, r).reshape(h, w),
-                            above_mean=above_gamma.reshape(h, w))
+        return band.iz_hi
+    hm = float(above_band_height_m)
+    if not (math.isfinite(hm) and hm >= 0):
+        raise InputError(f"above_band_height_m: expected a finite height >= 0, got {above_band_height_m!r}")
+    return band_indices(resolution_m, ground_z, robot.replace(height_m=max(hm, robot.height_m)), config).iz_hi
+
+
+def with_above_band_layers(grid: GridMap, above_iz: NDArray[np.int64], above_gamma: NDArray[np.float64]) -> GridMap:
+    """``grid`` plus ``above_elevation`` (upper face of ``above_iz``, NaN where none) and ``above_mean``.
+
+    ``above_iz``, ``above_gamma``: (H*W,) per-column outputs of the pillar kernels.
+    """
+    h, w = grid.shape
+    return grid.with_layers(above_elevation=top_face_m(above_iz, grid.resolution_m).reshape(h, w),
+                            above_mean=np.asarray(above_gamma).reshape(h, w))
 
 
 def top_face_m(top_iz: NDArray[np.int64], resolution_m: float) -> NDArray[np.float64]:

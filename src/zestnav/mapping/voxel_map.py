@@ -42,7 +42,7 @@ from zestnav.mapping.config import MapConfig
 from zestnav.mapping.grid import GridMap
 from zestnav.mapping.nig import prior as nig_prior
 from zestnav.mapping.nig import update as nig_update
-from zestnav.mapping.pillar import assemble_grid, band_indices, top_face_m
+from zestnav.mapping.pillar import above_band_top, assemble_grid, band_indices, with_above_band_layers
 from zestnav.risk.config import RiskConfig
 from zestnav.robot import RobotConfig
 from zestnav.validation import as_float_array, as_points, as_transform, check_unit_interval
@@ -592,12 +592,7 @@ class VoxelMap:
             h = max(1, math.ceil(s[1] / r - 1e-9))
         band = band_indices(r, ground_z, robot, self._config)
         c = self._config
-        iz_above_hi = band.iz_hi
-        if above_band_height_m is not None:
-            hm = float(above_band_height_m)
-            if not (math.isfinite(hm) and hm >= 0):
-                raise InputError(f"above_band_height_m: expected a finite height >= 0, got {above_band_height_m!r}")
-            iz_above_hi = band_indices(r, ground_z, robot.replace(height_m=max(hm, robot.height_m)), c).iz_hi
+        iz_above_hi = above_band_top(band, r, ground_z, robot, c, above_band_height_m)
         occ, top_iz, known, cand_col, cand_nig, above_iz, above_gamma = K.pillar_reduce_slots(
             self._slot_key, self.n_voxels, self._alpha, self._beta, self._nig_idx, self._nig[0], self._nig[1],
             float(self._prior.kappa), ix0, iy0, w, h, band.iz_lo, band.iz_hi, band.iz_obstacle,
@@ -605,10 +600,7 @@ class VoxelMap:
         nig = self._nig[:, cand_nig]
         g = assemble_grid(occ, top_iz, known, cand_col, nig[0], nig[1], nig[2], nig[3], ix0=ix0, iy0=iy0,
                           shape=(h, w), resolution_m=r, risk=risk, config=c)
-        if above_band_height_m is None:
-            return g
-        return g.with_layers(above_elevation=top_face_m(above_iz, r).reshape(h, w),
-                             above_mean=above_gamma.reshape(h, w))
+        return g if above_band_height_m is None else with_above_band_layers(g, above_iz, above_gamma)
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | os.PathLike[str], *, compress: bool = True) -> None:

@@ -1057,31 +1057,28 @@ class ZestNavigator:
         ``inferred`` (H, W) bool: cells that are no source of the margins (``margins_from_inferred``).
         """
         slope = self.nav.cvar_slope_per_m if margins else 0.0
-        observed: NDArray[np.bool_] | None = None  # the margins' sources (None: every cell with a count)
+
+        def sources(cells: NDArray[np.bool_]) -> NDArray[np.bool_]:
+            return cells if inferred is None else cells & ~inferred
+
+        # the margins' sources: the cells the map holds values for (before hole filling) ...
+        observed = sources(np.asarray(g["count"]) > 0 if "count" in g else np.ones(g.shape, bool))
         if (self.nav.fill_unobserved_m > 0 or slope > 0) and self.method.grid == "zest" \
                 and "cvar" in g and "count" in g:
             # label-only extents (flat ground: mud, water) are where a region value's position is uncertain;
             # a solid obstacle's extent is measured by the range sensors
             flat = self._flat_cells(g)
             cv, cn = np.asarray(g["cvar"]), np.asarray(g["count"])
-            held = cn > 0  # the cells the map holds values for, before hole filling
             if self.nav.fill_unobserved_m > 0:
                 cv, cn = fill_unobserved(cv, cn, self.nav.fill_unobserved_m, g.resolution_m, sources=flat,
                                          lethal_below=(self.planner_config.cvar_lethal
                                                        if self.nav.fill_lethal_enclosed_only else None))
-            if not self.nav.margins_from_filled:
-                observed = held
-            if inferred is not None:
-                observed = (observed if observed is not None else cn > 0) & ~inferred
+                if self.nav.margins_from_filled:  # ... and the holes filling gave a value
+                    observed = sources(cn > 0)
             if slope > 0:
-                cv = soft_cvar_margin(cv, (observed if observed is not None else cn > 0) & flat, slope,
-                                      g.resolution_m)
+                cv = soft_cvar_margin(cv, observed & flat, slope, g.resolution_m)
             g = g.with_layers(cvar=cv, count=cn)
         if margins and self.nav.cvar_margin_m > 0 and "cvar" in g and self.method.grid == "zest":
-            if observed is None:
-                observed = np.asarray(g["count"]) > 0 if "count" in g else np.ones(g.shape, bool)
-            if inferred is not None:  # also when neither hole filling nor the soft margin ran
-                observed = observed & ~inferred
             g = g.with_layers(cvar=_cvar_margin(np.asarray(g["cvar"]), observed, self.nav.cvar_margin_m,
                                                 g.resolution_m))
         return g

@@ -16,6 +16,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from zestnav.errors import InputError
 from zestnav.mapping.grid import GridMap
 from zestnav.navigation.config import QueryPolicyConfig
 
@@ -87,11 +88,11 @@ def uncertain_ground_fraction(
 
     Raises
     ------
-    ValueError
-        ``weighting`` is neither ``"cells"`` nor ``"image"``.
+    InputError
+        ``weighting`` is neither ``"cells"`` nor ``"image"`` (a ``ValueError``).
     """
     if weighting not in ("cells", "image"):
-        raise ValueError(f"weighting: expected 'cells' or 'image', got {weighting!r}")
+        raise InputError(f"weighting: expected 'cells' or 'image', got {weighting!r}")
     pts = np.asarray(ground_points_map, dtype=np.float64).reshape(-1, 3)
     pts = pts[np.isfinite(pts).all(axis=1)]
     if pts.shape[0] == 0:
