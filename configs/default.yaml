@@ -471,6 +471,12 @@ navigation:
   obstacle_shadow_m: 0.3
   # Map-based methods: never-seen cells within 0.6 m of labelled vegetation take the CVaR and count of observed flat hazards (mud, water) within this distance: the stream goes on behind the tall grass the camera cannot see over, metres; 0 = off
   hazard_shadow_m: 1.0
+  # Map-based methods: a group of at most this many 8-connected observed flat cells with a lethal CVaR, with no other lethal cell and no obstacle within denoise_isolation_m and at least denoise_min_observed_fraction of the cells there observed (a mixed-region answer on passable ground, away from any hazard), takes the worst CVaR observed there, before the hazard shadow, hole filling and margins (as Nav2's denoise layer; navigator.denoise_lethal_islands); 0 = off
+  denoise_max_cells: 0
+  # denoise_max_cells: radius round a group that must hold no other lethal cell and no obstacle, metres (at least one cell)
+  denoise_isolation_m: 0.3
+  # denoise_max_cells: fraction of the cells within denoise_isolation_m of a group that must be observed (1 = an island enclosed by labels)
+  denoise_min_observed_fraction: 0.5
   # Under the robot's own footprint, clear geometric obstacles and lift CVaR above the lethal threshold in each grid (the robot stands there and is not stuck)
   clear_own_footprint: true
   # Clear obstacles only under the robot's physical outline instead of its planning footprint plus one cell (the benchmarked default clears the larger area, which can also clear a box face right next to the robot)

@@ -1,5 +1,5 @@
 """The navigator's grid post-processing (hole filling, soft CVaR margin, vegetation veto release,
-occluded solids and their shadows), the relaxed and tight fallbacks, and the goal the loop plans to."""
+occluded solids and their shadows, lethal islands), the relaxed and tight fallbacks, and the goal the loop plans to."""
 
 import dataclasses
 
@@ -12,6 +12,7 @@ from zestnav.mapping.grid import GridMap
 from zestnav.navigation.navigator import (
     ZestNavigator,
     command_enters_lethal,
+    denoise_lethal_islands,
     fill_unobserved,
     inferred_cells,
     obstacle_shadow,
@@ -488,6 +489,114 @@ def test_hazard_shadow_extends_observed_water_behind_vegetation_only():
     # never seen behind the grass but farther than 1 m from the water
     assert cn[15, 8] == 0
     np.testing.assert_array_equal(np.asarray(g["count"]), count)  # the input grid is untouched
+
+
+def _island_grid():
+    """Observed gravel (CVaR 0.3-0.5) with a 2-cell lethal island at rows 5, columns 5-6."""
+    h, w = 12, 16
+    cvar = np.full((h, w), 0.5)
+    cvar[4:7, 4:8] = 0.3  # the island's neighbours: the worst of them is 0.3
+    count = np.full((h, w), 2.0)
+    cvar[5, 5:7] = -0.2
+    return cvar, count, np.ones((h, w), bool), np.zeros((h, w), bool)
+
+
+def test_denoise_lethal_islands_lifts_a_small_island_in_known_passable_ground():
+    cvar, count, cand, blocked = _island_grid()
+    out = denoise_lethal_islands(cvar, count, cand, blocked, cvar_lethal=0.1, max_cells=2)
+    np.testing.assert_allclose(out[5, 5:7], 0.3)  # the worst neighbour's value
+    changed = np.ones(cvar.shape, bool)
+    changed[5, 5:7] = False
+    np.testing.assert_array_equal(out[changed], cvar[changed])
+    assert cvar[5, 5] == -0.2  # the input is not modified
+    # one cell over the size limit: kept
+    np.testing.assert_array_equal(denoise_lethal_islands(cvar, count, cand, blocked, 0.1, max_cells=1), cvar)
+    np.testing.assert_array_equal(denoise_lethal_islands(cvar, count, cand, blocked, 0.1, max_cells=0), cvar)
+
+
+@pytest.mark.parametrize("neighbour", ["unobserved", "blocked", "lethal", "not_candidate", "grid_edge"])
+def test_denoise_lethal_islands_keeps_an_island_that_is_not_enclosed_by_known_passable_ground(neighbour):
+    cvar, count, cand, blocked = _island_grid()
+    if neighbour == "unobserved":
+        count[4, 5] = 0.0  # the visible edge of something larger, or sparse labels at range
+    elif neighbour == "blocked":
+        blocked[6, 7] = True  # a rock next to it
+    elif neighbour == "lethal":
+        cvar[6, 4] = -0.1  # 8-connected to the island: one group of 3 cells, over the limit
+    elif neighbour == "not_candidate":
+        cand[5, 6] = False  # half the island is not a candidate: the other half has a lethal neighbour
+    elif neighbour == "grid_edge":
+        cvar[5, 5:7] = 0.3
+        cvar[0, 3:5] = -0.2  # on the grid's border: its neighbourhood is not known
+    out = denoise_lethal_islands(cvar, count, cand, blocked, cvar_lethal=0.1, max_cells=2)
+    np.testing.assert_array_equal(out, cvar)
+
+
+def test_denoise_lethal_islands_isolation_and_observed_fraction():
+    """A 2-cell group amid partly unobserved ground, with another lethal cell 0.3 m away."""
+    h, w = 16, 16
+    cvar, count = np.full((h, w), 0.5), np.full((h, w), 2.0)
+    count[::2, ::3] = 0.0  # holes: sparse labels (about 1 cell in 6)
+    count[7:9, 7:9] = 2.0
+    cvar[7, 7:9] = -0.2
+    cand, blocked = np.ones((h, w), bool), np.zeros((h, w), bool)
+    # the 8-neighbours hold holes: not an enclosed island, but isolated enough at half the cells observed
+    np.testing.assert_array_equal(denoise_lethal_islands(cvar, count, cand, blocked, 0.1, 4), cvar)
+    out = denoise_lethal_islands(cvar, count, cand, blocked, 0.1, 4, isolation_cells=3, min_observed_fraction=0.5)
+    np.testing.assert_allclose(out[7, 7:9], 0.5)
+    # fewer observed cells than asked for: kept
+    sparse = count.copy()
+    sparse[4:11, 4:11][::1, ::2] = 0.0
+    sparse[7, 7:9] = 2.0
+    np.testing.assert_array_equal(denoise_lethal_islands(cvar, sparse, cand, blocked, 0.1, 4, 3, 0.9), cvar)
+    # another lethal cell within the isolation radius (a stripe of a larger patch): kept
+    striped = cvar.copy()
+    striped[10, 8] = -0.3
+    count2 = count.copy()
+    count2[10, 8] = 2.0
+    np.testing.assert_array_equal(denoise_lethal_islands(striped, count2, cand, blocked, 0.1, 4, 3, 0.5), striped)
+    with pytest.raises(InputError, match="isolation_cells"):
+        denoise_lethal_islands(cvar, count, cand, blocked, 0.1, 4, isolation_cells=0)
+    with pytest.raises(InputError, match="min_observed_fraction"):
+        denoise_lethal_islands(cvar, count, cand, blocked, 0.1, 4, min_observed_fraction=0.0)
+
+
+def test_denoise_lethal_islands_rejects_layers_of_different_shapes():
+    cvar, count, cand, blocked = _island_grid()
+    with pytest.raises(InputError, match="shapes differ"):
+        denoise_lethal_islands(cvar, count[:-1], cand, blocked, 0.1, 2)
+
+
+@pytest.mark.parametrize("max_cells", [0, 6])
+def test_denoise_max_cells_reopens_a_ford_a_label_speckle_closes(max_cells):
+    """Water (rows 0-5 and 16-21) with a gravel ford between (rows 6-15, 1.0 m) and one lethal speckle
+    in its middle: at the relaxed footprint (circumscribed radius 0.42 m) no node is valid across the
+    ford while the speckle stays; the filter lifts it (before hole filling and margins)."""
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(
+        occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=0.0,
+        denoise_max_cells=max_cells))
+    nav = ZestNavigator(cfg, method="geometric", seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    h, w = 22, 40
+    cvar = np.full((h, w), 0.45)
+    cvar[:6, :], cvar[16:, :] = -0.45, -0.45
+    cvar[10:12, 20] = -0.1  # the speckle: a mixed-region answer
+    layers = {"cvar": cvar, "count": np.full((h, w), 2.0), "occupancy": np.zeros((h, w)),
+              "mean": np.full((h, w), 0.6), "variance": np.full((h, w), 0.01),
+              "elevation": np.zeros((h, w)), "known": np.ones((h, w))}
+    g = GridMap(layers=layers, resolution_m=0.1, origin_xy=np.zeros(2))
+    refined = nav._refine_geometry(g)
+    cv = np.asarray(refined["cvar"])
+    pc = nav.relaxed_planner_config
+    valid = CostField.from_grid(refined, pc, nav.config.robot).node_valid_grid()
+    if max_cells:
+        assert cv[10, 20] == pytest.approx(0.45) and cv[11, 20] == pytest.approx(0.45)
+        assert valid[10:12, 5:35].all()  # nodes valid along the ford's centre line
+    else:
+        assert cv[10, 20] == pytest.approx(-0.1)
+        assert not valid[:, 20].any()  # one speckle closes the ford for every node in its column
+    np.testing.assert_array_equal(np.asarray(g["cvar"]), cvar)
 
 
 @pytest.mark.parametrize("blocked, expected", [((), 1.0), (((1.25, 1.25),), -1.0), (((1.25, 0.75),), 1.0),

@@ -219,6 +219,21 @@ class NavigatorConfig(ConfigModel):
         "observed flat hazards (mud, water) within this distance: the stream goes on behind the tall grass the "
         "camera cannot see over, metres; 0 = off", ge=0,
     )
+    denoise_max_cells: int = field(
+        0, "Map-based methods: a group of at most this many 8-connected observed flat cells with a lethal CVaR, with "
+        "no other lethal cell and no obstacle within denoise_isolation_m and at least denoise_min_observed_fraction "
+        "of the cells there observed (a mixed-region answer on passable ground, away from any hazard), takes the "
+        "worst CVaR observed there, before the hazard shadow, hole filling and margins (as Nav2's denoise layer; "
+        "navigator.denoise_lethal_islands); 0 = off", ge=0,
+    )
+    denoise_isolation_m: float = field(
+        0.3, "denoise_max_cells: radius round a group that must hold no other lethal cell and no obstacle, metres "
+        "(at least one cell)", gt=0,
+    )
+    denoise_min_observed_fraction: float = field(
+        0.5, "denoise_max_cells: fraction of the cells within denoise_isolation_m of a group that must be observed "
+        "(1 = an island enclosed by labels)", gt=0, le=1,
+    )
     clear_own_footprint: bool = field(
         True, "Under the robot's own footprint, clear geometric obstacles and lift CVaR above the lethal "
         "threshold in each grid (the robot stands there and is not stuck)"

@@ -39,7 +39,7 @@ from zestnav.navigation.policy import make_query_policy
 from zestnav.validation import as_float_array, as_pose2d, as_transform
 
 __all__ = ["ZestNavigator", "NavStep", "NavigatorStats", "ImageContext", "FusionRecord", "crop_grid", "fill_unobserved",
-           "soft_cvar_margin", "command_enters_lethal", "inferred_cells"]
+           "soft_cvar_margin", "command_enters_lethal", "inferred_cells", "denoise_lethal_islands"]
 
 #: Count claimed by grids that carry no epistemic uncertainty (geometric / CoNVOI baselines).
 SATURATED_COUNT = 1000.0
@@ -505,6 +505,93 @@ def obstacle_shadow(occupancy: NDArray[np.float64], never_seen: NDArray[np.bool_
     near = ndimage.binary_dilation(obstacle, structure=disc)
     shadow = near & never_seen
     return np.where(shadow, np.maximum(occupancy, 1.0), occupancy) if shadow.any() else occupancy
+
+
+def denoise_lethal_islands(cvar: NDArray[np.float64], count: NDArray[np.float64], candidates: NDArray[np.bool_],
+                           blocked: NDArray[np.bool_], cvar_lethal: float, max_cells: int, isolation_cells: int = 1,
+                           min_observed_fraction: float = 1.0) -> NDArray[np.float64]:
+    """Lift small isolated groups of lethal CVaR in passable ground to their surroundings' worst value.
+
+    A region answer at a class boundary (a segment straddling gravel and water) gives a few cells
+    of passable ground a low value; one such cell invalidates every planner node within the
+    footprint's circumscribed radius, which closes a ford or a gap. As Nav2's denoise layer removes
+    obstacle groups below a minimum size, here an 8-connected group of at most ``max_cells``
+    lethal ``candidates`` (observed, ``count > 0``, CVaR below ``cvar_lethal``) is lifted when its
+    surroundings (the cells within ``isolation_cells`` of it, a disc, the group excluded) hold no
+    other lethal and no ``blocked`` cell, and at least ``min_observed_fraction`` of them are
+    observed: the group then takes the minimum CVaR of the observed surrounding cells. A group near
+    other lethal cells (the visible edge of a larger hazard, stripes of sparse labels on a patch),
+    next to an obstacle or amid unobserved ground is kept.
+
+    Parameters
+    ----------
+    cvar, count : (H, W) float
+        Grid layers (not modified).
+    candidates : (H, W) bool
+        Cells the filter may lift (e.g. flat cells: label-only extents).
+    blocked : (H, W) bool
+        Geometric obstacles (occupancy at the veto).
+    cvar_lethal : float
+    max_cells : int
+        Largest group lifted; below 1 nothing changes.
+    isolation_cells : int
+        >= 1; radius of the surroundings, cells (1: the 8-neighbours).
+    min_observed_fraction : float
+        In (0, 1]; 1 = every surrounding cell observed (an island enclosed by labels).
+
+    Returns
+    -------
+    (H, W) float
+        The CVaR layer; a new array only when some group was lifted.
+
+    Raises
+    ------
+    InputError
+        The layers differ in shape, or ``isolation_cells`` / ``min_observed_fraction`` are out of range.
+    """
+    from scipy import ndimage
+
+    cv = np.asarray(cvar)
+    cn = np.asarray(count)
+    if not (cv.shape == cn.shape == np.shape(candidates) == np.shape(blocked)):
+        raise InputError(f"cvar, count, candidates, blocked: shapes differ ({cv.shape}, {cn.shape}, "
+                         f"{np.shape(candidates)}, {np.shape(blocked)})")
+    if int(isolation_cells) < 1 or not 0.0 < float(min_observed_fraction) <= 1.0:
+        raise InputError(f"isolation_cells must be >= 1 and min_observed_fraction in (0, 1], got "
+                         f"{isolation_cells}, {min_observed_fraction}")
+    if max_cells < 1:
+        return cvar
+    observed = (cn > 0) & np.isfinite(cv)
+    lethal = observed & (cv < cvar_lethal)
+    island = lethal & np.asarray(candidates, dtype=bool)
+    if not island.any():
+        return cvar
+    eight = np.ones((3, 3), dtype=bool)
+    lab, n = ndimage.label(island, structure=eight)
+    sizes = np.bincount(lab.ravel(), minlength=n + 1)
+    k_iso = int(isolation_cells)
+    disc = eight if k_iso == 1 else _disc(k_iso, 1.0)
+    # a surrounding cell that disqualifies its group: blocked, or lethal (and not in the group itself)
+    bad = np.asarray(blocked, dtype=bool) | lethal
+    h, w = cv.shape
+    slices = ndimage.find_objects(lab)
+    out = None
+    for k in np.nonzero(sizes[1:] <= max_cells)[0] + 1:
+        sy, sx = slices[k - 1]
+        if sy.start < k_iso or sx.start < k_iso or sy.stop + k_iso > h or sx.stop + k_iso > w:
+            continue  # its surroundings leave the grid: not known to be isolated
+        y0, y1, x0, x1 = sy.start - k_iso, sy.stop + k_iso, sx.start - k_iso, sx.stop + k_iso
+        grp = lab[y0:y1, x0:x1] == k
+        ring = ndimage.binary_dilation(grp, structure=disc) & ~grp
+        if bad[y0:y1, x0:x1][ring].any():
+            continue
+        seen = observed[y0:y1, x0:x1] & ring
+        if seen.sum() < min_observed_fraction * ring.sum() or not seen.any():
+            continue
+        if out is None:
+            out = np.array(cv, dtype=np.float64)
+        out[y0:y1, x0:x1][grp] = cv[y0:y1, x0:x1][seen].min()
+    return cvar if out is None else out
 
 
 def _cvar_margin(cvar: NDArray[np.float64], observed: NDArray[np.bool_], radius_m: float,
@@ -1000,7 +1087,7 @@ class ZestNavigator:
             return g, g
         nav = self.nav
         if not nav.release_vegetation_veto and max(nav.obstacle_shadow_m, nav.hazard_shadow_m,
-                                                   nav.occluded_solid_height_m) <= 0:
+                                                   nav.occluded_solid_height_m, nav.denoise_max_cells) <= 0:
             return g, g
         raised = ~self._flat_cells(g)
         pc = self.planner_config
@@ -1025,6 +1112,11 @@ class ZestNavigator:
             # after the release: a solid's top is evidence of a solid, not an unlabelled hit amid grass
             occ = np.where(hidden, 1.0, occ)
             raised = raised | hidden
+        if nav.denoise_max_cells > 0:
+            # label speckles on known passable flat ground (before they lend values to the shadows and the fill)
+            iso = max(1, int(round(nav.denoise_isolation_m / g.resolution_m)))
+            cv = denoise_lethal_islands(cv, cn, ~raised, occ >= pc.occupancy_lethal, pc.cvar_lethal,
+                                        nav.denoise_max_cells, iso, nav.denoise_min_observed_fraction)
         mean = np.asarray(g["mean"]) if "mean" in g else cv
         labelled = raised & (cn > 0)
         veg = labelled & (mean >= SHADOW_MAX_MEAN)
