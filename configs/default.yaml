@@ -230,6 +230,8 @@ planning:
   algorithm: rrt_star
   # Footprint = scale x robot (length, width); the paper: half [paper]
   footprint_scale: 0.5
+  # Footprint scale (x robot) of node validity only: the disc the robot sweeps when it turns in place at a tree node or waypoint; the footprint along each segment keeps footprint_scale. null = footprint_scale
+  node_footprint_scale: null
   # Heading bins of the precomputed footprint masks
   n_heading_bins: 32
   # Footprint rasterization: 'centre' = cells whose centres lie in the rectangle placed at the centre of the pose's cell at the bin's heading; 'conservative' = their union over every position in the cell and heading in the bin (no centre-covered cell missed, about half a cell larger per side)
@@ -427,6 +429,8 @@ navigation:
   path_check_lookahead_m: 4.0
   # Footprint scale (x robot length, width) of the planner and controller inside the loop. The paper plans with half the robot (planning.footprint_scale = 0.5); here the first contact ends an episode, so the loop plans with the whole robot plus a margin
   footprint_scale: 1.3
+  # Inside the loop, every tier's planner checks turning in place at its nodes (planning.node_footprint_scale) with the smaller of this and the tier's footprint scale, instead of the tier's scale (x robot length, width): a turn on the spot needs less tracking margin than driving; null = the tier's scale
+  rotation_footprint_scale: null
   # Footprint rasterization of the planner and controller inside the loop (overrides planning.footprint_coverage): 'centre' = the paper's approximation (misses up to about half a cell at the sides and corners of a pose off its cell's centre); 'conservative' = every cell the rectangle at the exact pose covers (fewer collisions, more no-progress timeouts in narrow places at the default scales: docs/navigation.md)
   footprint_coverage: centre
   # Safety margin of the map-based methods: each observed cell's CVaR is lowered to the worst CVaR within this radius (a min filter, the pillar compression's worst case extended sideways), so paths keep this far from lethal ground

@@ -798,3 +798,18 @@ def test_rotation_shim_does_not_turn_into_an_obstacle():
     nav.mppi = _StraightOn()
     out = nav.step(0.0, state)
     assert out.status == "tracking" and nav.stats.n_rotations == 0  # the controller decides, not the shim
+
+
+@pytest.mark.parametrize("rot", [None, 1.0, 1.2])
+def test_rotation_footprint_scale_reaches_every_tiers_node_validity(rot):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(rotation_footprint_scale=rot, footprint_scale=1.3,
+                                                        relaxed_footprint_scale=1.3, tight_footprint_scale=1.15))
+    nav = ZestNavigator(cfg, method="geometric", seed=0)
+    tiers = {"strict": nav.planner_config, "relaxed": nav.relaxed_planner_config, "tight": nav.tight_planner_config}
+    for name, pc in tiers.items():
+        if rot is None:
+            assert pc.node_footprint_scale is None, name
+        else:
+            assert pc.node_footprint_scale == pytest.approx(min(rot, pc.footprint_scale)), name  # never larger
+    assert nav.tight_planner_config.footprint_scale == pytest.approx(1.15)  # the driven footprint is unchanged

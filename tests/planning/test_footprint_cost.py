@@ -212,3 +212,24 @@ def test_planner_config_coverage_reaches_the_cost_field(maps):
     cons = CostField.from_grid(g, PlannerConfig(footprint_scale=1.3, footprint_coverage="conservative"))
     assert centre.pose_valid(2.05, 2.05, 0.0)
     assert not cons.pose_valid(2.05, 2.05, 0.0)  # a pose 0.05 m further on reaches it: the conservative mask says so
+
+
+def test_node_footprint_scale_sizes_only_the_turn_in_place_disc(maps):
+    """A corridor 0.7 m wide (x 1-5 m): the 1.3x footprint (0.70 x 0.455 m) drives along it, but its
+    turning disc (radius 0.418 m) does not fit; at node_footprint_scale 1.0 (radius 0.32 m) it does."""
+    occ = np.zeros((40, 60))
+    occ[:17, 10:50] = 1.0
+    occ[24:, 10:50] = 1.0  # free rows 17-23: y in [1.7, 2.4)
+    g = maps.make_grid(40, 60, occupancy=occ)
+    wide = CostField.from_grid(g, PlannerConfig(footprint_scale=1.3))
+    turn = CostField.from_grid(g, PlannerConfig(footprint_scale=1.3, node_footprint_scale=1.0))
+    assert not wide.node_valid(3.05, 2.05) and turn.node_valid(3.05, 2.05)
+    # the footprint of a pose and along a segment keeps its own scale: the same validity and cost either way
+    assert wide.segment_cost((2.05, 2.05), (4.05, 2.05)) == pytest.approx(turn.segment_cost((2.05, 2.05), (4.05, 2.05)))
+    assert np.isfinite(turn.segment_cost((2.05, 2.05), (4.05, 2.05)))
+    for psi in np.linspace(0.0, np.pi, 9):
+        for y in (1.85, 2.05, 2.25):
+            assert wide.pose_valid(3.05, y, psi) == turn.pose_valid(3.05, y, psi)
+    # the same scale as the footprint is the default
+    same = CostField.from_grid(g, PlannerConfig(footprint_scale=1.3, node_footprint_scale=1.3))
+    np.testing.assert_array_equal(same.node_valid_grid(), wide.node_valid_grid())

@@ -272,3 +272,23 @@ def test_origin_offset_shifts_everything(maps):
     r = plan(g1, (0.5 + off[0], 0.5 + off[1], 0.3), (5.5 + off[0], 5.5 + off[1]), FAST)
     assert r.status == "ok"
     assert_path_safe(g1, r)
+
+
+@pytest.mark.parametrize("node_scale", [None, 1.0])
+def test_node_footprint_scale_lets_the_planners_through_a_corridor_too_narrow_to_turn_in(maps, node_scale):
+    """Walls with a 0.7 m gap corridor between two open rooms: the 1.3x footprint fits the corridor,
+    its turning disc does not; with node_footprint_scale 1.0 RRT* and the grid search get through."""
+    occ = np.zeros((40, 80))
+    occ[:17, 30:50] = 1.0
+    occ[24:, 30:50] = 1.0
+    g = maps.make_grid(40, 80, occupancy=occ)
+    cfg = PlannerConfig(footprint_scale=1.3, node_footprint_scale=node_scale, max_iterations=4000)
+    start, goal = (1.0, 2.05, 0.0), (7.0, 2.05)
+    for res in (plan(g, start, goal, cfg, seed=3), grid_search(g, start, goal, cfg)):
+        if node_scale is None:
+            assert res.status == "unreachable"
+        else:
+            assert res.status == "ok"
+            path = np.asarray(res.path)
+            inside = (path[:, 0] > 3.0) & (path[:, 0] < 5.0)
+            assert np.all(np.abs(path[inside, 1] - 2.05) < 0.2)  # through the corridor

@@ -107,6 +107,11 @@ class NavigatorConfig(ConfigModel):
         "plans with half the robot (planning.footprint_scale = 0.5); here the first contact ends an episode, so "
         "the loop plans with the whole robot plus a margin", gt=0
     )
+    rotation_footprint_scale: Optional[float] = field(
+        None, "Inside the loop, every tier's planner checks turning in place at its nodes (planning.node_footprint_scale) "
+        "with the smaller of this and the tier's footprint scale, instead of the tier's scale (x robot length, width): "
+        "a turn on the spot needs less tracking margin than driving; null = the tier's scale", gt=0,
+    )
     footprint_coverage: Literal["centre", "conservative"] = field(
         "centre", "Footprint rasterization of the planner and controller inside the loop (overrides "
         "planning.footprint_coverage): 'centre' = the paper's approximation (misses up to about half a cell at the sides "

@@ -762,9 +762,10 @@ class ZestNavigator:
         self.policy = make_query_policy(self.nav.query_policy)
         self.planner_config = self._planner_config()
         self.mppi = MPPI(self._mppi_config(), config.robot, self.planner_config, seed=self.seed)
-        self.relaxed_planner_config = self.planner_config.replace(footprint_scale=self.nav.relaxed_footprint_scale)
-        self.tight_planner_config = (None if self.nav.tight_footprint_scale is None else
-                                     self.planner_config.replace(footprint_scale=self.nav.tight_footprint_scale))
+        self.relaxed_planner_config = self._with_rotation_scale(
+            self.planner_config.replace(footprint_scale=self.nav.relaxed_footprint_scale))
+        self.tight_planner_config = (None if self.nav.tight_footprint_scale is None else self._with_rotation_scale(
+            self.planner_config.replace(footprint_scale=self.nav.tight_footprint_scale)))
         # the controller of each fallback tier driven so far (built when first needed; strict uses ``mppi``)
         self.fallback_mppi: dict[str, Any] = {}
         self._no_path_since_s: float | None = None
@@ -818,7 +819,14 @@ class ZestNavigator:
             changes["occupancy_lethal"] = self.nav.occupancy_lethal
         if not self.method.count_cost:
             changes["w2"] = 0.0
-        return p.replace(**changes)
+        return self._with_rotation_scale(p.replace(**changes))
+
+    def _with_rotation_scale(self, pc: Any) -> Any:
+        """``pc`` with node validity at ``min(rotation_footprint_scale, pc.footprint_scale)`` (unchanged when off)."""
+        rot = self.nav.rotation_footprint_scale
+        if rot is None:
+            return pc
+        return pc.replace(node_footprint_scale=min(float(rot), pc.footprint_scale))
 
     def _mppi_config(self) -> Any:
         c = self.config.control

@@ -21,6 +21,9 @@ class PlannerConfig(ConfigModel):
         "rrt_star", "Planner used by zestnav.planning.plan: 'rrt_star' (Algorithm 1) or 'grid_search'")
     # ---------------------------------------------------------------- footprint
     footprint_scale: float = paper(0.5, "Footprint = scale x robot (length, width); the paper: half", gt=0)
+    node_footprint_scale: Optional[float] = field(
+        None, "Footprint scale (x robot) of node validity only: the disc the robot sweeps when it turns in place at "
+        "a tree node or waypoint; the footprint along each segment keeps footprint_scale. null = footprint_scale", gt=0)
     n_heading_bins: int = field(32, "Heading bins of the precomputed footprint masks", ge=1, le=720)
     footprint_coverage: Literal["centre", "conservative"] = field(
         "centre", "Footprint rasterization: 'centre' = cells whose centres lie in the rectangle placed at the centre "

@@ -11,7 +11,8 @@ Semantics (shared by every planner here):
   cell.
 - *Node validity*: the footprint is valid at **every** heading (the swept footprint), so the
   robot may rotate in place at any tree node or waypoint; the start pose only needs its own
-  heading plus the rotation it actually performs.
+  heading plus the rotation it actually performs. ``PlannerConfig.node_footprint_scale`` sizes
+  this swept footprint separately (default: ``footprint_scale``).
 - *Segment*: straight line; the footprint along it takes the segment's heading. A point's
   footprint is anchored at the point's cell, so the density is constant per crossed cell: the
   segment is walked cell by cell and ``∫ c ds`` is the exact sum of density x chord length,
@@ -74,13 +75,16 @@ class CostField:
                                     cfg.unknown_cvar_lethal).view(np.uint8)
         model = FootprintModel.from_robot(rob, cfg.footprint_scale, grid.resolution_m, cfg.n_heading_bins,
                                           cfg.footprint_coverage)
+        # node validity: the swept (all-heading) footprint, optionally of another scale (turning in place)
+        swept = model.swept_offsets if cfg.node_footprint_scale is None else FootprintModel.from_robot(
+            rob, cfg.node_footprint_scale, grid.resolution_m, cfg.n_heading_bins, cfg.footprint_coverage).swept_offsets
         h, w = grid.shape
         n_fold = model.n_bins // 2 if model.n_bins % 2 == 0 else model.n_bins
         dcache = np.empty((n_fold, h, w), dtype=np.float64)
         dflag = np.zeros((n_fold, h, w), dtype=np.uint8)
         nflag = np.zeros((h, w), dtype=np.uint8)
         ctx = (cvar, count, lethal, np.ascontiguousarray(model.offsets), np.ascontiguousarray(model.n_cells),
-               np.ascontiguousarray(model.swept_offsets), dcache, dflag, nflag)
+               np.ascontiguousarray(swept), dcache, dflag, nflag)
         res = grid.resolution_m
         prm = np.array([grid.origin_xy[0], grid.origin_xy[1], res, cfg.w1, cfg.w2, cfg.kappa_b], dtype=np.float64)
         # Lower bound of the density anywhere (footprint means lie within the cell extremes).
