@@ -544,11 +544,8 @@ def test_denoise_lethal_islands_isolation_and_observed_fraction():
     np.testing.assert_array_equal(denoise_lethal_islands(cvar, count, cand, blocked, 0.1, 4), cvar)
     out = denoise_lethal_islands(cvar, count, cand, blocked, 0.1, 4, isolation_cells=3, min_observed_fraction=0.5)
     np.testing.assert_allclose(out[7, 7:9], 0.5)
-    # fewer observed cells than asked for: kept
-    sparse = count.copy()
-    sparse[4:11, 4:11][::1, ::2] = 0.0
-    sparse[7, 7:9] = 2.0
-    np.testing.assert_array_equal(denoise_lethal_islands(cvar, sparse, cand, blocked, 0.1, 4, 3, 0.9), cvar)
+    # fewer observed cells than asked for (the holes leave about 87 % of the surroundings observed): kept
+    np.testing.assert_array_equal(denoise_lethal_islands(cvar, count, cand, blocked, 0.1, 4, 3, 0.95), cvar)
     # another lethal cell within the isolation radius (a stripe of a larger patch): kept
     striped = cvar.copy()
     striped[10, 8] = -0.3
