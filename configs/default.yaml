@@ -204,6 +204,8 @@ mapping:
   b0: 0.01
   # A fused traversability value also goes to the voxel across a horizontal voxel face lying within this distance of its point, metres. Returns from a surface at a layer boundary (flat ground at z = 0) split between two layers; the upper one is free space (passes outnumber its hits), so the values of half the points would never reach the grid; 0 = only the point's own voxel; below resolution_m / 2
   value_face_tolerance_m: 0.0
+  # insert_values with ranges_m: once a voxel has been labelled from within this distance of the camera, only such near views are fused into it: the first near view restarts its posterior from the prior and later farther views are skipped (far, grazing views label ground through mixed regions: docs/mapping.md, 'View range'). null = every value is fused
+  value_near_range_m: null
   # Voxels down to this depth below ground_z belong to a column's band (ground surface)
   band_below_ground_m: 0.2
   # Band top = ground_z + robot height + this margin; voxels above are overhangs, ignored

@@ -324,3 +324,69 @@ def test_memory_grows_with_observed_volume_not_extent():
     far.insert_scan(pts + 5000.0, [5000.05, 5000.05, 5000.05])
     assert near.n_voxels == far.n_voxels and near.nbytes == far.nbytes
     np.testing.assert_array_equal(np.sort(near.voxel_keys(), axis=0) + 50000, np.sort(far.voxel_keys(), axis=0))
+
+
+def _one_voxel_map(**cfg):
+    return VoxelMap(MapConfig(**cfg)), np.array([[1.05, 1.05, 0.05]])
+
+
+def test_near_views_replace_far_ones_and_then_far_views_are_skipped():
+    vm, p = _one_voxel_map(value_near_range_m=2.0)
+    p0 = prior(vm.config)
+    # far views only: fused as usual (their conflict keeps the CVaR low)
+    vm.insert_values(p, [0.05], ranges_m=[6.0])
+    vm.insert_values(p, [0.7], ranges_m=[4.0])
+    q = vm.query(p)
+    assert q["count"][0] == pytest.approx(2.0) and q["view_range_m"][0] == pytest.approx(4.0)
+    np.testing.assert_allclose([q["gamma"][0], q["kappa"][0], q["a"][0], q["b"][0]],
+                               posterior(np.array([0.05, 0.7]), prior=p0))
+    # the first near view restarts the posterior from the prior
+    assert vm.insert_values(p, [0.8], ranges_m=[1.5]).n_value_voxels == 1
+    q = vm.query(p)
+    np.testing.assert_allclose([q["gamma"][0], q["kappa"][0], q["a"][0], q["b"][0]],
+                               posterior(np.array([0.8]), prior=p0))
+    assert q["view_range_m"][0] == pytest.approx(1.5)
+    # now far views are skipped and change nothing ...
+    st = vm.insert_values(p, [0.0], ranges_m=[3.0])
+    assert st.n_value_voxels == 0 and st.n_value_points == 1
+    q2 = vm.query(p)
+    for k in ("gamma", "kappa", "a", "b", "view_range_m"):
+        assert q2[k][0] == q[k][0]
+    # ... and further near views are fused (no second restart), even from farther than the first
+    vm.insert_values(p, [0.6], ranges_m=[1.9])
+    q = vm.query(p)
+    np.testing.assert_allclose([q["gamma"][0], q["kappa"][0], q["a"][0], q["b"][0]],
+                               posterior(np.array([0.8, 0.6]), prior=p0))
+    assert q["view_range_m"][0] == pytest.approx(1.5)
+
+
+def test_view_ranges_off_or_absent_fuse_every_value():
+    # without ranges the rule cannot act; without the rule ranges are only recorded
+    vm, p = _one_voxel_map(value_near_range_m=2.0)
+    vm.insert_values(p, [0.8], ranges_m=[1.0])
+    vm.insert_values(p, [0.0])
+    assert vm.query(p)["count"][0] == pytest.approx(2.0)
+    plain, _ = _one_voxel_map()
+    for v, r in ((0.8, 1.0), (0.0, 6.0), (0.5, 0.1)):
+        assert plain.insert_values(p, [v], ranges_m=[r]).n_value_voxels == 1
+    q = plain.query(p)
+    assert q["count"][0] == pytest.approx(3.0) and q["view_range_m"][0] == pytest.approx(0.1)
+    # a voxel's view range is its closest point in the answer
+    vm2, _ = _one_voxel_map()
+    vm2.insert_values(np.vstack([p, p + 0.01]), [0.8, 0.6], ranges_m=[3.0, 2.0])
+    assert vm2.query(p)["view_range_m"][0] == pytest.approx(2.0)
+    assert plain.query([[9.0, 9.0, 9.0]])["view_range_m"][0] == np.inf
+
+
+@pytest.mark.parametrize("ranges", [[np.nan], [-1.0], [1.0, 2.0], [True], [np.inf]])
+def test_bad_view_ranges_are_rejected_and_change_nothing(ranges):
+    vm, p = _one_voxel_map(value_near_range_m=2.0)
+    with pytest.raises(InputError, match="ranges_m"):
+        vm.insert_values(p, [0.8], ranges_m=ranges)
+    assert vm.n_voxels == 0
+
+
+@pytest.mark.parametrize("near", [0.0, -1.0])
+def test_near_range_must_be_positive(near):
+    with pytest.raises(ValueError):
+        MapConfig(value_near_range_m=near)

@@ -148,6 +148,7 @@ def test_incompatible_or_inconsistent_contents(tmp_path):
         "counts": dict(beta=np.full(n, np.nan, np.float32)),
         "duplicate": dict(keys=np.zeros(n, np.int64)),
         "NIG": dict(nig=np.zeros((4, vm.n_observed_voxels))),
+        "view ranges": dict(nig_range_m=np.full(vm.n_observed_voxels, -1.0, np.float32)),
     }
     for name, change in cases.items():
         bad = tmp_path / f"{name}.npz"
@@ -158,3 +159,22 @@ def test_incompatible_or_inconsistent_contents(tmp_path):
     _rewrite(path, bad, n_voxels=np.array("many"))
     with pytest.raises(MapFileError, match="bad header"):
         VoxelMap.load(bad)
+
+
+def test_view_ranges_round_trip_and_older_files_load_without_them(tmp_path):
+    vm = VoxelMap(MapConfig(value_near_range_m=1.5))
+    pts = np.array([[1.05, 0.05, 0.05], [2.05, 0.05, 0.05], [3.05, 0.05, 0.05]])
+    vm.insert_values(pts, [0.8, 0.7, 0.6], ranges_m=[1.0, 2.0, 3.0])
+    vm.insert_values(pts[:1], [0.6])  # no range: fused, range untouched
+    path = tmp_path / "m.npz"
+    vm.save(path)
+    back = VoxelMap.load(path)
+    np.testing.assert_allclose(back.query(pts)["view_range_m"], [1.0, 2.0, 3.0])
+    _same(vm, back)
+    # the rule acts on the loaded ranges: voxel 0 was seen near (1.0 m), so a 2 m view is skipped
+    assert back.insert_values(pts[:1], [0.0], ranges_m=[2.0]).n_value_voxels == 0
+    assert back.insert_values(pts[1:2], [0.0], ranges_m=[2.5]).n_value_voxels == 1
+    old = tmp_path / "old.npz"
+    with np.load(path) as z:
+        np.savez(old, **{k: z[k] for k in z.files if k != "nig_range_m"})
+    np.testing.assert_array_equal(VoxelMap.load(old).query(pts)["view_range_m"], np.inf)

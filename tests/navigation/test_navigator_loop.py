@@ -165,3 +165,21 @@ def test_label_depth_stride_labels_more_points_with_each_answer():
     n4 = first_fusion(cfg)
     n2 = first_fusion(cfg.replace(navigation=cfg.navigation.replace(label_depth_stride_px=2)))
     assert n4 > 0 and 3.0 * n4 < n2 < 5.0 * n4
+
+
+def test_fused_answers_carry_each_points_distance_from_the_camera():
+    # the view-range rules of the map (MapConfig.value_near_range_m) need the labelling camera's range
+    nav, state, T_mb, T_bo, frame, pts = _standing_robot(_fixed_latency_config(0.5))
+    nav.on_scan(0.0, pts, T_mb, T_base_sensor=T_bo)
+    assert nav.on_image(0.0, frame.rgb, T_mb, pts, frame.class_ids)
+    nav.step(0.5, state)
+    assert nav.stats.n_answers == 1
+    q = nav.voxels.query(pts)
+    labelled = np.isfinite(q["view_range_m"])
+    assert labelled.sum() > 100
+    cam_xyz = (T_mb @ T_bo)[:3, 3]
+    # a voxel's range is its closest labelled point's distance: within a voxel diagonal (0.17 m) of any of its points
+    d = np.linalg.norm(pts[labelled] - cam_xyz, axis=1)
+    assert np.abs(q["view_range_m"][labelled] - d).max() <= 0.18
+    assert d.max() - d.min() > 2.0  # near and far ground, not one distance
+    nav.close()

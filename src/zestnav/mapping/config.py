@@ -15,6 +15,8 @@ Prior choice (documented in ``docs/mapping.md``):
 
 from __future__ import annotations
 
+from typing import Optional
+
 from pydantic import model_validator
 
 from zestnav.config_base import ConfigModel, field, paper
@@ -45,6 +47,15 @@ class MapConfig(ConfigModel):
         "between two layers; the upper one is free space (passes outnumber its hits), so the values of half the "
         "points would never reach the grid; 0 = only the point's own voxel; below resolution_m / 2",
         ge=0,
+    )
+    # -- view-range gating of traversability values (docs/mapping.md, "View range")
+    value_near_range_m: Optional[float] = field(
+        None,
+        "insert_values with ranges_m: once a voxel has been labelled from within this distance of the camera, "
+        "only such near views are fused into it: the first near view restarts its posterior from the prior "
+        "and later farther views are skipped (far, grazing views label ground through mixed regions: "
+        "docs/mapping.md, 'View range'). null = every value is fused",
+        gt=0,
     )
     # -- pillar compression (DESIGN §4)
     band_below_ground_m: float = field(

@@ -146,6 +146,8 @@ class VoxelMap:
         self._shift = 64 - (tcap.bit_length() - 1)
         self._n_nig = 0
         self._nig = np.empty((4, 1024), dtype=np.float64)  # rows gamma, kappa, a, b
+        # per NIG slot: the closest view range that labelled the voxel (inf = none given), metres
+        self._nig_range = np.empty(1024, dtype=np.float32)
         self._scan_id = 0
 
     # ------------------------------------------------------------------ properties
@@ -173,7 +175,7 @@ class VoxelMap:
     def nbytes(self) -> int:
         """Bytes held by the map's arrays (capacity, not just the used part)."""
         arrs = (self._slot_key, self._alpha, self._beta, self._nig_idx, self._stamp, self._table_key,
-                self._table_slot, self._nig)
+                self._table_slot, self._nig, self._nig_range)
         return int(sum(a.nbytes for a in arrs))
 
     def __repr__(self) -> str:
@@ -211,6 +213,9 @@ class VoxelMap:
             arr = np.empty((4, max(need, 2 * cap)), dtype=np.float64)
             arr[:, : self._n_nig] = self._nig[:, : self._n_nig]
             self._nig = arr
+            rng = np.empty(arr.shape[1], dtype=np.float32)
+            rng[: self._n_nig] = self._nig_range[: self._n_nig]
+            self._nig_range = rng
 
     # ------------------------------------------------------------------ validation
     def _check_points(self, points: ArrayLike, name: str, *, allow_empty: bool = True) -> NDArray[np.float64]:
@@ -355,7 +360,9 @@ class VoxelMap:
         return dict(n_hit_voxels=int(nh), n_free_voxels=int(nf), n_new_voxels=int(n_new),
                     dense_scratch=False)
 
-    def insert_values(self, points_map: ArrayLike, values: ArrayLike) -> InsertStats:
+    def insert_values(
+        self, points_map: ArrayLike, values: ArrayLike, ranges_m: ArrayLike | None = None
+    ) -> InsertStats:
         """Fuse traversability values into the voxels holding ``points_map`` (no ray casting).
 
         Used when an oracle answer arrives for points captured earlier with its image: each
@@ -367,34 +374,54 @@ class VoxelMap:
         There is no origin, hence no max-range limit: callers pass the points that were
         inserted (or are meant to be labelled) with the image.
 
+        With ``ranges_m`` (each point's distance from the camera that labelled it), a voxel's
+        view range is the smallest of its points' ranges, and the map keeps the closest view
+        range of every voxel. With ``MapConfig.value_near_range_m`` set, a voxel's first view
+        from within that range restarts its posterior from the prior before the update, and
+        once it has such a near view, farther views are skipped (docs/mapping.md, "View
+        range"). Without ``ranges_m`` every value is fused and the view ranges are left as
+        they are.
+
         Parameters
         ----------
         points_map : (N, 3) array_like
             Points in the map frame, metres (N >= 1).
         values : (N,) array_like
             Values in [0, 1]; NaN = none.
+        ranges_m : (N,) array_like, optional
+            Distance of each point from the labelling camera, metres (finite, >= 0).
 
         Returns
         -------
         InsertStats
-            ``n_points``, ``n_value_points``, ``n_value_voxels``, ``n_new_voxels`` are set.
+            ``n_points``, ``n_value_points``, ``n_value_voxels``, ``n_new_voxels`` are set;
+            ``n_value_voxels`` counts the voxels actually updated (not those ``value_near_range_m`` skips).
 
         Raises
         ------
         InputError
-            As :meth:`insert_scan`; nothing is fused when any input is invalid.
+            As :meth:`insert_scan`, or ``ranges_m`` of the wrong shape, negative or not finite;
+            nothing is fused when any input is invalid.
         """
         pts = self._check_points(points_map, "points_map", allow_empty=False)
         if values is None:
             raise InputError("values: required (one value per point, NaN = none)")
         vals = self._check_values(values, pts.shape[0])
+        rng = None
+        if ranges_m is not None:
+            _reject_bool(ranges_m, "ranges_m", "distances in metres")
+            rng = as_float_array(ranges_m, "ranges_m", shape=(pts.shape[0],))
+            if not np.isfinite(rng).all() or (rng < 0).any():
+                raise InputError("ranges_m: every range must be finite and >= 0 (metres from the camera)")
         use = np.isfinite(vals)
         if not use.any():
             return InsertStats(n_points=pts.shape[0])
-        n_vp, n_vv, n_new = self._fuse_values(pts[use], vals[use])
+        n_vp, n_vv, n_new = self._fuse_values(pts[use], vals[use], None if rng is None else rng[use])
         return InsertStats(n_points=pts.shape[0], n_value_points=n_vp, n_value_voxels=n_vv, n_new_voxels=n_new)
 
-    def _fuse_values(self, pts: NDArray[np.float64], vals: NDArray[np.float64]) -> tuple[int, int, int]:
+    def _fuse_values(
+        self, pts: NDArray[np.float64], vals: NDArray[np.float64], ranges: NDArray[np.float64] | None = None
+    ) -> tuple[int, int, int]:
         r = self.resolution_m
         idx = np.floor(pts / r).astype(np.int64)
         tol = float(self._config.value_face_tolerance_m)
@@ -404,6 +431,7 @@ class VoxelMap:
             dz_lo = pts[:, 2] - idx[:, 2] * r
             extra = [idx]
             ev = [vals]
+            er = [ranges] if ranges is not None else None
             for near, step in ((dz_lo <= tol, -1), ((r - dz_lo) <= tol, 1)):
                 if near.any():
                     e = idx[near].copy()
@@ -411,38 +439,58 @@ class VoxelMap:
                     found = K.lookup_keys(K.pack_keys(e), self._table_key, self._table_slot, self._shift) >= 0
                     extra.append(e[found])
                     ev.append(vals[near][found])
+                    if er is not None:
+                        er.append(ranges[near][found])
             if len(extra) > 1:
                 idx = np.concatenate(extra)
                 vals = np.concatenate(ev)
+                if er is not None:
+                    ranges = np.concatenate(er)
         keys = K.pack_keys(idx)
         ukeys, inv = np.unique(keys, return_inverse=True)
         inv = inv.reshape(-1)
         sums = np.bincount(inv, weights=vals, minlength=ukeys.shape[0])
         cnts = np.bincount(inv, minlength=ukeys.shape[0])
         means = np.clip(sums / cnts, 0.0, 1.0)
+        view = None
+        if ranges is not None:  # a voxel's view range: its closest point in this answer
+            view = np.full(ukeys.shape[0], np.inf)
+            np.minimum.at(view, inv, ranges)
         self._reserve(ukeys.shape[0])
         slots, n_new = K.slots_for_keys(ukeys, *self._kargs())
         nig_i = self._nig_idx[slots].astype(np.int64)
         fresh = nig_i < 0
         n_fresh = int(fresh.sum())
+        p0 = self._prior
         if n_fresh:
             self._reserve_nig(n_fresh)
             new_i = np.arange(self._n_nig, self._n_nig + n_fresh, dtype=np.int64)
-            p0 = self._prior
             self._nig[0, new_i] = p0.gamma
             self._nig[1, new_i] = p0.kappa
             self._nig[2, new_i] = p0.a
             self._nig[3, new_i] = p0.b
+            self._nig_range[new_i] = np.inf
             self._nig_idx[slots[fresh]] = new_i.astype(np.int32)
             nig_i[fresh] = new_i
             self._n_nig += n_fresh
         cur = self._nig[:, nig_i]
+        if view is not None:
+            near_m = self._config.value_near_range_m
+            if near_m is not None:
+                had_near = self._nig_range[nig_i] <= near_m
+                near = view <= near_m
+                first = near & ~had_near  # the first near view: the far labels are dropped
+                if first.any():
+                    cur[:, first] = np.array([p0.gamma, p0.kappa, p0.a, p0.b])[:, None]
+                keep = near | ~had_near  # a far view of a voxel seen near: skipped
+                nig_i, cur, means, view = nig_i[keep], cur[:, keep], means[keep], view[keep]
+            self._nig_range[nig_i] = np.minimum(self._nig_range[nig_i], view.astype(np.float32))
         upd = nig_update(cur[0], cur[1], cur[2], cur[3], means)
         self._nig[0, nig_i] = upd.gamma
         self._nig[1, nig_i] = upd.kappa
         self._nig[2, nig_i] = upd.a
         self._nig[3, nig_i] = upd.b
-        return int(pts.shape[0]), int(ukeys.shape[0]), int(n_new)
+        return int(pts.shape[0]), int(nig_i.shape[0]), int(n_new)
 
     # ------------------------------------------------------------------ queries
     def voxel_keys(self) -> NDArray[np.int64]:
@@ -492,7 +540,8 @@ class VoxelMap:
 
     def query(self, points_map: ArrayLike) -> dict[str, NDArray[np.float64]]:
         """Per-point voxel statistics: ``known`` (0/1), ``p_occ``, ``alpha``, ``beta``, ``gamma``,
-        ``kappa``, ``a``, ``b``, ``count`` (prior values where the voxel is not stored).
+        ``kappa``, ``a``, ``b``, ``count`` (prior values where the voxel is not stored) and
+        ``view_range_m``, the closest view range that labelled the voxel (inf = none recorded).
 
         Raises
         ------
@@ -509,12 +558,17 @@ class VoxelMap:
         alpha[found] = self._alpha[slots[found]]
         beta[found] = self._beta[slots[found]]
         g, k, a, b = (np.full(pts.shape[0], float(p)) for p in self._prior)
+        view = np.full(pts.shape[0], np.inf)
         if found.any():
             ng, nk, na, nb = self._nig_of_slots(slots[found])
             g[found], k[found], a[found], b[found] = ng, nk, na, nb
+            ni = self._nig_idx[slots[found]]
+            vf = view[found]
+            vf[ni >= 0] = self._nig_range[ni[ni >= 0]]
+            view[found] = vf
         return {"known": found.astype(np.float64), "p_occ": alpha / (alpha + beta), "alpha": alpha,
                 "beta": beta, "gamma": g, "kappa": k, "a": a, "b": b,
-                "count": np.maximum(k - self._prior.kappa, 0.0)}
+                "count": np.maximum(k - self._prior.kappa, 0.0), "view_range_m": view}
 
     # ------------------------------------------------------------------ 2-D grid
     def to_grid(
@@ -607,7 +661,7 @@ class VoxelMap:
         """Write the map to ``path`` as ``.npz``, atomically (temporary file + rename).
 
         The file holds a format tag and version, the map's configuration (JSON), the voxel
-        keys and counts and the NIG parameters of observed voxels.
+        keys and counts, the NIG parameters of observed voxels and their closest view ranges.
         """
         n = self.n_voxels
         ni = self._nig_idx[:n]
@@ -623,6 +677,7 @@ class VoxelMap:
             "beta": self._beta[:n].copy(),
             "obs_slots": obs_slots.astype(np.int64),
             "nig": nig,
+            "nig_range_m": self._nig_range[ni[obs_slots]].copy(),
         }
         saver = np.savez_compressed if compress else np.savez
         with atomic_write(path, "wb") as fh:
@@ -683,6 +738,12 @@ class VoxelMap:
         if nig.size and not (np.isfinite(nig).all() and (nig[1] > 0).all() and (nig[2] > 0.5).all()
                              and (nig[3] >= 0).all()):
             raise MapFileError(f"{path}: invalid NIG parameters (need kappa > 0, a > 0.5, b >= 0)")
+        view = data.get("nig_range_m")  # absent in files written before view ranges were kept
+        if view is None:
+            view = np.full(obs.shape[0], np.inf, dtype=np.float32)
+        elif (view.shape != obs.shape or not np.issubdtype(view.dtype, np.floating) or np.isnan(view).any()
+              or (view < 0).any()):
+            raise MapFileError(f"{path}: invalid view ranges (need one range >= 0 or inf per observed voxel)")
         vm = cls(config)
         vm._reserve(n)
         vm._slot_key[:n] = keys
@@ -695,6 +756,7 @@ class VoxelMap:
         m = obs.shape[0]
         vm._reserve_nig(m)
         vm._nig[:, :m] = nig
+        vm._nig_range[:m] = view
         vm._nig_idx[obs] = np.arange(m, dtype=np.int32)
         vm._n_nig = m
         return vm

@@ -1014,7 +1014,10 @@ class ZestNavigator:
             if n:
                 if self.last_values is not None:
                     self.last_values.insert(ctx.points_map[ok], pv[ok])
-                self.voxels.insert_values(ctx.points_map[ok], pv[ok])
+                pts_ok = ctx.points_map[ok]
+                # each point's distance from the camera that took the image (MapConfig view-range rules)
+                ranges_m = np.linalg.norm(pts_ok - ctx.T_map_optical[:3, 3], axis=1)
+                self.voxels.insert_values(pts_ok, pv[ok], ranges_m=ranges_m)
                 self._dirty = True
             self.last_answer_values = values
             self.stats.fusions.append(FusionRecord(d.request.request_id, d.capture_time_s, d.arrival_time_s,
