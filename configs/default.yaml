@@ -453,6 +453,8 @@ navigation:
   relaxed_fallback: true
   # The relaxed grid keeps the hole filling (fill_unobserved_m): it corrects sparse observations of mud and water, it is not a margin; false = the relaxed grid is the plain map
   relaxed_fill_unobserved: true
+  # With relaxed_fill_unobserved: the relaxed grid also keeps the soft CVaR margin (cvar_slope_per_m) around flat low ground and drops only the hard margin (cvar_margin_m). A filled cell at a water edge can hold a passable value that only the soft margin makes lethal (docs/navigation.md, session 13)
+  relaxed_soft_margin: false
   # Footprint scale (x robot length, width) of the relaxed fallback. The default keeps footprint_scale: on the 0.1 m grid a smaller footprint lets the robot's true outline overlap an obstacle cell by up to half a cell (1.0 collided in the measured runs)
   relaxed_footprint_scale: 1.3
   # With relaxed_fallback: when the normal plan is longer than this many times the straight distance to the goal, plan on the relaxed grid too and drive its path if it is shorter by that factor (a detour round the margins of a narrow ford or gap; 0 = the relaxed grid only when no normal plan exists)

@@ -810,3 +810,33 @@ def test_rotation_footprint_scale_reaches_every_tiers_node_validity(rot):
         else:
             assert pc.node_footprint_scale == pytest.approx(min(rot, pc.footprint_scale)), name  # never larger
     assert nav.tight_planner_config.footprint_scale == pytest.approx(1.15)  # the driven footprint is unchanged
+
+
+@pytest.mark.parametrize("soft", [False, True])
+def test_relaxed_soft_margin_keeps_the_soft_margin_on_the_relaxed_grid(soft):
+    """Observed water (rows 0-9) beside observed grass (rows 10 on). The strict grid gets both margins;
+    the relaxed grid none by default, the soft one alone with ``relaxed_soft_margin``."""
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(fill_unobserved_m=0.3, cvar_slope_per_m=1.5,
+                                                        cvar_margin_m=0.15, relaxed_soft_margin=soft))
+    nav = ZestNavigator(cfg, method="geometric", seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    h, w = 30, 20
+    cvar = np.full((h, w), 0.8)
+    count = np.full((h, w), 2.0)
+    cvar[:10, :] = -0.45
+    layers = {"cvar": cvar, "count": count, "occupancy": np.zeros((h, w)), "mean": np.full((h, w), 0.5),
+              "variance": np.full((h, w), 0.01), "elevation": np.full((h, w), np.nan)}
+    g = GridMap(layers=layers, resolution_m=0.1, origin_xy=np.zeros(2))
+    nav._base_grid, nav._base_state, nav._inferred = g, np.array([1.0, 2.7, 0.0]), None
+    rel = np.asarray(nav.relaxed_grid["cvar"])
+    strict = np.asarray(nav._with_margins(g)["cvar"])
+    col = 10
+    soft_only = soft_cvar_margin(cvar, count > 0, 1.5, 0.1)
+    assert (strict[10:13, col] <= soft_only[10:13, col]).all() and (strict[10:13, col] < soft_only[10:13, col]).any()
+    if soft:
+        np.testing.assert_allclose(rel[10:16, col], soft_only[10:16, col])
+        assert rel[10, col] < cfg.planning.cvar_lethal  # the edge row stays lethal, as on the strict grid
+    else:
+        np.testing.assert_allclose(rel[10:16, col], 0.8)
+    np.testing.assert_array_equal(cvar, g["cvar"])  # the input grid is not modified

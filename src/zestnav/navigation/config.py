@@ -165,6 +165,11 @@ class NavigatorConfig(ConfigModel):
         True, "The relaxed grid keeps the hole filling (fill_unobserved_m): it corrects sparse observations of mud "
         "and water, it is not a margin; false = the relaxed grid is the plain map"
     )
+    relaxed_soft_margin: bool = field(
+        False, "With relaxed_fill_unobserved: the relaxed grid also keeps the soft CVaR margin (cvar_slope_per_m) "
+        "around flat low ground and drops only the hard margin (cvar_margin_m). A filled cell at a water edge can "
+        "hold a passable value that only the soft margin makes lethal (docs/navigation.md, session 13)"
+    )
     relaxed_footprint_scale: float = field(
         1.3, "Footprint scale (x robot length, width) of the relaxed fallback. The default keeps footprint_scale: "
         "on the 0.1 m grid a smaller footprint lets the robot's true outline overlap an obstacle cell by up to half "

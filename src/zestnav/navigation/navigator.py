@@ -780,6 +780,7 @@ class ZestNavigator:
         self._uninferred_base: GridMap | None = None  # the refined grid before the hazard shadow
         self._base_grid: GridMap | None = None  # the grid before margins and own-footprint clearing
         self._base_state: NDArray[np.float64] | None = None  # the pose it was built at
+        self._inferred: NDArray[np.bool_] | None = None  # the hazard shadow's cells (no margin source), or None
         self.tier: str = "strict"  # or "relaxed", "tight", "uninferred": the grid and footprint being driven
         self.path: NDArray[np.float64] | None = None
         self.plan_status: str = "none"
@@ -1058,6 +1059,7 @@ class ZestNavigator:
         inferred = None if self.nav.margins_from_inferred else inferred_cells(base, uninferred)
         self.grid = self._finish_grid(self._with_margins(base, inferred=inferred), state)
         self._uninferred_base, self._base_grid, self._base_state = uninferred, base, state
+        self._inferred = inferred
         self._relaxed_grid = None
         self._uninferred_grid = None
 
@@ -1067,7 +1069,8 @@ class ZestNavigator:
         if self._relaxed_grid is None and self.nav.relaxed_fallback and self._base_grid is not None:
             base, state = self._base_grid, self._base_state
             if self.nav.relaxed_fill_unobserved:
-                base = self._with_margins(base, margins=False)
+                base = self._with_margins(base, margins=False, soft=self.nav.relaxed_soft_margin,
+                                          inferred=self._inferred)
             self._relaxed_grid = self._finish_grid(base, state)
         return self._relaxed_grid
 
@@ -1154,12 +1157,15 @@ class ZestNavigator:
             return refined, refined
         return refined, g.with_layers(occupancy=occ, cvar=cv_seen, count=cn_seen)
 
-    def _with_margins(self, g: GridMap, margins: bool = True, inferred: NDArray[np.bool_] | None = None) -> GridMap:
+    def _with_margins(self, g: GridMap, margins: bool = True, inferred: NDArray[np.bool_] | None = None,
+                      soft: bool | None = None) -> GridMap:
         """Hole filling, then (``margins``) soft and hard CVaR margins of the map-based methods (see NavigatorConfig).
 
         ``inferred`` (H, W) bool: cells that are no source of the margins (``margins_from_inferred``).
+        ``soft`` overrides whether the soft margin is applied (default: ``margins``); the hard margin
+        follows ``margins`` alone.
         """
-        slope = self.nav.cvar_slope_per_m if margins else 0.0
+        slope = self.nav.cvar_slope_per_m if (margins if soft is None else soft) else 0.0
 
         def sources(cells: NDArray[np.bool_]) -> NDArray[np.bool_]:
             return cells if inferred is None else cells & ~inferred
