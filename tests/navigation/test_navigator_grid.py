@@ -151,6 +151,14 @@ def test_margins_apply_to_flat_label_only_ground_not_to_solid_obstacles():
 
 
 
+def _flat_grid(cvar, count):
+    """A 0.1 m grid of flat ground (no occupancy, no elevation) with the given CVaR and count layers."""
+    h, w = cvar.shape
+    layers = {"cvar": cvar, "count": count, "occupancy": np.zeros((h, w)), "mean": np.full((h, w), 0.5),
+              "variance": np.full((h, w), 0.01), "elevation": np.full((h, w), np.nan)}
+    return GridMap(layers=layers, resolution_m=0.1, origin_xy=np.zeros(2))
+
+
 @pytest.mark.parametrize("from_filled", [True, False])
 def test_margins_from_filled_decides_whether_filled_holes_spread_the_margins(from_filled):
     """Water seen as stripes (rows 0-10 and 12) with an unlabelled row 11 between; unlabelled ground in
@@ -171,9 +179,7 @@ def test_margins_from_filled_decides_whether_filled_holes_spread_the_margins(fro
     cvar[:13, :] = -0.45  # water (observed) ...
     cvar[11, :], count[11, :] = -0.23, 0.0  # ... with an unlabelled row between two stripes
     cvar[13:17, :], count[13:17, :] = -0.23, 0.0  # unlabelled ground (prior CVaR, count 0)
-    layers = {"cvar": cvar, "count": count, "occupancy": np.zeros((h, w)), "mean": np.full((h, w), 0.5),
-              "variance": np.full((h, w), 0.01), "elevation": np.full((h, w), np.nan)}
-    g = GridMap(layers=layers, resolution_m=0.1, origin_xy=np.zeros(2))
+    g = _flat_grid(cvar, count)
     out = nav._with_margins(g)
     cv, cn = np.asarray(out["cvar"]), np.asarray(out["count"])
     lethal = (cn > 0) & (cv < cfg.planning.cvar_lethal)
@@ -816,18 +822,14 @@ def test_rotation_footprint_scale_reaches_every_tiers_node_validity(rot):
 def test_relaxed_soft_margin_keeps_the_soft_margin_on_the_relaxed_grid(soft):
     """Observed water (rows 0-9) beside observed grass (rows 10 on). The strict grid gets both margins;
     the relaxed grid none by default, the soft one alone with ``relaxed_soft_margin``."""
-    cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(fill_unobserved_m=0.3, cvar_slope_per_m=1.5,
-                                                        cvar_margin_m=0.15, relaxed_soft_margin=soft))
-    nav = ZestNavigator(cfg, method="geometric", seed=0)
-    nav.method = dataclasses.replace(nav.method, grid="zest")
+    nav = _refinement_navigator(fill_unobserved_m=0.3, cvar_slope_per_m=1.5, cvar_margin_m=0.15,
+                                relaxed_soft_margin=soft)
+    cfg = nav.config
     h, w = 30, 20
     cvar = np.full((h, w), 0.8)
     count = np.full((h, w), 2.0)
     cvar[:10, :] = -0.45
-    layers = {"cvar": cvar, "count": count, "occupancy": np.zeros((h, w)), "mean": np.full((h, w), 0.5),
-              "variance": np.full((h, w), 0.01), "elevation": np.full((h, w), np.nan)}
-    g = GridMap(layers=layers, resolution_m=0.1, origin_xy=np.zeros(2))
+    g = _flat_grid(cvar, count)
     nav._base_grid, nav._base_state, nav._inferred = g, np.array([1.0, 2.7, 0.0]), None
     rel = np.asarray(nav.relaxed_grid["cvar"])
     strict = np.asarray(nav._with_margins(g)["cvar"])
