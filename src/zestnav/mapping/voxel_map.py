@@ -481,7 +481,7 @@ class VoxelMap:
                 near = view <= near_m
                 first = near & ~had_near  # the first near view: the far labels are dropped
                 if first.any():
-                    cur[:, first] = np.array([p0.gamma, p0.kappa, p0.a, p0.b])[:, None]
+                    cur[:, first] = np.asarray(p0, dtype=np.float64)[:, None]
                 keep = near | ~had_near  # a far view of a voxel seen near: skipped
                 nig_i, cur, means, view = nig_i[keep], cur[:, keep], means[keep], view[keep]
             self._nig_range[nig_i] = np.minimum(self._nig_range[nig_i], view.astype(np.float32))
@@ -562,10 +562,9 @@ class VoxelMap:
         if found.any():
             ng, nk, na, nb = self._nig_of_slots(slots[found])
             g[found], k[found], a[found], b[found] = ng, nk, na, nb
-            ni = self._nig_idx[slots[found]]
-            vf = view[found]
-            vf[ni >= 0] = self._nig_range[ni[ni >= 0]]
-            view[found] = vf
+            ni = np.full(pts.shape[0], -1, dtype=np.int64)
+            ni[found] = self._nig_idx[slots[found]]
+            view[ni >= 0] = self._nig_range[ni[ni >= 0]]
         return {"known": found.astype(np.float64), "p_occ": alpha / (alpha + beta), "alpha": alpha,
                 "beta": beta, "gamma": g, "kappa": k, "a": a, "b": b,
                 "count": np.maximum(k - self._prior.kappa, 0.0), "view_range_m": view}
