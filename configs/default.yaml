@@ -467,6 +467,18 @@ navigation:
   tight_after_s: 4.0
   # Map-based methods, last tier: after this many seconds without any path (strict, relaxed, tight), plan and drive at the relaxed footprint on the grid without the margins and without the values no answer gave (hazard_shadow_m, fill_unobserved_m: inferred water behind grass, hole filling), which can wall the robot in for good; null = off
   uninferred_after_s: 12.0
+  # Last resort after every other tier: once the robot has not moved stall_progress_m for this many seconds (no path, or paths it cannot follow), plan and drive on the relaxed grid (without the margins; the inferred values kept) with squeeze_footprint_scale along the path and squeeze_node_footprint_scale for turning in place at a node (a door or gap the tight tier's turning disc does not fit); null = off
+  squeeze_after_s: null
+  # Distance the robot must move to count as progress for squeeze_after_s and far_label_after_s, metres
+  stall_progress_m: 0.5
+  # Footprint scale (x robot length, width) of the squeeze tier (squeeze_after_s) along its path and for its MPPI
+  squeeze_footprint_scale: 1.0
+  # Footprint scale (x robot length, width) of the squeeze tier's node validity (planning.node_footprint_scale): the disc checked for turning in place at a tree node or waypoint (capped at squeeze_footprint_scale)
+  squeeze_node_footprint_scale: 1.0
+  # Map-based methods, after the squeeze tier: once the robot has not moved stall_progress_m for this many seconds, plan and drive at the relaxed footprint on the uninferred tier's grid (no margins, no inferred values) where flat ground labelled lethal only from farther than far_label_range_m counts as unobserved: far labels are wrong far more often than near ones (docs/navigation.md, session 13), and the camera labels that ground again from near as the robot approaches it; null = off
+  far_label_after_s: null
+  # Flat lethal labels whose closest view was farther than this are unobserved on the far-label tier (far_label_after_s), metres
+  far_label_range_m: 3.0
   # Map-based methods: an occupied cell whose 3x3 neighbourhood holds raised, labelled cells that are all non-lethal (tall grass) takes their CVaR instead of vetoing (navigator.release_vegetation_veto); a neighbouring labelled obstacle keeps the veto
   release_vegetation_veto: true
   # Map-based methods: a cell whose band (the heights the robot touches) nothing has seen but that holds occupied voxels above the band, up to this height, is occupied (a rock or trunk standing in tall grass that hides its base), metres; 0 = off

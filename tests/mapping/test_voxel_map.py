@@ -360,6 +360,26 @@ def test_near_views_replace_far_ones_and_then_far_views_are_skipped():
     assert q["view_range_m"][0] == pytest.approx(1.5)
 
 
+def test_grid_view_range_layer_is_the_closest_view_of_the_voxel_that_sets_the_cvar():
+    vm = VoxelMap(MapConfig())
+    ground = np.array([[1.05, 1.05, -0.05], [2.05, 1.05, -0.05], [1.05, 2.05, -0.05]])
+    vm.insert_scan(ground, [1.5, 1.5, 0.45])
+    vm.insert_values(ground, [0.05, 0.7, 0.6], ranges_m=[5.0, 1.5, 2.0])
+    vm.insert_values(ground[:1], [0.1], ranges_m=[3.0])  # a closer view of the first voxel
+    vm.insert_values(ground[2:], [0.5])  # no range: the closest stays 2.0
+    plain = vm.to_grid(center_xy=[1.5, 1.5], size_m=3.0)
+    assert "view_range_m" not in plain
+    g = vm.to_grid(center_xy=[1.5, 1.5], size_m=3.0, view_range=True)
+    iy, ix = g.world_to_cell(ground[:, :2])
+    np.testing.assert_allclose(g["count"][iy, ix], [2.0, 1.0, 2.0])
+    np.testing.assert_allclose(g["view_range_m"][iy, ix], [3.0, 1.5, 2.0])
+    rest = np.ones(g.shape, dtype=bool)
+    rest[iy, ix] = False
+    assert np.all(np.isinf(g["view_range_m"][rest]))  # no labelled voxel there
+    for k in plain.layers:  # the other layers are unchanged
+        np.testing.assert_array_equal(g[k], plain[k])
+
+
 def test_view_ranges_off_or_absent_fuse_every_value():
     # without ranges the rule cannot act; without the rule ranges are only recorded
     vm, p = _one_voxel_map(value_near_range_m=2.0)

@@ -315,6 +315,81 @@ def test_uninferred_tier_plans_through_a_gap_only_hole_filling_closes(after):
         np.testing.assert_array_equal(np.asarray(nav.uninferred_grid["count"])[12:18, 25:30], 0.0)  # not filled
 
 
+@pytest.mark.parametrize(("after", "moved"), [(None, False), (1.0, False), (1.0, True)])
+def test_squeeze_tier_turns_with_a_smaller_disc_once_the_robot_has_made_no_progress(after, moved):
+    cfg = ZestConfig()
+    # walls with a 0.7 m gap corridor between two open rooms: every tier's footprint fits the corridor along
+    # its segments, but only the squeeze tier's turning disc (1.0 x, radius 0.32 m) fits a node inside it
+    nav_cfg = cfg.navigation.replace(footprint_scale=1.5, relaxed_footprint_scale=1.5, tight_footprint_scale=1.3,
+                                     tight_after_s=0.5, uninferred_after_s=None, squeeze_after_s=after,
+                                     stall_progress_m=0.5, squeeze_footprint_scale=1.3,
+                                     squeeze_node_footprint_scale=1.0, clear_own_footprint=False)
+    cfg = cfg.replace(navigation=nav_cfg)
+    h, w = 40, 80
+    occ = np.zeros((h, w))
+    occ[:17, 30:50] = 1.0
+    occ[24:, 30:50] = 1.0
+    g = GridMap(layers={"cvar": np.full((h, w), 0.8), "count": np.full((h, w), 5.0), "occupancy": occ,
+                        "mean": np.full((h, w), 0.8), "variance": np.full((h, w), 0.01),
+                        "elevation": np.full((h, w), np.nan)}, resolution_m=0.1, origin_xy=np.zeros(2))
+    nav = _GridNavigator(cfg, g, goal_xy=[7.0, 2.05], seed=0)
+    assert nav.squeeze_planner_config.footprint_scale == 1.3
+    assert nav.squeeze_planner_config.node_footprint_scale == 1.0
+    assert nav.step(0.0, [1.0, 2.05, 0.0]).status == "no_path"
+    # the tight tier (after 0.5 s) cannot turn in the gap either; a robot pushed 0.6 m on has made progress
+    state = [1.6, 2.05, 0.0] if moved else [1.0, 2.05, 0.0]
+    assert nav.step(0.6, state).status == "no_path"
+    assert nav.stats.n_tight_plans == 0 and nav.stats.n_squeeze_plans == 0
+    out = nav.step(1.2, state)
+    if after is None or moved:
+        # off; or only 0.6 s since the robot last moved 0.5 m
+        assert out.status == "no_path" and nav.path is None and nav.stats.n_squeeze_plans == 0
+        if after is None:
+            return
+        out = nav.step(1.7, state)  # 1.1 s without progress
+    assert nav.tier == "squeeze" and nav.plan_status.endswith("_squeeze") and nav.stats.n_squeeze_plans == 1
+    assert out.status == "tracking" and "squeeze" in nav.fallback_mppi
+    p = nav.path[:, :2]
+    dense = np.concatenate([a + np.linspace(0, 1, 20, endpoint=False)[:, None] * (b - a)
+                            for a, b in zip(p[:-1], p[1:])])
+    inside = dense[(dense[:, 0] > 3.0) & (dense[:, 0] < 5.0)]
+    assert len(inside) > 0 and np.all(np.abs(inside[:, 1] - 2.05) < 0.2)  # through the corridor
+    assert nav.path[-1, 0] > 6.5
+
+
+@pytest.mark.parametrize(("after", "seen_from_m"), [(None, 5.0), (1.0, 5.0), (1.0, 2.0)])
+def test_far_label_tier_plans_through_flat_ground_labelled_lethal_only_from_afar(after, seen_from_m):
+    cfg = ZestConfig()
+    # a band of labelled water across the whole grid, its closest view seen_from_m away
+    nav_cfg = cfg.navigation.replace(footprint_scale=1.3, relaxed_footprint_scale=1.3, tight_after_s=0.5,
+                                     uninferred_after_s=None, far_label_after_s=after, far_label_range_m=3.0,
+                                     clear_own_footprint=False)
+    cfg = cfg.replace(navigation=nav_cfg)
+    g = _open_grid()
+    cvar, count = np.array(g["cvar"]), np.array(g["count"])
+    cvar[:, 25:30], count[:, 25:30] = -0.4, 2.0
+    view = np.full(g.shape, 1.0)
+    view[:, 25:30] = seen_from_m
+    g = g.with_layers(cvar=cvar, count=count, view_range_m=view)
+    nav = _GridNavigator(cfg, g, goal_xy=[5.5, 1.5], seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")  # the tier is gated on the map-based grid
+    state = [0.5, 1.5, 0.0]
+    assert nav.step(0.0, state).status == "no_path"
+    assert nav.step(0.6, state).status == "no_path"  # the tight tier (after 0.5 s) is walled in too
+    out = nav.step(1.2, state)
+    if after is None or seen_from_m < 3.0:
+        assert out.status == "no_path" and nav.path is None and nav.stats.n_far_label_plans == 0
+        assert (nav.far_label_grid is None) == (after is None)
+    else:
+        assert nav.tier == "far_label" and nav.plan_status.endswith("_far_label")
+        assert nav.stats.n_far_label_plans == 1 and out.status == "tracking" and "far_label" in nav.fallback_mppi
+        assert nav.path[-1, 0] > 4.5
+        fg = nav.far_label_grid
+        np.testing.assert_array_equal(np.asarray(fg["count"])[:, 25:30], 0.0)  # unobserved there ...
+        np.testing.assert_array_equal(np.asarray(fg["count"])[:, :25], 5.0)  # ... and only there
+    np.testing.assert_array_equal(np.asarray(nav.grid["count"])[:, 25:30], 2.0)  # the planning grid keeps them
+
+
 def test_goal_substitute_is_one_the_planner_accepts_at_every_heading():
     cfg = ZestConfig()
     cfg = cfg.replace(navigation=cfg.navigation.replace(clear_own_footprint=False, relaxed_fallback=False))

@@ -45,7 +45,7 @@ from zestnav.mapping.nig import prior as nig_prior
 from zestnav.risk.config import RiskConfig
 from zestnav.robot import RobotConfig
 
-__all__ = ["Band", "band_indices", "compress_pillars", "assemble_grid", "nig_scale_sq", "above_band_top",
+__all__ = ["Band", "band_indices", "compress_pillars", "assemble_grid", "nig_scale_sq", "prior_cvar", "above_band_top",
            "with_above_band_layers"]
 
 _EPS = 1e-9
@@ -110,6 +110,12 @@ def _risk_cvar(gamma, kappa, a, b, risk: RiskConfig) -> NDArray[np.float64]:
         cvar(gamma, kappa, a, b, confidence=risk.confidence, method=risk.method, scale=risk.scale),
         dtype=np.float64,
     )
+
+
+def prior_cvar(config: MapConfig, risk: RiskConfig) -> float:
+    """The CVaR of the NIG prior: what a column no labelled voxel sets holds in layer ``cvar``."""
+    p0 = nig_prior(config)
+    return float(_risk_cvar(p0.gamma, p0.kappa, p0.a, p0.b, risk))
 
 
 def compress_pillars(
@@ -254,20 +260,22 @@ def assemble_grid(
     resolution_m: float,
     risk: RiskConfig,
     config: MapConfig,
+    view_range_m: NDArray[np.floating] | None = None,
 ) -> GridMap:
     """Final step of pillar compression: CVaR of the candidates, worst per column, the layers.
 
     ``occ``, ``top_iz``, ``known`` are the per-column reductions and ``cand_col`` / NIG arrays
     the CVaR candidates (occupied voxels with observations), as returned by the kernels
     :func:`zestnav.mapping._kernels.pillar_reduce_arrays` / ``pillar_reduce_slots``.
+    ``view_range_m`` (one per candidate), when given, becomes layer ``view_range_m``: the value of
+    the candidate that sets each column's CVaR (inf in columns without one).
     """
     h, w = shape
     r = float(resolution_m)
     p0 = nig_prior(config)
     n_cols = h * w
-    prior_cvar = float(_risk_cvar(p0.gamma, p0.kappa, p0.a, p0.b, risk))
     prior_var = float(nig_scale_sq(p0.kappa, p0.a, p0.b, risk.scale))
-    cvar_l = np.full(n_cols, prior_cvar)
+    cvar_l = np.full(n_cols, prior_cvar(config, risk))
     count_l = np.zeros(n_cols)
     mean_l = np.full(n_cols, p0.gamma)
     var_l = np.full(n_cols, prior_var)
@@ -280,6 +288,11 @@ def assemble_grid(
         count_l[has] = np.maximum(kappa[bi] - p0.kappa, 0.0)
         mean_l[has] = gamma[bi]
         var_l[has] = nig_scale_sq(kappa[bi], a[bi], b[bi], risk.scale)
+    view_l = None
+    if view_range_m is not None:
+        view_l = np.full(n_cols, np.inf)
+        if cand_col.shape[0]:
+            view_l[has] = np.asarray(view_range_m, dtype=np.float64)[bi]
     elev = top_face_m(top_iz, r)
     layers = {
         "cvar": cvar_l.reshape(h, w),
@@ -290,4 +303,6 @@ def assemble_grid(
         "elevation": elev.reshape(h, w),
         "known": known.astype(np.float64).reshape(h, w),
     }
+    if view_l is not None:
+        layers["view_range_m"] = view_l.reshape(h, w)
     return GridMap(layers=layers, resolution_m=r, origin_xy=np.array([ix0 * r, iy0 * r]))

@@ -579,6 +579,7 @@ class VoxelMap:
         size_m: float | ArrayLike | None = None,
         ground_z: float = 0.0,
         above_band_height_m: float | None = None,
+        view_range: bool = False,
     ) -> GridMap:
         """Pillar-compress the map into a :class:`GridMap` (DESIGN §4, :mod:`zestnav.mapping.pillar`).
 
@@ -601,12 +602,17 @@ class VoxelMap:
             highest of them per column (metres, NaN where there is none), and layer
             ``above_mean`` the lowest posterior mean of the labelled voxels (occupied or free)
             in those layers (NaN where none is labelled).
+        view_range : bool
+            Also give layer ``view_range_m``: the closest view range (see :meth:`insert_values`)
+            of the voxel whose posterior sets the column's ``cvar`` (inf where no voxel does, or
+            where it was labelled without ranges), metres.
 
         Returns
         -------
         GridMap
             Cells of the map's resolution aligned with the voxel columns; all standard layers
-            (and ``above_elevation``, ``above_mean`` with ``above_band_height_m``).
+            (and ``above_elevation``, ``above_mean`` with ``above_band_height_m``;
+            ``view_range_m`` with ``view_range``).
 
         Raises
         ------
@@ -652,7 +658,8 @@ class VoxelMap:
             float(c.occupancy_threshold), float(c.obstacle_min_observations), iz_above_hi)
         nig = self._nig[:, cand_nig]
         g = assemble_grid(occ, top_iz, known, cand_col, nig[0], nig[1], nig[2], nig[3], ix0=ix0, iy0=iy0,
-                          shape=(h, w), resolution_m=r, risk=risk, config=c)
+                          shape=(h, w), resolution_m=r, risk=risk, config=c,
+                          view_range_m=self._nig_range[cand_nig] if view_range else None)
         return g if above_band_height_m is None else with_above_band_layers(g, above_iz, above_gamma)
 
     # ------------------------------------------------------------------ persistence

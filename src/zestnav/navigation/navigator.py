@@ -44,7 +44,7 @@ __all__ = ["ZestNavigator", "NavStep", "NavigatorStats", "ImageContext", "Fusion
 #: Count claimed by grids that carry no epistemic uncertainty (geometric / CoNVOI baselines).
 SATURATED_COUNT = 1000.0
 # the fallback tiers, in the order they are tried when the strict grid has no path (``ZestNavigator._replan``)
-_FALLBACK_TIERS = ("relaxed", "tight", "uninferred")
+_FALLBACK_TIERS = ("relaxed", "tight", "uninferred", "squeeze", "far_label")
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,7 +97,8 @@ class NavigatorStats:
     """Counters of one navigator's life (read them; the navigator updates them).
 
     ``tier_plans`` counts the plans adopted from each fallback tier (keys ``relaxed``, ``tight``,
-    ``uninferred``); ``n_relaxed_plans``, ``n_tight_plans`` and ``n_uninferred_plans`` read it.
+    ``uninferred``, ``squeeze``, ``far_label``); ``n_relaxed_plans``, ``n_tight_plans``,
+    ``n_uninferred_plans``, ``n_squeeze_plans`` and ``n_far_label_plans`` read it.
     """
 
     n_images: int = 0
@@ -141,6 +142,16 @@ class NavigatorStats:
     def n_uninferred_plans(self) -> int:
         """Plans adopted from the uninferred tier: ``tier_plans["uninferred"]``."""
         return self.tier_plans["uninferred"]
+
+    @property
+    def n_squeeze_plans(self) -> int:
+        """Plans adopted from the squeeze tier: ``tier_plans["squeeze"]``."""
+        return self.tier_plans["squeeze"]
+
+    @property
+    def n_far_label_plans(self) -> int:
+        """Plans adopted from the far-label tier: ``tier_plans["far_label"]``."""
+        return self.tier_plans["far_label"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -766,9 +777,15 @@ class ZestNavigator:
             self.planner_config.replace(footprint_scale=self.nav.relaxed_footprint_scale))
         self.tight_planner_config = (None if self.nav.tight_footprint_scale is None else self._with_rotation_scale(
             self.planner_config.replace(footprint_scale=self.nav.tight_footprint_scale)))
+        # the squeeze tier sets its own turning disc (rotation_footprint_scale does not apply to it)
+        self.squeeze_planner_config = self.planner_config.replace(
+            footprint_scale=self.nav.squeeze_footprint_scale,
+            node_footprint_scale=min(self.nav.squeeze_node_footprint_scale, self.nav.squeeze_footprint_scale))
         # the controller of each fallback tier driven so far (built when first needed; strict uses ``mppi``)
         self.fallback_mppi: dict[str, Any] = {}
         self._no_path_since_s: float | None = None
+        # where the robot last made progress (moved stall_progress_m) and when: the squeeze tier's trigger
+        self._progress_anchor: tuple[float, NDArray[np.float64]] | None = None
         self.goal_xy: NDArray[np.float64] | None = None
         if goal_xy is not None:
             self.set_goal(goal_xy)
@@ -777,11 +794,12 @@ class ZestNavigator:
         self.grid: GridMap | None = None
         self._relaxed_grid: GridMap | None = None
         self._uninferred_grid: GridMap | None = None
+        self._far_label_grid: GridMap | None = None
         self._uninferred_base: GridMap | None = None  # the refined grid before the hazard shadow
         self._base_grid: GridMap | None = None  # the grid before margins and own-footprint clearing
         self._base_state: NDArray[np.float64] | None = None  # the pose it was built at
         self._inferred: NDArray[np.bool_] | None = None  # the hazard shadow's cells (no margin source), or None
-        self.tier: str = "strict"  # or "relaxed", "tight", "uninferred": the grid and footprint being driven
+        self.tier: str = "strict"  # or a fallback tier (_FALLBACK_TIERS): the grid and footprint being driven
         self.path: NDArray[np.float64] | None = None
         self.plan_status: str = "none"
         self._dirty = True
@@ -1062,6 +1080,7 @@ class ZestNavigator:
         self._inferred = inferred
         self._relaxed_grid = None
         self._uninferred_grid = None
+        self._far_label_grid = None
 
     @property
     def relaxed_grid(self) -> GridMap | None:
@@ -1081,6 +1100,30 @@ class ZestNavigator:
                 and self._uninferred_base is not None and self.method.grid == "zest"):
             self._uninferred_grid = self._finish_grid(self._uninferred_base, self._base_state)
         return self._uninferred_grid
+
+    @property
+    def far_label_grid(self) -> GridMap | None:
+        """The uninferred grid with flat ground labelled lethal only from afar made unobserved (``far_label_after_s``), or None.
+
+        A cell is made unobserved (count 0, the prior's CVaR) when it is flat, not occupied, lethal
+        by CVaR, and the voxel that sets its CVaR was never labelled from within
+        ``far_label_range_m`` (grid layer ``view_range_m``).
+        """
+        if (self._far_label_grid is None and self.nav.far_label_after_s is not None
+                and self._uninferred_base is not None and self.method.grid == "zest"
+                and "view_range_m" in self._uninferred_base):
+            from zestnav.mapping.pillar import prior_cvar
+
+            g, pc = self._uninferred_base, self.planner_config
+            cv, cn = np.asarray(g["cvar"]), np.asarray(g["count"])
+            far = (self._flat_cells(g) & (cn > 0) & (cv < pc.cvar_lethal)
+                   & (np.asarray(g["occupancy"]) < pc.occupancy_lethal)
+                   & (np.asarray(g["view_range_m"]) > self.nav.far_label_range_m))
+            if far.any():
+                g = g.with_layers(cvar=np.where(far, prior_cvar(self.voxels.config, self.config.risk), cv),
+                                  count=np.where(far, 0.0, cn))
+            self._far_label_grid = self._finish_grid(g, self._base_state)
+        return self._far_label_grid
 
     def _refine_geometry(self, g: GridMap) -> GridMap:
         """:func:`release_vegetation_veto`, occluded solids, :func:`obstacle_shadow`, then the hazard shadow.
@@ -1265,11 +1308,13 @@ class ZestNavigator:
             return self.ground_truth_grid  # the upper bound plans on the whole true map
         # the occluded-solid cue of the map-based grid reads the returns above the band (same pass)
         above = self.nav.occluded_solid_height_m if m.grid == "zest" and self.nav.occluded_solid_height_m > 0 else None
+        # the far-label tier reads the closest view range of each column's label
+        view = m.grid == "zest" and self.nav.far_label_after_s is not None
         if state is None:
-            g = self.voxels.to_grid(self.config.robot, self.config.risk, above_band_height_m=above)
+            g = self.voxels.to_grid(self.config.robot, self.config.risk, above_band_height_m=above, view_range=view)
         else:
             g = self.voxels.to_grid(self.config.robot, self.config.risk, center_xy=state[:2], size_m=size,
-                                    above_band_height_m=above)
+                                    above_band_height_m=above, view_range=view)
         if m.grid in ("geometric", "convoi"):
             return g.with_layers(cvar=np.ones(g.shape), count=np.full(g.shape, SATURATED_COUNT),
                                  mean=np.ones(g.shape), variance=np.zeros(g.shape))
@@ -1548,10 +1593,20 @@ class ZestNavigator:
         narrower than the relaxed footprint) or while it is driven; uninferred: likewise after
         ``uninferred_after_s`` (off when None; walled in by values no answer gave, water inferred
         behind grass or filled holes: plan on what was observed, the camera labels that ground as
-        the robot approaches it). The tiers are tried in :data:`_FALLBACK_TIERS` order.
+        the robot approaches it); squeeze: once the robot has not moved ``stall_progress_m`` for
+        ``squeeze_after_s`` (off when None; stuck with no path, or with paths it cannot follow: the
+        turning disc of every other tier is too large for the gap) or while it is driven; far_label:
+        likewise after ``far_label_after_s`` (walled in by labels seen only from afar). The tiers
+        are tried in :data:`_FALLBACK_TIERS` order.
         """
         if tier == "relaxed":
             return True
+        if tier in ("squeeze", "far_label"):
+            after = self.nav.squeeze_after_s if tier == "squeeze" else self.nav.far_label_after_s
+            if after is None:
+                return False
+            anchor = self._progress_anchor
+            return self.tier == tier or (anchor is not None and time_s - anchor[0] >= after)
         after = self.nav.tight_after_s if tier == "tight" else self.nav.uninferred_after_s
         if after is None:
             return False
@@ -1564,12 +1619,18 @@ class ZestNavigator:
         strict: the grid with the margins at the planning footprint; relaxed: the grid without the
         margins (``relaxed_grid``) at ``relaxed_footprint_scale``; tight: the same grid at
         ``tight_footprint_scale`` (config None when that is off); uninferred: without the margins and
-        without the inferred values (``uninferred_grid``) at the relaxed footprint. The grid is None
-        when the tier is off or no grid has been built yet.
+        without the inferred values (``uninferred_grid``) at the relaxed footprint; squeeze: the
+        relaxed grid at ``squeeze_footprint_scale`` with the turning disc ``squeeze_node_footprint_scale``;
+        far_label: ``far_label_grid`` at the relaxed footprint. The grid is None when the tier is off or
+        no grid has been built yet.
         """
         tier = self.tier if tier is None else tier
         if tier == "strict":
             return self.grid, self.planner_config
+        if tier == "squeeze":
+            return self.relaxed_grid, self.squeeze_planner_config
+        if tier == "far_label":
+            return self.far_label_grid, self.relaxed_planner_config
         if tier == "uninferred":
             return self.uninferred_grid, self.relaxed_planner_config
         if tier == "tight":
@@ -1588,6 +1649,9 @@ class ZestNavigator:
     def update(self, time_s: float, state: ArrayLike) -> bool:
         """Fuse arrived answers, rebuild the grid and replan as due. Returns whether it replanned."""
         s = as_pose2d(state, "state")
+        if (self._progress_anchor is None
+                or np.hypot(*(s[:2] - self._progress_anchor[1])) > self.nav.stall_progress_m):
+            self._progress_anchor = (float(time_s), s[:2].copy())
         self._fuse(float(time_s), s)
         new_grid = False
         if time_s >= self._next_grid_s and (self._dirty or self.grid is None or self.method.grid == "ground_truth"):
@@ -1703,8 +1767,8 @@ class ZestNavigator:
         if got is None:  # monitor off, or no grid yet
             return False
         g, lethal = got
-        # the tight tier squeezes through gaps barely wider than the robot: there only the outline counts
-        m = 0.0 if self.tier == "tight" else self.nav.command_check_margin_m
+        # the tight and squeeze tiers pass gaps barely wider than the robot: there only the outline counts
+        m = 0.0 if self.tier in ("tight", "squeeze") else self.nav.command_check_margin_m
         scale = self._tier_setup()[1].footprint_scale  # never larger than the footprint the tier plans with
         half_l = min(0.5 * self.config.robot.length_m + m, 0.5 * self.config.robot.length_m * max(scale, 1.0))
         half_w = min(0.5 * self.config.robot.width_m + m, 0.5 * self.config.robot.width_m * max(scale, 1.0))
