@@ -469,6 +469,8 @@ navigation:
   uninferred_after_s: 12.0
   # Last resort after every other tier: once the robot has not moved stall_progress_m for this many seconds (no path, or paths it cannot follow), plan and drive on the relaxed grid (without the margins; the inferred values kept) with squeeze_footprint_scale along the path and squeeze_node_footprint_scale for turning in place at a node (a door or gap the tight tier's turning disc does not fit); null = off
   squeeze_after_s: null
+  # While the squeeze tier is driven: the collision monitor's look-ahead (command_check_s) on that tier alone, with the bare outline (the squeeze footprint has no margin to spare); seconds, 0 = command_check_s applies there too
+  squeeze_command_check_s: 0.0
   # Distance the robot must move to count as progress for squeeze_after_s and far_label_after_s, metres
   stall_progress_m: 0.5
   # Footprint scale (x robot length, width) of the squeeze tier (squeeze_after_s) along its path and for its MPPI

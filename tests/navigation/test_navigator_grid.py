@@ -809,6 +809,29 @@ def test_relaxed_shortcut_takes_the_gap_only_the_margins_close_instead_of_a_long
         assert np.max(nav.path[:, 1]) > 4.5  # round the open end of the water
 
 
+@pytest.mark.parametrize("tier", ["strict", "squeeze"])
+def test_squeeze_command_check_runs_the_collision_monitor_on_the_squeeze_tier_alone(tier):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.0, squeeze_command_check_s=0.5,
+                                                        squeeze_after_s=20.0, clear_own_footprint=False))
+    g = _open_grid()
+    occ = np.array(g["occupancy"])
+    occ[g.world_to_cell([1.5, 1.05])] = 1.0  # a post 0.13 m ahead of the robot's bare outline
+    g = g.with_layers(occupancy=occ)
+    nav = _GridNavigator(cfg, g, goal_xy=[5.0, 1.05], seed=0)
+    state = np.array([1.1, 1.05, 0.0])
+    nav.update(0.0, state)
+    nav.path = np.array([[1.1, 1.05, 0.0], [5.0, 1.05, 0.0]])
+    nav._next_replan_s = 1e9
+    nav.tier = tier
+    nav.fallback_mppi[tier] = nav.mppi = _StraightOn()
+    out = nav.step(0.0, state)
+    if tier == "squeeze":
+        assert out.status == "vetoed" and nav.stats.n_command_vetoes == 1 and out.command[0] <= 0.0
+    else:  # command_check_s 0: no monitor on the other tiers
+        assert out.status == "tracking" and out.command[0] == pytest.approx(0.6) and nav.stats.n_command_vetoes == 0
+
+
 def test_collision_monitor_body_never_exceeds_the_tiers_footprint():
     cfg = ZestConfig()
     cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.5, clear_own_footprint=False))

@@ -204,6 +204,11 @@ class NavigatorConfig(ConfigModel):
         "for turning in place at a node (a door or gap the tight tier's turning disc does not fit); null = off",
         ge=0,
     )
+    squeeze_command_check_s: float = field(
+        0.0, "While the squeeze tier is driven: the collision monitor's look-ahead (command_check_s) on that "
+        "tier alone, with the bare outline (the squeeze footprint has no margin to spare); seconds, 0 = "
+        "command_check_s applies there too", ge=0,
+    )
     stall_progress_m: float = field(
         0.5, "Distance the robot must move to count as progress for squeeze_after_s and far_label_after_s, metres",
         gt=0,

@@ -1699,7 +1699,7 @@ class ZestNavigator:
                 return NavStep(self._command.copy(), None, None, replanned, "waiting")
             # recovery: turn in place to look around (the camera only sees ahead), in a direction whose
             # swept corners hit nothing; with both blocked, back off (with the collision monitor) or stand still
-            self._command = (self._monitor_alternative(s) if self.nav.command_check_s > 0
+            self._command = (self._monitor_alternative(s) if self._monitor_s() > 0
                              else np.array([0.0, 0.5 * self._safe_turn_direction(s)]))
             return NavStep(self._command.copy(), None, None, replanned, "no_path")
         if self.method.grid == "convoi" and np.hypot(*(self.path[-1, :2] - s[:2])) < 0.3:
@@ -1718,7 +1718,7 @@ class ZestNavigator:
         res = self._tier_controller().step(s, self._tier_setup()[0], self.path)
         self._command = np.asarray(res.command, dtype=np.float64).reshape(2).copy()
         self._rollout = None if getattr(res, "rollout", None) is None else np.asarray(res.rollout)
-        if self.nav.command_check_s > 0 and self._command_enters_lethal(s, self._command):
+        if self._monitor_s() > 0 and self._command_enters_lethal(s, self._command):
             # the collision monitor: not onto a lethal cell the body is not on (turn, back off or stop; replan soon)
             self.stats.n_command_vetoes += 1
             self._command = self._monitor_alternative(s)
@@ -1750,6 +1750,12 @@ class ZestNavigator:
         self._monitor_cache = (g, lethal)
         return self._monitor_cache
 
+    def _monitor_s(self) -> float:
+        """The collision monitor's look-ahead now: ``squeeze_command_check_s`` on the squeeze tier when set, else ``command_check_s``."""
+        if self.tier == "squeeze" and self.nav.squeeze_command_check_s > 0:
+            return self.nav.squeeze_command_check_s
+        return self.nav.command_check_s
+
     def _monitor_alternative(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
         """What the robot does instead of a vetoed command: turn in place where the swept corners hit
         nothing, else back off slowly (``command_check_reverse_mps``) if that enters nothing lethal, else stop."""
@@ -1763,7 +1769,8 @@ class ZestNavigator:
 
     def _command_enters_lethal(self, state: NDArray[np.float64], command: NDArray[np.float64]) -> bool:
         """:func:`command_enters_lethal` on the monitor's grid for the robot's outline plus the margin (capped)."""
-        got = self._monitor_lethal() if self.nav.command_check_s > 0 else None
+        horizon_s = self._monitor_s()
+        got = self._monitor_lethal() if horizon_s > 0 else None
         if got is None:  # monitor off, or no grid yet
             return False
         g, lethal = got
@@ -1772,7 +1779,7 @@ class ZestNavigator:
         scale = self._tier_setup()[1].footprint_scale  # never larger than the footprint the tier plans with
         half_l = min(0.5 * self.config.robot.length_m + m, 0.5 * self.config.robot.length_m * max(scale, 1.0))
         half_w = min(0.5 * self.config.robot.width_m + m, 0.5 * self.config.robot.width_m * max(scale, 1.0))
-        return command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, self.nav.command_check_s,
+        return command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, horizon_s,
                                      min(self.nav.control_period_s, 0.05), half_l, half_w)
 
     def close(self) -> None:
