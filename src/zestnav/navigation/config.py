@@ -198,7 +198,7 @@ class NavigatorConfig(ConfigModel):
         "null = off", ge=0,
     )
     squeeze_after_s: Optional[float] = field(
-        None, "Last resort after every other tier: once the robot has not moved stall_progress_m for this many "
+        None, "After the uninferred tier: once the robot has not moved stall_progress_m for this many "
         "seconds (no path, or paths it cannot follow), plan and drive on the relaxed grid (without the margins; "
         "the inferred values kept) with squeeze_footprint_scale along the path and squeeze_node_footprint_scale "
         "for turning in place at a node (a door or gap the tight tier's turning disc does not fit); null = off",

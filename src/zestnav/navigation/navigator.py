@@ -784,7 +784,7 @@ class ZestNavigator:
         # the controller of each fallback tier driven so far (built when first needed; strict uses ``mppi``)
         self.fallback_mppi: dict[str, Any] = {}
         self._no_path_since_s: float | None = None
-        # where the robot last made progress (moved stall_progress_m) and when: the squeeze tier's trigger
+        # where the robot last made progress (moved stall_progress_m) and when: the squeeze and far-label tiers' trigger
         self._progress_anchor: tuple[float, NDArray[np.float64]] | None = None
         self.goal_xy: NDArray[np.float64] | None = None
         if goal_xy is not None:
