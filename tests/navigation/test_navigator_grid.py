@@ -151,10 +151,11 @@ def test_margins_apply_to_flat_label_only_ground_not_to_solid_obstacles():
 
 
 
-def _flat_grid(cvar, count):
-    """A 0.1 m grid of flat ground (no occupancy, no elevation) with the given CVaR and count layers."""
+def _flat_grid(cvar, count, occupancy=None):
+    """A 0.1 m grid of flat ground (no elevation; no occupancy unless given) with the given CVaR and count layers."""
     h, w = cvar.shape
-    layers = {"cvar": cvar, "count": count, "occupancy": np.zeros((h, w)), "mean": np.full((h, w), 0.5),
+    occupancy = np.zeros((h, w)) if occupancy is None else occupancy
+    layers = {"cvar": cvar, "count": count, "occupancy": occupancy, "mean": np.full((h, w), 0.5),
               "variance": np.full((h, w), 0.01), "elevation": np.full((h, w), np.nan)}
     return GridMap(layers=layers, resolution_m=0.1, origin_xy=np.zeros(2))
 
@@ -237,6 +238,12 @@ def test_margins_from_inferred_decides_whether_the_hazard_shadow_spreads_the_mar
     out = np.asarray(nav._with_margins(refined, inferred=None if from_inferred else mask)["cvar"])
     np.testing.assert_allclose(out[10, col], -0.45 if from_inferred else 0.8)
 
+def _densified(path_xy):
+    """The (M, 2) waypoints with 20 points per segment (to test where a path runs between waypoints)."""
+    return np.concatenate([a + np.linspace(0, 1, 20, endpoint=False)[:, None] * (b - a)
+                           for a, b in zip(path_xy[:-1], path_xy[1:])])
+
+
 def _open_grid():
     h, w, r = 30, 60, 0.1
     layers = {"cvar": np.full((h, w), 0.8), "count": np.full((h, w), 5.0), "occupancy": np.zeros((h, w)),
@@ -307,8 +314,7 @@ def test_uninferred_tier_plans_through_a_gap_only_hole_filling_closes(after):
     else:
         assert nav.tier == "uninferred" and nav.plan_status.endswith("_uninferred")
         assert nav.stats.n_uninferred_plans == 1 and out.status == "tracking" and "uninferred" in nav.fallback_mppi
-        p = nav.path[:, :2]
-        dense = np.concatenate([a + np.linspace(0, 1, 20, endpoint=False)[:, None] * (b - a) for a, b in zip(p[:-1], p[1:])])
+        dense = _densified(nav.path[:, :2])
         crossing = dense[(dense[:, 0] > 2.5) & (dense[:, 0] < 3.0)]
         assert len(crossing) > 0 and np.all((crossing[:, 1] > 1.2) & (crossing[:, 1] < 1.8))  # through the gap
         assert nav.path[-1, 0] > 4.5
@@ -329,9 +335,7 @@ def test_squeeze_tier_turns_with_a_smaller_disc_once_the_robot_has_made_no_progr
     occ = np.zeros((h, w))
     occ[:17, 30:50] = 1.0
     occ[24:, 30:50] = 1.0
-    g = GridMap(layers={"cvar": np.full((h, w), 0.8), "count": np.full((h, w), 5.0), "occupancy": occ,
-                        "mean": np.full((h, w), 0.8), "variance": np.full((h, w), 0.01),
-                        "elevation": np.full((h, w), np.nan)}, resolution_m=0.1, origin_xy=np.zeros(2))
+    g = _flat_grid(np.full((h, w), 0.8), np.full((h, w), 5.0), occupancy=occ)
     nav = _GridNavigator(cfg, g, goal_xy=[7.0, 2.05], seed=0)
     assert nav.squeeze_planner_config.footprint_scale == 1.3
     assert nav.squeeze_planner_config.node_footprint_scale == 1.0
@@ -349,9 +353,7 @@ def test_squeeze_tier_turns_with_a_smaller_disc_once_the_robot_has_made_no_progr
         out = nav.step(1.7, state)  # 1.1 s without progress
     assert nav.tier == "squeeze" and nav.plan_status.endswith("_squeeze") and nav.stats.n_squeeze_plans == 1
     assert out.status == "tracking" and "squeeze" in nav.fallback_mppi
-    p = nav.path[:, :2]
-    dense = np.concatenate([a + np.linspace(0, 1, 20, endpoint=False)[:, None] * (b - a)
-                            for a, b in zip(p[:-1], p[1:])])
+    dense = _densified(nav.path[:, :2])
     inside = dense[(dense[:, 0] > 3.0) & (dense[:, 0] < 5.0)]
     assert len(inside) > 0 and np.all(np.abs(inside[:, 1] - 2.05) < 0.2)  # through the corridor
     assert nav.path[-1, 0] > 6.5
