@@ -468,9 +468,11 @@ navigation:
   # Map-based methods, last tier: after this many seconds without any path (strict, relaxed, tight), plan and drive at the relaxed footprint on the grid without the margins and without the values no answer gave (hazard_shadow_m, fill_unobserved_m: inferred water behind grass, hole filling), which can wall the robot in for good; null = off
   uninferred_after_s: 12.0
   # After the uninferred tier: once the robot has not moved stall_progress_m for this many seconds (no path, or paths it cannot follow), plan and drive on the relaxed grid (without the margins; the inferred values kept) with squeeze_footprint_scale along the path and squeeze_node_footprint_scale for turning in place at a node (a door or gap the tight tier's turning disc does not fit); null = off
-  squeeze_after_s: null
-  # While the squeeze tier is driven: the collision monitor's look-ahead (command_check_s) on that tier alone, with the bare outline (the squeeze footprint has no margin to spare); seconds, 0 = command_check_s applies there too
-  squeeze_command_check_s: 0.0
+  squeeze_after_s: 20.0
+  # While the squeeze tier is driven (and with squeeze_monitor_sticky on every tier after its first plan): the collision monitor's look-ahead (command_check_s) there, with the bare outline (the squeeze footprint has no margin to spare); seconds, 0 = command_check_s applies there too
+  squeeze_command_check_s: 0.5
+  # With squeeze_command_check_s: from the squeeze tier's first plan to the end of the episode, the collision monitor runs with that look-ahead and the bare outline on every tier: the pocket the robot squeezed into holds boxes right next to it, which the own-footprint clearing (clear_own_footprint) removes from the planning grids but not from the monitor's
+  squeeze_monitor_sticky: true
   # Distance the robot must move to count as progress for squeeze_after_s and far_label_after_s, metres
   stall_progress_m: 0.5
   # Footprint scale (x robot length, width) of the squeeze tier (squeeze_after_s) along its path and for its MPPI

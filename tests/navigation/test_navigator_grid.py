@@ -811,11 +811,19 @@ def test_relaxed_shortcut_takes_the_gap_only_the_margins_close_instead_of_a_long
         assert np.max(nav.path[:, 1]) > 4.5  # round the open end of the water
 
 
-@pytest.mark.parametrize("tier", ["strict", "squeeze"])
-def test_squeeze_command_check_runs_the_collision_monitor_on_the_squeeze_tier_alone(tier):
+@pytest.mark.parametrize("tier, sticky, squeezed, monitored", [
+    ("strict", False, True, False),  # the squeeze tier alone
+    ("squeeze", False, True, True),
+    ("strict", True, False, False),  # sticky: not before the squeeze tier has planned ...
+    ("strict", True, True, True),  # ... and from then on on every tier
+    ("relaxed", True, True, True),
+])
+def test_squeeze_command_check_runs_the_collision_monitor_on_the_squeeze_tier_or_after_it(tier, sticky, squeezed,
+                                                                                          monitored):
     cfg = ZestConfig()
     cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.0, squeeze_command_check_s=0.5,
-                                                        squeeze_after_s=20.0, clear_own_footprint=False))
+                                                        squeeze_monitor_sticky=sticky, squeeze_after_s=20.0,
+                                                        clear_own_footprint=False))
     g = _open_grid()
     occ = np.array(g["occupancy"])
     occ[g.world_to_cell([1.5, 1.05])] = 1.0  # a post 0.13 m ahead of the robot's bare outline
@@ -826,11 +834,12 @@ def test_squeeze_command_check_runs_the_collision_monitor_on_the_squeeze_tier_al
     nav.path = np.array([[1.1, 1.05, 0.0], [5.0, 1.05, 0.0]])
     nav._next_replan_s = 1e9
     nav.tier = tier
+    nav.stats.tier_plans["squeeze"] = int(squeezed)
     nav.fallback_mppi[tier] = nav.mppi = _StraightOn()
     out = nav.step(0.0, state)
-    if tier == "squeeze":
+    if monitored:
         assert out.status == "vetoed" and nav.stats.n_command_vetoes == 1 and out.command[0] <= 0.0
-    else:  # command_check_s 0: no monitor on the other tiers
+    else:  # command_check_s 0: no monitor
         assert out.status == "tracking" and out.command[0] == pytest.approx(0.6) and nav.stats.n_command_vetoes == 0
 
 
@@ -849,6 +858,14 @@ def test_collision_monitor_body_never_exceeds_the_tiers_footprint():
     nav.tier = "tight"  # ... the bare outline, 0.175 m, on the last-resort tight tier
     assert not nav._command_enters_lethal(state, ahead)
     assert nav._command_enters_lethal(np.array([1.1, 0.9, 0.0]), ahead)  # 0.15 m beside: the outline hits it
+    # the sticky squeeze monitor keeps the bare outline on every tier once the squeeze tier has planned
+    nav = _GridNavigator(cfg.replace(navigation=cfg.navigation.replace(
+        squeeze_command_check_s=0.5, squeeze_monitor_sticky=True)), g, seed=0)
+    nav._base_grid = g
+    assert nav.tier == "strict" and nav._command_enters_lethal(state, ahead)
+    nav.stats.tier_plans["squeeze"] = 1
+    assert not nav._command_enters_lethal(state, ahead)
+    assert nav._command_enters_lethal(np.array([1.1, 0.9, 0.0]), ahead)
 
 
 def test_path_heading_error_faces_the_point_a_lookahead_along_the_path():

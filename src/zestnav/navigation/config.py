@@ -198,16 +198,22 @@ class NavigatorConfig(ConfigModel):
         "null = off", ge=0,
     )
     squeeze_after_s: Optional[float] = field(
-        None, "After the uninferred tier: once the robot has not moved stall_progress_m for this many "
+        20.0, "After the uninferred tier: once the robot has not moved stall_progress_m for this many "
         "seconds (no path, or paths it cannot follow), plan and drive on the relaxed grid (without the margins; "
         "the inferred values kept) with squeeze_footprint_scale along the path and squeeze_node_footprint_scale "
         "for turning in place at a node (a door or gap the tight tier's turning disc does not fit); null = off",
         ge=0,
     )
     squeeze_command_check_s: float = field(
-        0.0, "While the squeeze tier is driven: the collision monitor's look-ahead (command_check_s) on that "
-        "tier alone, with the bare outline (the squeeze footprint has no margin to spare); seconds, 0 = "
-        "command_check_s applies there too", ge=0,
+        0.5, "While the squeeze tier is driven (and with squeeze_monitor_sticky on every tier after its first "
+        "plan): the collision monitor's look-ahead (command_check_s) there, with the bare outline (the squeeze "
+        "footprint has no margin to spare); seconds, 0 = command_check_s applies there too", ge=0,
+    )
+    squeeze_monitor_sticky: bool = field(
+        True, "With squeeze_command_check_s: from the squeeze tier's first plan to the end of the episode, the "
+        "collision monitor runs with that look-ahead and the bare outline on every tier: the pocket the robot "
+        "squeezed into holds boxes right next to it, which the own-footprint clearing (clear_own_footprint) "
+        "removes from the planning grids but not from the monitor's",
     )
     stall_progress_m: float = field(
         0.5, "Distance the robot must move to count as progress for squeeze_after_s and far_label_after_s, metres",
