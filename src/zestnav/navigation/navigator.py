@@ -1753,13 +1753,15 @@ class ZestNavigator:
     def _monitor_s(self) -> float:
         """The collision monitor's look-ahead now: ``squeeze_command_check_s`` when set on the squeeze tier (and
         with ``squeeze_monitor_sticky`` on every tier once the squeeze tier has planned), else ``command_check_s``."""
-        if self.nav.squeeze_command_check_s > 0 and (self.tier == "squeeze" or self._monitor_stuck_on()):
+        if (self.tier == "squeeze" and self.nav.squeeze_command_check_s > 0) or self._monitor_stuck_on():
             return self.nav.squeeze_command_check_s
         return self.nav.command_check_s
 
     def _monitor_stuck_on(self) -> bool:
-        """Whether ``squeeze_monitor_sticky`` keeps the squeeze tier's monitor on: the squeeze tier has planned."""
-        return self.nav.squeeze_monitor_sticky and self.stats.tier_plans["squeeze"] > 0
+        """Whether ``squeeze_monitor_sticky`` keeps the squeeze tier's monitor (``squeeze_command_check_s``) on
+        every tier: the squeeze tier has planned."""
+        return (self.nav.squeeze_monitor_sticky and self.nav.squeeze_command_check_s > 0
+                and self.stats.tier_plans["squeeze"] > 0)
 
     def _monitor_alternative(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
         """What the robot does instead of a vetoed command: turn in place where the swept corners hit
@@ -1781,7 +1783,7 @@ class ZestNavigator:
         g, lethal = got
         # the tight and squeeze tiers pass gaps barely wider than the robot: there only the outline counts, and
         # so after a squeeze on every tier (squeeze_monitor_sticky: the robot is in the pocket it squeezed into)
-        bare = self.tier in ("tight", "squeeze") or (self.nav.squeeze_command_check_s > 0 and self._monitor_stuck_on())
+        bare = self.tier in ("tight", "squeeze") or self._monitor_stuck_on()
         m = 0.0 if bare else self.nav.command_check_margin_m
         scale = self._tier_setup()[1].footprint_scale  # never larger than the footprint the tier plans with
         half_l = min(0.5 * self.config.robot.length_m + m, 0.5 * self.config.robot.length_m * max(scale, 1.0))
