@@ -295,6 +295,12 @@ class NavigatorConfig(ConfigModel):
         "plus one cell (the benchmarked default clears the larger area, which can also clear a box face "
         "right next to the robot)"
     )
+    clear_ring_connected_only: bool = field(
+        True, "clear_own_footprint: outside the robot's physical outline, clear only the obstacle cells "
+        "connected (8-neighbour, within the cleared rectangle) to an obstacle cell under the outline, i.e. "
+        "vegetation the robot stands in; a box or rock face next to a robot on free ground stays an obstacle "
+        "(false, the default before session 16: clear the whole planning footprint plus one cell)"
+    )
     occupancy_lethal: Optional[float] = field(
         0.4, "Inside the loop, overrides planning.occupancy_lethal: cells whose occupancy reaches this are geometric "
         "obstacles for every method's planner, controller and collision monitor (null: keep the planning value, "

@@ -212,6 +212,21 @@ def _rect_mask(dx: NDArray[np.float64], dy: NDArray[np.float64], psi: float, hal
     return (np.abs(c * dx + s * dy) <= half_l) & (np.abs(-s * dx + c * dy) <= half_w)
 
 
+def _connected_to(obstacle: NDArray[np.bool_], seeds: NDArray[np.bool_], within: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Cells of ``obstacle & within`` 8-connected (inside ``within``) to an obstacle cell of ``seeds``.
+
+    All arrays (h, w) bool; returns (h, w) bool (all False when no seed cell is an obstacle).
+    """
+    from scipy import ndimage
+
+    cand = obstacle & within
+    if not (cand & seeds).any():
+        return np.zeros_like(cand)
+    labels, _ = ndimage.label(cand, structure=np.ones((3, 3), dtype=bool))
+    keep = np.unique(labels[cand & seeds])
+    return np.isin(labels, keep[keep > 0])
+
+
 def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: float,
                           state: ArrayLike, command: ArrayLike, horizon_s: float, dt_s: float,
                           half_length_m: float, half_width_m: float) -> bool:
@@ -1266,6 +1281,8 @@ class ZestNavigator:
                 body = _rect_mask(dx, dy, state[2], 0.5 * self.config.robot.length_m, 0.5 * self.config.robot.width_m)
                 if own.any():
                     sub = occ[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1]
+                    if self.nav.clear_ring_connected_only and not self.nav.clear_body_only:
+                        own = own & (body | _connected_to(sub >= self.planner_config.occupancy_lethal, body, own))
                     sub[own] = 0.0
                     changed = True
                     if cvar is not None:
