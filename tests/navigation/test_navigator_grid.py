@@ -959,3 +959,69 @@ def test_relaxed_soft_margin_keeps_the_soft_margin_on_the_relaxed_grid(soft):
     else:
         np.testing.assert_allclose(rel[10:16, col], 0.8)
     np.testing.assert_array_equal(cvar, g["cvar"])  # the input grid is not modified
+
+
+class _GeometricGridNavigator(ZestNavigator):
+    """The geometric baseline on a fixed grid (no sensors): the own-footprint clearing acts on it."""
+
+    def __init__(self, config, grid, **kw):
+        super().__init__(config, method="geometric", **kw)
+        self._fixed_grid = grid
+
+    def _build_grid_layers(self, state):
+        return self._fixed_grid
+
+
+def _occupancy_grid(occupied_xy):
+    """A 4 m x 4 m free grid at 0.1 m with the cells round the given points occupied (probability 0.95)."""
+    h = w = 40
+    occ = np.zeros((h, w))
+    for x, y in occupied_xy:
+        occ[int(y / 0.1), int(x / 0.1)] = 0.95
+    layers = {"occupancy": occ, "cvar": np.ones((h, w)), "count": np.full((h, w), 50.0),
+              "mean": np.ones((h, w)), "variance": np.zeros((h, w)), "elevation": np.full((h, w), np.nan)}
+    return GridMap(layers=layers, resolution_m=0.1, origin_xy=np.zeros(2))
+
+
+@pytest.mark.parametrize("connected_only", [True, False])
+def test_own_footprint_clearing_keeps_a_box_face_beside_a_robot_on_free_ground(connected_only):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(clear_ring_connected_only=connected_only))
+    # robot at (2, 2) heading +x; body half-length 0.27 m: a box face 0.08 m ahead of the body's front,
+    # inside the planning footprint plus one cell that the clearing covers, on free ground
+    box = [(x, y) for x in (2.35, 2.45, 2.55) for y in (1.95, 2.05)]
+    grid = _occupancy_grid(box)
+    nav = _GeometricGridNavigator(cfg, grid, goal_xy=[3.5, 2.0], seed=0)
+    nav.update(0.0, [2.0, 2.0, 0.0])
+    occ = np.asarray(nav.grid["occupancy"])
+    np.testing.assert_array_equal(np.asarray(grid["occupancy"]), _occupancy_grid(box)["occupancy"])  # input kept
+    ring_cell = (int(1.95 / 0.1), int(2.35 / 0.1))
+    if connected_only:
+        assert occ[ring_cell] == pytest.approx(0.95)  # the box face stays an obstacle
+    else:
+        assert occ[ring_cell] == 0.0  # the pre-session-16 clearing: free ground next to the robot
+    assert occ[int(1.95 / 0.1), int(2.55 / 0.1)] == pytest.approx(0.95)  # beyond the ring either way
+
+
+def test_own_footprint_clearing_frees_the_vegetation_the_robot_stands_in_but_not_a_box_beside_it():
+    cfg = ZestConfig()
+    assert cfg.navigation.clear_ring_connected_only  # the default
+    # unlabelled LiDAR hits all round the robot (tall grass it drives through): one connected patch
+    # under the body and ahead of it; a separate box 0.1 m beside the body's left side (y = 2.175 m)
+    grass = [(x, y) for x in np.arange(1.65, 2.6, 0.1) for y in (1.85, 1.95, 2.05)]
+    box = [(2.05, 2.35), (2.15, 2.35)]
+    grid = _occupancy_grid(grass + box)
+    nav = _GeometricGridNavigator(cfg, grid, goal_xy=[3.5, 2.0], seed=0)
+    nav.update(0.0, [2.0, 2.0, 0.0])
+    occ = np.asarray(nav.grid["occupancy"])
+    assert occ[int(1.95 / 0.1), int(2.35 / 0.1)] == 0.0  # grass ahead of the body, inside the ring: cleared
+    assert occ[int(1.95 / 0.1), int(2.05 / 0.1)] == 0.0  # under the body
+    assert occ[int(2.35 / 0.1), int(2.05 / 0.1)] == pytest.approx(0.95)  # the box beside it: kept
+    assert occ[int(1.95 / 0.1), int(2.55 / 0.1)] == pytest.approx(0.95)  # grass beyond the ring: kept
+    # without the box, the robot plans straight out of the grass from where it stands; clearing only
+    # the body leaves the grass inside its planning footprint, so the planner must escape first
+    for body_only, escapes in ((False, 0), (True, 1)):
+        c = cfg.replace(navigation=cfg.navigation.replace(clear_body_only=body_only))
+        nav = _GeometricGridNavigator(c, _occupancy_grid(grass), goal_xy=[3.5, 2.0], seed=0)
+        nav.update(0.0, [2.0, 2.0, 0.0])
+        assert nav.path is not None and nav.stats.n_escapes == escapes
