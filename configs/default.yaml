@@ -505,7 +505,7 @@ navigation:
   clear_own_footprint: true
   # Clear obstacles only under the robot's physical outline instead of its planning footprint plus one cell (the benchmarked default clears the larger area, which can also clear a box face right next to the robot)
   clear_body_only: false
-  # clear_own_footprint: outside the robot's physical outline, clear only the obstacle cells connected (8-neighbour, within the cleared rectangle) to an obstacle cell under the outline, i.e. vegetation the robot stands in; a box or rock face next to a robot on free ground stays an obstacle (false, the default before session 16: clear the whole planning footprint plus one cell)
+  # clear_own_footprint: outside the robot's physical outline, clear only the obstacle cells connected (8-neighbour, within the cleared rectangle, obstacles before the vegetation release included) to an obstacle cell under the outline, i.e. vegetation the robot stands in, and cells no answer has labelled (count 0; the camera never sees right beside the robot); a box or rock face next to a robot on free ground stays an obstacle (false, the default before session 16: clear the whole planning footprint plus one cell)
   clear_ring_connected_only: true
   # Inside the loop, overrides planning.occupancy_lethal: cells whose occupancy reaches this are geometric obstacles for every method's planner, controller and collision monitor (null: keep the planning value, 0.5). The faces of boxes and trunks seen at grazing angles hold occupancy 0.4-0.5 where the rays' passes and hits mix (docs/navigation.md, session 11)
   occupancy_lethal: 0.4

@@ -297,9 +297,11 @@ class NavigatorConfig(ConfigModel):
     )
     clear_ring_connected_only: bool = field(
         True, "clear_own_footprint: outside the robot's physical outline, clear only the obstacle cells "
-        "connected (8-neighbour, within the cleared rectangle) to an obstacle cell under the outline, i.e. "
-        "vegetation the robot stands in; a box or rock face next to a robot on free ground stays an obstacle "
-        "(false, the default before session 16: clear the whole planning footprint plus one cell)"
+        "connected (8-neighbour, within the cleared rectangle, obstacles before the vegetation release included) "
+        "to an obstacle cell under the outline, i.e. vegetation the robot stands in, and cells no answer has "
+        "labelled (count 0; the camera never sees right beside the robot); a box or rock face next to a robot "
+        "on free ground stays an obstacle (false, the default before session 16: clear the whole planning "
+        "footprint plus one cell)"
     )
     occupancy_lethal: Optional[float] = field(
         0.4, "Inside the loop, overrides planning.occupancy_lethal: cells whose occupancy reaches this are geometric "

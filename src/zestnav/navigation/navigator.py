@@ -812,6 +812,7 @@ class ZestNavigator:
         self._far_label_grid: GridMap | None = None
         self._uninferred_base: GridMap | None = None  # the refined grid before the hazard shadow
         self._base_grid: GridMap | None = None  # the grid before margins and own-footprint clearing
+        self._raw_occupancy: NDArray[np.float64] | None = None  # the occupancy before _refine_geometry_pair
         self._base_state: NDArray[np.float64] | None = None  # the pose it was built at
         self._inferred: NDArray[np.bool_] | None = None  # the hazard shadow's cells (no margin source), or None
         self.tier: str = "strict"  # or a fallback tier (_FALLBACK_TIERS): the grid and footprint being driven
@@ -1088,7 +1089,10 @@ class ZestNavigator:
     # ------------------------------------------------------------------ grid and plan
     def _rebuild_grids(self, state: NDArray[np.float64]) -> None:
         """The planning grid (with the margins); the relaxed and uninferred ones are derived when first needed."""
-        base, uninferred = self._refine_geometry_pair(self._build_grid_layers(state))
+        raw = self._build_grid_layers(state)
+        # the own-footprint clearing's connectivity reads the obstacles before the vegetation release
+        self._raw_occupancy = np.asarray(raw["occupancy"]) if "occupancy" in raw else None
+        base, uninferred = self._refine_geometry_pair(raw)
         inferred = None if self.nav.margins_from_inferred else inferred_cells(base, uninferred)
         self.grid = self._finish_grid(self._with_margins(base, inferred=inferred), state)
         self._uninferred_base, self._base_grid, self._base_state = uninferred, base, state
@@ -1282,7 +1286,21 @@ class ZestNavigator:
                 if own.any():
                     sub = occ[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1]
                     if self.nav.clear_ring_connected_only and not self.nav.clear_body_only:
-                        own = own & (body | _connected_to(sub >= self.planner_config.occupancy_lethal, body, own))
+                        # beyond the outline only what joins an obstacle under it (grass the robot stands in);
+                        # a box face next to a robot on free ground is its own patch and stays. Obstacles
+                        # before the vegetation release count too: labelled grass under the robot is released
+                        # while the unlabelled grass round it is not
+                        thr = self.planner_config.occupancy_lethal
+                        obstacle = sub >= thr
+                        raw = self._raw_occupancy
+                        if raw is not None and raw.shape == occ.shape:
+                            obstacle = obstacle | (raw[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1] >= thr)
+                        keep_free = body | _connected_to(obstacle, body, own)
+                        if "count" in g:
+                            # and what no answer has labelled yet: the camera never sees the ground right
+                            # beside the robot (the baselines' grids claim a saturated count everywhere)
+                            keep_free |= np.asarray(g["count"])[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1] <= 0
+                        own = own & keep_free
                     sub[own] = 0.0
                     changed = True
                     if cvar is not None:
