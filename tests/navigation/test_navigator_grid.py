@@ -1025,3 +1025,38 @@ def test_own_footprint_clearing_frees_the_vegetation_the_robot_stands_in_but_not
         nav = _GeometricGridNavigator(c, _occupancy_grid(grass), goal_xy=[3.5, 2.0], seed=0)
         nav.update(0.0, [2.0, 2.0, 0.0])
         assert nav.path is not None and nav.stats.n_escapes == escapes
+
+
+class _ReleasingNavigator(_GeometricGridNavigator):
+    """Stands in for the vegetation veto release: the refined grid drops the occupancy of the given cells."""
+
+    def __init__(self, config, grid, released, **kw):
+        super().__init__(config, grid, **kw)
+        self._released = released
+
+    def _refine_geometry_pair(self, g):
+        occ = np.array(g["occupancy"])
+        occ[self._released] = 0.0
+        out = g.with_layers(occupancy=occ)
+        return out, out
+
+
+def test_own_footprint_clearing_counts_released_grass_under_the_robot_and_frees_unlabelled_cells():
+    cfg = ZestConfig()
+    # labelled grass under the body (released by the refinement) joins the unlabelled grass behind the robot
+    grass = [(x, y) for x in np.arange(1.65, 2.3, 0.1) for y in (1.95, 2.05)]
+    box = [(2.35, 2.25)]  # a box corner ahead-left, inside the ring (not the body), apart from the grass
+    grid = _occupancy_grid(grass + box)
+    released = np.zeros(grid.shape, bool)
+    released[19:21, 17:23] = True  # the grass cells under the body (x 1.75-2.25) got a passable label
+    nav = _ReleasingNavigator(cfg, grid, released, goal_xy=[3.5, 2.0], seed=0)
+    nav.update(0.0, [2.0, 2.0, 0.0])
+    occ = np.asarray(nav.grid["occupancy"])
+    assert occ[19, 16] == 0.0 and occ[20, 16] == 0.0  # unreleased grass behind the body (x 1.65), in the ring
+    assert occ[22, 23] == pytest.approx(0.95)  # the box corner stays (labelled: count > 0)
+    # the same corner with no answer yet (count 0) is cleared: the camera never sees beside the robot
+    count = np.array(grid["count"])
+    count[22, 23] = 0.0
+    nav = _ReleasingNavigator(cfg, grid.with_layers(count=count), released, goal_xy=[3.5, 2.0], seed=0)
+    nav.update(0.0, [2.0, 2.0, 0.0])
+    assert np.asarray(nav.grid["occupancy"])[22, 23] == 0.0
