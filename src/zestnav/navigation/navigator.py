@@ -1255,7 +1255,7 @@ class ZestNavigator:
         return g
 
     def _finish_grid(self, g: GridMap, state: NDArray[np.float64]) -> GridMap:
-        """Clear the robot's own footprint and fence the operating area."""
+        """Clear the robot's own footprint (``clear_own_footprint``, ``clear_ring_connected_only``); fence the area."""
         if "occupancy" not in g:
             return g
         occ = np.array(g["occupancy"], dtype=np.float64)
@@ -1295,12 +1295,12 @@ class ZestNavigator:
                         raw = self._raw_occupancy
                         if raw is not None and raw.shape == occ.shape:
                             obstacle = obstacle | (raw[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1] >= thr)
-                        keep_free = body | _connected_to(obstacle, body, own)
+                        clearable = body | _connected_to(obstacle, body, own)
                         if "count" in g:
                             # and what no answer has labelled yet: the camera never sees the ground right
                             # beside the robot (the baselines' grids claim a saturated count everywhere)
-                            keep_free |= np.asarray(g["count"])[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1] <= 0
-                        own = own & keep_free
+                            clearable |= np.asarray(g["count"])[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1] <= 0
+                        own = own & clearable
                     sub[own] = 0.0
                     changed = True
                     if cvar is not None:
