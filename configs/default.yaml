@@ -471,7 +471,7 @@ navigation:
   squeeze_after_s: 20.0
   # While the squeeze tier is driven (and with squeeze_monitor_sticky on every tier after its first plan): the collision monitor's look-ahead (command_check_s) there, with the bare outline (the squeeze footprint has no margin to spare); seconds, 0 = command_check_s applies there too
   squeeze_command_check_s: 0.5
-  # With squeeze_command_check_s: from the squeeze tier's first plan to the end of the episode, the collision monitor runs with that look-ahead and the bare outline on every tier: the pocket the robot squeezed into holds boxes right next to it, which the own-footprint clearing (clear_own_footprint) removes from the planning grids but not from the monitor's
+  # With squeeze_command_check_s: from the squeeze tier's first plan to the end of the episode, the collision monitor runs with that look-ahead and the bare outline on every tier: the pocket the robot squeezed into holds boxes right next to it (which the own-footprint clearing removed from the planning grids before clear_ring_connected_only, session 16)
   squeeze_monitor_sticky: true
   # Distance the robot must move to count as progress for squeeze_after_s and far_label_after_s, metres
   stall_progress_m: 0.5
@@ -503,7 +503,7 @@ navigation:
   denoise_min_observed_fraction: 0.5
   # Under the robot's own footprint, clear geometric obstacles and lift CVaR above the lethal threshold in each grid (the robot stands there and is not stuck)
   clear_own_footprint: true
-  # Clear obstacles only under the robot's physical outline instead of its planning footprint plus one cell (the benchmarked default clears the larger area, which can also clear a box face right next to the robot)
+  # Clear obstacles only under the robot's physical outline instead of its planning footprint plus one cell (the benchmarked default clears the larger area; see clear_ring_connected_only for what it frees outside the body)
   clear_body_only: false
   # clear_own_footprint: outside the robot's physical outline, clear only the obstacle cells connected (8-neighbour, within the cleared rectangle, obstacles before the vegetation release included) to an obstacle cell under the outline, i.e. vegetation the robot stands in, and cells no answer has labelled (count 0; the camera never sees right beside the robot); a box or rock face next to a robot on free ground stays an obstacle (false, the default before session 16: clear the whole planning footprint plus one cell)
   clear_ring_connected_only: true

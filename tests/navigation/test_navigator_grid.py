@@ -102,13 +102,17 @@ def _corridor_grid():
 
 
 class _GridNavigator(ZestNavigator):
-    """Plans on a fixed grid (no sensors): the grid stands in for the voxel map's."""
+    """Plans on a fixed grid (no sensors): the grid stands in for the voxel map's.
 
-    def __init__(self, config, grid, **kw):
-        super().__init__(config, method="ground_truth", ground_truth_grid=grid, **kw)
+    ``method="geometric"`` makes it the geometric baseline, on whose grid the own-footprint clearing acts.
+    """
+
+    def __init__(self, config, grid, method="ground_truth", **kw):
+        super().__init__(config, method=method, ground_truth_grid=grid if method == "ground_truth" else None, **kw)
+        self._fixed_grid = grid
 
     def _build_grid_layers(self, state):
-        return self.ground_truth_grid
+        return self._fixed_grid
 
 
 @pytest.mark.parametrize("fallback", [True, False])
@@ -961,17 +965,6 @@ def test_relaxed_soft_margin_keeps_the_soft_margin_on_the_relaxed_grid(soft):
     np.testing.assert_array_equal(cvar, g["cvar"])  # the input grid is not modified
 
 
-class _GeometricGridNavigator(ZestNavigator):
-    """The geometric baseline on a fixed grid (no sensors): the own-footprint clearing acts on it."""
-
-    def __init__(self, config, grid, **kw):
-        super().__init__(config, method="geometric", **kw)
-        self._fixed_grid = grid
-
-    def _build_grid_layers(self, state):
-        return self._fixed_grid
-
-
 def _occupancy_grid(occupied_xy):
     """A 4 m x 4 m free grid at 0.1 m with the cells round the given points occupied (probability 0.95)."""
     h = w = 40
@@ -991,7 +984,7 @@ def test_own_footprint_clearing_keeps_a_box_face_beside_a_robot_on_free_ground(c
     # inside the planning footprint plus one cell that the clearing covers, on free ground
     box = [(x, y) for x in (2.35, 2.45, 2.55) for y in (1.95, 2.05)]
     grid = _occupancy_grid(box)
-    nav = _GeometricGridNavigator(cfg, grid, goal_xy=[3.5, 2.0], seed=0)
+    nav = _GridNavigator(cfg, grid, method="geometric", goal_xy=[3.5, 2.0], seed=0)
     nav.update(0.0, [2.0, 2.0, 0.0])
     occ = np.asarray(nav.grid["occupancy"])
     np.testing.assert_array_equal(np.asarray(grid["occupancy"]), _occupancy_grid(box)["occupancy"])  # input kept
@@ -1011,7 +1004,7 @@ def test_own_footprint_clearing_frees_the_vegetation_the_robot_stands_in_but_not
     grass = [(x, y) for x in np.arange(1.65, 2.6, 0.1) for y in (1.85, 1.95, 2.05)]
     box = [(2.05, 2.35), (2.15, 2.35)]
     grid = _occupancy_grid(grass + box)
-    nav = _GeometricGridNavigator(cfg, grid, goal_xy=[3.5, 2.0], seed=0)
+    nav = _GridNavigator(cfg, grid, method="geometric", goal_xy=[3.5, 2.0], seed=0)
     nav.update(0.0, [2.0, 2.0, 0.0])
     occ = np.asarray(nav.grid["occupancy"])
     assert occ[int(1.95 / 0.1), int(2.35 / 0.1)] == 0.0  # grass ahead of the body, inside the ring: cleared
@@ -1022,16 +1015,16 @@ def test_own_footprint_clearing_frees_the_vegetation_the_robot_stands_in_but_not
     # the body leaves the grass inside its planning footprint, so the planner must escape first
     for body_only, escapes in ((False, 0), (True, 1)):
         c = cfg.replace(navigation=cfg.navigation.replace(clear_body_only=body_only))
-        nav = _GeometricGridNavigator(c, _occupancy_grid(grass), goal_xy=[3.5, 2.0], seed=0)
+        nav = _GridNavigator(c, _occupancy_grid(grass), method="geometric", goal_xy=[3.5, 2.0], seed=0)
         nav.update(0.0, [2.0, 2.0, 0.0])
         assert nav.path is not None and nav.stats.n_escapes == escapes
 
 
-class _ReleasingNavigator(_GeometricGridNavigator):
+class _ReleasingNavigator(_GridNavigator):
     """Stands in for the vegetation veto release: the refined grid drops the occupancy of the given cells."""
 
     def __init__(self, config, grid, released, **kw):
-        super().__init__(config, grid, **kw)
+        super().__init__(config, grid, method="geometric", **kw)
         self._released = released
 
     def _refine_geometry_pair(self, g):

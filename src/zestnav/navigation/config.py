@@ -212,8 +212,8 @@ class NavigatorConfig(ConfigModel):
     squeeze_monitor_sticky: bool = field(
         True, "With squeeze_command_check_s: from the squeeze tier's first plan to the end of the episode, the "
         "collision monitor runs with that look-ahead and the bare outline on every tier: the pocket the robot "
-        "squeezed into holds boxes right next to it, which the own-footprint clearing (clear_own_footprint) "
-        "removes from the planning grids but not from the monitor's",
+        "squeezed into holds boxes right next to it (which the own-footprint clearing removed from the planning "
+        "grids before clear_ring_connected_only, session 16)",
     )
     stall_progress_m: float = field(
         0.5, "Distance the robot must move to count as progress for squeeze_after_s and far_label_after_s, metres",
@@ -292,8 +292,8 @@ class NavigatorConfig(ConfigModel):
     )
     clear_body_only: bool = field(
         False, "Clear obstacles only under the robot's physical outline instead of its planning footprint "
-        "plus one cell (the benchmarked default clears the larger area, which can also clear a box face "
-        "right next to the robot)"
+        "plus one cell (the benchmarked default clears the larger area; see clear_ring_connected_only for what it "
+        "frees outside the body)"
     )
     clear_ring_connected_only: bool = field(
         True, "clear_own_footprint: outside the robot's physical outline, clear only the obstacle cells "
