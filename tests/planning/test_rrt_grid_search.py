@@ -292,3 +292,108 @@ def test_node_footprint_scale_lets_the_planners_through_a_corridor_too_narrow_to
             path = np.asarray(res.path)
             inside = (path[:, 0] > 3.0) & (path[:, 0] < 5.0)
             assert np.all(np.abs(path[inside, 1] - 2.05) < 0.2)  # through the corridor
+
+
+def _turns_are_clear(field, path, start_psi, n_samples=16):
+    """Every rotation in place the path makes (at the start and at each interior waypoint) keeps the
+    footprint valid at every sampled heading between the incoming and the outgoing segment's heading."""
+    p = np.asarray(path)
+    psi_in = start_psi
+    for i in range(len(p) - 1):
+        psi_out = math.atan2(p[i + 1, 1] - p[i, 1], p[i + 1, 0] - p[i, 0])
+        d = (psi_out - psi_in + math.pi) % (2 * math.pi) - math.pi
+        for t in np.linspace(0.0, 1.0, n_samples):
+            if not field.pose_valid(p[i, 0], p[i, 1], psi_in + t * d):
+                return False
+        psi_in = psi_out
+    return True
+
+
+def _corridor_worlds(maps, width_cells):
+    """A straight corridor between two rooms, and an L-bend of the same width (0.1 m cells)."""
+    straight = np.ones((40, 80))
+    straight[:, :30] = 0.0
+    straight[:, 50:] = 0.0
+    straight[18:18 + width_cells, :] = 0.0
+    bend = np.ones((80, 60))
+    bend[:40, :20] = 0.0  # west room
+    bend[18:18 + width_cells, 20:27 + width_cells] = 0.0  # east along the corridor
+    bend[18:60, 27:27 + width_cells] = 0.0  # then north
+    bend[60:, 10:60] = 0.0  # north room
+    return maps.make_grid(40, 80, occupancy=straight), maps.make_grid(80, 60, occupancy=bend)
+
+
+def test_turn_node_check_passes_a_corridor_narrower_than_the_turning_disc(maps):
+    """A 0.5 m corridor: the 1.3x footprint (0.455 m wide) fits it, its turning disc (0.84 m) does not.
+    The swept node check finds no path; the turn-aware one drives straight through."""
+    g, _ = _corridor_worlds(maps, 5)
+    start, goal = (1.0, 2.05, 0.0), (7.0, 2.05)
+    swept = PlannerConfig(footprint_scale=1.3, max_iterations=4000)
+    assert swept.node_check == "swept"
+    turn = swept.replace(node_check="turn")
+    for seed in range(3):
+        assert plan(g, start, goal, swept, seed=seed).status == "unreachable"
+        res = plan(g, start, goal, turn, seed=seed)
+        assert res.status == "ok"
+        path = np.asarray(res.path)
+        inside = (path[:, 0] > 3.0) & (path[:, 0] < 5.0)
+        assert np.all(np.abs(path[inside, 1] - 2.05) < 0.1)
+        field = CostField.from_grid(g, turn)
+        assert math.isfinite(field.path_cost(path, start_psi=start[2]))
+        assert _turns_are_clear(field, path, start[2])
+    # the grid search keeps the swept check (it has no headings between cells)
+    assert grid_search(g, start, goal, turn).status == "unreachable"
+
+
+def test_turn_node_check_still_needs_room_for_the_turn_at_a_corner(maps):
+    """The same 0.5 m corridor bending north by 90 degrees: the footprint cannot turn at the corner,
+    so the turn-aware check finds no path either; a 1.0 m bend it passes, turning clear of the walls."""
+    cfg = PlannerConfig(footprint_scale=1.3, node_check="turn", max_iterations=6000)
+    start, goal = (1.0, 2.05, 0.0), (4.0, 7.0)
+    _, narrow = _corridor_worlds(maps, 5)
+    _, wide = _corridor_worlds(maps, 10)
+    field = CostField.from_grid(wide, cfg)
+    for seed in range(3):
+        assert plan(narrow, (1.0, 2.05, 0.0), goal, cfg, seed=seed).status == "unreachable"
+        res = plan(wide, (1.0, 2.3, 0.0), goal, cfg, seed=seed)
+        assert res.status == "ok"
+        assert _turns_are_clear(field, res.path, 0.0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_turn_node_check_plans_only_clear_turns_in_clutter(maps, seed):
+    # RRT* with rewiring and shortcut smoothing: every turn of the returned path is clear, and the
+    # path is never more expensive than with the stricter swept check
+    g = maps.clutter_grid(seed)
+    base = PlannerConfig(footprint_scale=1.3, max_iterations=3000)
+    turn = base.replace(node_check="turn")
+    start, goal = (0.5, 0.5, 0.3), (5.5, 5.5)
+    res = plan(g, start, goal, turn, seed=seed)
+    assert res.status == "ok"
+    field = CostField.from_grid(g, turn)
+    assert _turns_are_clear(field, res.path, start[2])
+    assert math.isfinite(field.path_cost(res.path, start_psi=start[2]))
+    swept = plan(g, start, goal, base, seed=seed)
+    if swept.status == "ok":
+        assert res.cost <= swept.cost * 1.15  # a larger feasible set; RRT* is random, so only roughly
+
+
+def test_smooth_path_with_turn_check_rejects_a_path_whose_turn_is_blocked(maps):
+    # one obstacle cell 0.28 m north-east of a waypoint where the path turns from east to north: the
+    # footprint (1.0x: 0.54 x 0.35 m) heading east or north misses it, and so do both segments, but the
+    # turn between sweeps over it (about 12 degrees into the turn)
+    occ = np.zeros((40, 60))
+    occ[22, 32] = 1.0  # cell centre (3.25, 2.25); the waypoint is the cell centre (3.05, 2.05)
+    g = maps.make_grid(40, 60, occupancy=occ)
+    path = np.array([[1.05, 2.05], [3.05, 2.05], [3.05, 3.45]])
+    swept = PlannerConfig(footprint_scale=1.0)
+    f_swept = CostField.from_grid(g, swept)
+    assert f_swept.pose_valid(3.05, 2.05, 0.0) and f_swept.pose_valid(3.05, 2.05, math.pi / 2)
+    assert not f_swept.pose_valid(3.05, 2.05, math.radians(12.0))
+    assert math.isfinite(f_swept.path_cost(path, start_psi=0.0))  # each segment is valid
+    smooth_path(f_swept, path, 0.0, 0)  # smoothing alone does not look at the waypoints' turns
+    f_turn = CostField.from_grid(g, swept.replace(node_check="turn"))
+    with pytest.raises(InputError, match="turn"):
+        smooth_path(f_turn, path, 0.0, 0)
+    moved = np.array([[1.05, 2.05], [2.85, 2.05], [2.85, 3.45]])  # the same turn 0.2 m further west is clear
+    smooth_path(f_turn, moved, 0.0, 0)

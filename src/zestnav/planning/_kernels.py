@@ -9,7 +9,9 @@ All kernels take a *context* tuple built by :func:`zestnav.planning.cost.CostFie
 ``[iy, ix]`` (``dflag`` 0 = not computed, 1 = valid, 2 = invalid: lethal or outside), lazily,
 so a plan only pays for the cells it touches. Bins are folded modulo pi (the rasterized
 rectangle is point-symmetric), so a segment costs exactly the same in both directions.
-``nflag`` memoizes node validity (the swept footprint: valid at every heading).
+``nflag`` memoizes node validity (the swept footprint: valid at every heading). With the
+turn-aware node check (``PlannerConfig.node_check = "turn"``) RRT* and smoothing use
+:func:`turn_ok` at each waypoint instead: only the turn the path makes there must be valid.
 """
 
 from __future__ import annotations
@@ -239,6 +241,15 @@ def rotation_ok(ctx, prm, x, y, psi_from, psi_to):
         if density_cell(ctx, prm, iy, ix, fold_bin(k, n_bins)) < 0.0:
             return False
     return True
+
+
+@numba.njit(cache=True)
+def turn_ok(ctx, prm, x, y, psi_in, bx, by):
+    """Rotation in place at waypoint (x, y) from the incoming heading ``psi_in`` to the heading of the
+    segment towards (bx, by) stays valid (the turn-aware node check, ``PlannerConfig.node_check``)."""
+    if bx == x and by == y:
+        return True
+    return rotation_ok(ctx, prm, x, y, psi_in, math.atan2(by - y, bx - x))
 
 
 @numba.njit(cache=True)

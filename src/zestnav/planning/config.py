@@ -24,6 +24,12 @@ class PlannerConfig(ConfigModel):
     node_footprint_scale: Optional[float] = field(
         None, "Footprint scale (x robot) of node validity only: the disc the robot sweeps when it turns in place at "
         "a tree node or waypoint; the footprint along each segment keeps footprint_scale. null = footprint_scale", gt=0)
+    node_check: Literal["swept", "turn"] = field(
+        "swept", "Node validity of RRT* and smoothing: 'swept' = the footprint (node_footprint_scale) at every "
+        "heading, so the robot may turn in place at any waypoint in any direction; 'turn' = only the turn the "
+        "path makes at the waypoint, from the incoming to the outgoing segment's heading, at footprint_scale "
+        "(a straight path through a gap needs the footprint's width, not its turning disc). The goal and the "
+        "grid search keep the swept check")
     n_heading_bins: int = field(32, "Heading bins of the precomputed footprint masks", ge=1, le=720)
     footprint_coverage: Literal["centre", "conservative"] = field(
         "centre", "Footprint rasterization: 'centre' = cells whose centres lie in the rectangle placed at the centre "

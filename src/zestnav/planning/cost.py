@@ -12,7 +12,10 @@ Semantics (shared by every planner here):
 - *Node validity*: the footprint is valid at **every** heading (the swept footprint), so the
   robot may rotate in place at any tree node or waypoint; the start pose only needs its own
   heading plus the rotation it actually performs. ``PlannerConfig.node_footprint_scale`` sizes
-  this swept footprint separately (default: ``footprint_scale``).
+  this swept footprint separately (default: ``footprint_scale``). With
+  ``PlannerConfig.node_check = "turn"``, RRT* and smoothing check at each waypoint only the turn
+  the path makes there (:func:`zestnav.planning._kernels.turn_ok`); the goal, the grid search and
+  :meth:`CostField.node_valid` keep the swept check.
 - *Segment*: straight line; the footprint along it takes the segment's heading. A point's
   footprint is anchored at the point's cell, so the density is constant per crossed cell: the
   segment is walked cell by cell and ``∫ c ds`` is the exact sum of density x chord length,

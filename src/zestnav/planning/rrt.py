@@ -5,7 +5,10 @@ segment's heading, so psi of a node is the heading of the edge that reaches it; 
 the robot rotates in place (the paper's footprint choice "allows the robot to rotate in place").
 Rotation costs nothing (no distance travelled), but must be safe: every tree node must hold the
 footprint at every heading (see :mod:`zestnav.planning.cost`); the start pose only needs its own
-heading plus the rotation to its first edge. Nearest/near queries use the Euclidean (x, y)
+heading plus the rotation to its first edge. With ``PlannerConfig.node_check = "turn"`` a node
+needs only the rotation its path makes there, from the heading of the edge reaching it to the
+heading of each edge leaving it (checked when an edge is added, when a node is rewired, for the
+rewired node's children, and by every smoothing shortcut). Nearest/near queries use the Euclidean (x, y)
 distance, which with this convention is the metric of the state space.
 
 Algorithm 1 steps, all inside one numba kernel run in batches of iterations:
@@ -14,7 +17,8 @@ Algorithm 1 steps, all inside one numba kernel run in batches of iterations:
 - Nearest: a compiled linear scan while the tree has fewer nodes than there are buckets, then
   spatial hashing (grid buckets over the map, ring search); Near: the buckets within r (at
   most 1024 neighbours are considered). No Python loop per node.
-- Steer: at most ``step_m`` towards the sample; the new node must be node-valid.
+- Steer: at most ``step_m`` towards the sample; the new node must be node-valid (with
+  ``node_check = "turn"``: the turn at its parent onto the new edge instead).
 - Choose parent: minimum ``J(start, x) + J(x, x_new)`` over the near set (the nearest node is
   always a candidate), edges checked by footprint along the segment.
 - Rewire: near nodes whose cost drops through ``x_new`` are re-parented and the change is
@@ -126,6 +130,26 @@ def _edge(ctx, prm, geo, nx, ny, p, x, y):
 
 
 @numba.njit(cache=True)
+def _heading_in(nx, ny, parent, geo, p):
+    """Heading of the edge reaching tree node ``p`` (the start's heading at the root)."""
+    if p == 0:
+        return geo[9]
+    q = parent[p]
+    return math.atan2(ny[p] - ny[q], nx[p] - nx[q])
+
+
+@numba.njit(cache=True)
+def _children_turns_ok(ctx, prm, nx, ny, fchild, nsib, p, psi_in):
+    """With the heading ``psi_in`` into node ``p``, the turn at ``p`` towards each of its children is valid."""
+    ch = fchild[p]
+    while ch >= 0:
+        if not K.turn_ok(ctx, prm, nx[p], ny[p], psi_in, nx[ch], ny[ch]):
+            return False
+        ch = nsib[ch]
+    return True
+
+
+@numba.njit(cache=True)
 def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead, isgoal,
                geo, opts, istate, fstate, rand, near_i, near_c, stack):
     """Run ``rand.shape[0]`` RRT* iterations on the tree arrays (in place)."""
@@ -134,6 +158,7 @@ def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead
     stop_first, c_min = opts[6] > 0.5, opts[7]
     connect = opts[8] > 0.5
     max_ext = int(opts[9]) if connect else 1
+    turn = opts[10] > 0.5  # node_check "turn": check the turn at each node, not every heading
     gx, gy = geo[5], geo[6]
     nbx, nby, cap = istate[_NBX], istate[_NBY], istate[_CAP]
     for it in range(rand.shape[0]):
@@ -172,8 +197,8 @@ def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead
                 newy = ny[inear] + dy / d * step
             else:
                 newx, newy = qx, qy
-            if not K.node_valid(ctx, prm, newx, newy):
-                break
+            if not turn and not K.node_valid(ctx, prm, newx, newy):
+                break  # (with the turn check the edge's footprint covers the new node at its heading)
             # Near
             if fixed:
                 r = rmax
@@ -204,7 +229,12 @@ def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead
                     near_c[j] = np.nan
                     continue
                 c = _edge(ctx, prm, geo, nx, ny, p, newx, newy)
-                near_c[j] = c
+                if turn and c >= 0.0 and p != 0 and not K.turn_ok(
+                        ctx, prm, nx[p], ny[p], _heading_in(nx, ny, parent, geo, p), newx, newy):
+                    c = -1.0  # the edge is fine but the robot cannot turn onto it at p
+                    near_c[j] = np.nan  # (the rewire step checks the reverse edge itself)
+                else:
+                    near_c[j] = c
                 if c >= 0.0 and cost[p] + c < best_c:
                     best_c = cost[p] + c
                     best_par = p
@@ -256,6 +286,15 @@ def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead
                 nc = best_c + c
                 if nc >= cost[p]:
                     continue
+                if turn:
+                    # the turn at x_new onto the edge to p, and p's turns onto its children's edges
+                    # from the new incoming heading
+                    if not K.turn_ok(ctx, prm, newx, newy, math.atan2(newy - ny[best_par], newx - nx[best_par]),
+                                     nx[p], ny[p]):
+                        continue
+                    if not _children_turns_ok(ctx, prm, nx, ny, fchild, nsib, p,
+                                              math.atan2(ny[p] - newy, nx[p] - newx)):
+                        continue
                 # detach p from its parent's child list
                 op = parent[p]
                 q = fchild[op]
@@ -300,12 +339,24 @@ def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead
 
 
 @numba.njit(cache=True)
-def _shortcut_cost(ctx, prm, x, y, spsi, a, b):
+def _shortcut_cost(ctx, prm, x, y, spsi, a, b, m, turn):
     """Cost of the straight segment from waypoint ``a`` to waypoint ``b`` (from the start,
-    ``a == 0``, with the start's turn in place, as an RRT* root edge); -1.0 if invalid."""
+    ``a == 0``, with the start's turn in place, as an RRT* root edge); -1.0 if invalid.
+
+    With ``turn`` (``node_check = "turn"``) the turns at ``a`` (from the segment into ``a``) and at
+    ``b`` (onto the segment to ``b + 1``, if ``b`` is not the last of the ``m`` waypoints) must be
+    valid too."""
     if a == 0:
-        return K.root_edge_cost(ctx, prm, x[0], y[0], spsi, x[b], y[b])
-    return K.segment_cost(ctx, prm, x[a], y[a], x[b], y[b])
+        c = K.root_edge_cost(ctx, prm, x[0], y[0], spsi, x[b], y[b])
+    else:
+        c = K.segment_cost(ctx, prm, x[a], y[a], x[b], y[b])
+        if turn and c >= 0.0 and not K.turn_ok(ctx, prm, x[a], y[a], math.atan2(y[a] - y[a - 1], x[a] - x[a - 1]),
+                                               x[b], y[b]):
+            return -1.0
+    if turn and c >= 0.0 and b < m - 1 and not K.turn_ok(ctx, prm, x[b], y[b],
+                                                         math.atan2(y[b] - y[a], x[b] - x[a]), x[b + 1], y[b + 1]):
+        return -1.0
+    return c
 
 
 @numba.njit(cache=True)
@@ -323,17 +374,18 @@ def _drop_between(x, y, e, m, a, b, c):
 
 
 @numba.njit(cache=True)
-def _smooth(ctx, prm, px, py, spsi, rand):
+def _smooth(ctx, prm, px, py, spsi, rand, turn):
     """Shortcut smoothing: replace a sub-path by a straight segment whenever that is valid and
     strictly cheaper. A greedy pass (farthest cheaper shortcut from each waypoint) then random
     pairs drawn from ``rand (K, 2)``. The cost never increases. Returns ``(x, y, cost)``;
-    ``cost = -1.0`` (and the input unchanged) if a segment of the input path is invalid."""
+    ``cost = -1.0`` (and the input unchanged) if a segment of the input path (or, with ``turn``, a
+    turn at one of its waypoints) is invalid."""
     m = px.shape[0]
     x = px.copy()
     y = py.copy()
     e = np.empty(max(m - 1, 1))
     for i in range(m - 1):
-        e[i] = _shortcut_cost(ctx, prm, x, y, spsi, i, i + 1)
+        e[i] = _shortcut_cost(ctx, prm, x, y, spsi, i, i + 1, m, turn)
         if e[i] < 0.0:
             return x, y, -1.0
     i = 0
@@ -343,7 +395,7 @@ def _smooth(ctx, prm, px, py, spsi, rand):
             acc += e[t]
         j = m - 1
         while j >= i + 2:
-            c = _shortcut_cost(ctx, prm, x, y, spsi, i, j)
+            c = _shortcut_cost(ctx, prm, x, y, spsi, i, j, m, turn)
             if c >= 0.0 and c < acc - 1e-12:
                 m = _drop_between(x, y, e, m, i, j, c)
                 break
@@ -362,7 +414,7 @@ def _smooth(ctx, prm, px, py, spsi, rand):
         acc = 0.0
         for t in range(a, b):
             acc += e[t]
-        c = _shortcut_cost(ctx, prm, x, y, spsi, a, b)
+        c = _shortcut_cost(ctx, prm, x, y, spsi, a, b, m, turn)
         if c >= 0.0 and c < acc - 1e-12:
             m = _drop_between(x, y, e, m, a, b, c)
     tot = 0.0
@@ -426,10 +478,11 @@ def smooth_path(
     rng = np.random.default_rng(seed)
     rand = rng.random((int(iterations), 2))
     x, y, tot = _smooth(field.ctx, field.prm, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
-                        float(start_psi), rand)
+                        float(start_psi), rand, field.config.node_check == "turn")
     if tot < 0.0:
         raise InputError("path: a segment leaves the map or crosses a lethal cell (or the start cannot "
-                         "turn to the first segment); smoothing needs a valid path")
+                         "turn to the first segment, or with node_check 'turn' a waypoint's turn is "
+                         "blocked); smoothing needs a valid path")
     return _with_headings(np.stack([x, y], axis=1), float(start_psi)), float(tot)
 
 
@@ -576,7 +629,8 @@ def rrt_star(
     opts = np.array([cfg.step_m, cfg.goal_bias, cfg.goal_tolerance_m, 1.0 if cfg.rewire == "fixed" else 0.0,
                      rmax, gamma, 1.0 if cfg.stop_at_first_solution else 0.0, cf.c_min,
                      1.0 if cfg.goal_connect else 0.0,
-                     max(1.0, math.ceil(math.hypot(x1 - x0, y1 - y0) / cfg.step_m))], dtype=np.float64)
+                     max(1.0, math.ceil(math.hypot(x1 - x0, y1 - y0) / cfg.step_m)),
+                     1.0 if cfg.node_check == "turn" else 0.0], dtype=np.float64)
     istate = np.array([1, -1, 0, -1, nbx, nby, cap, 0], dtype=np.int64)
     fstate = np.array([np.inf])
     nx, ny, parent, cost, ecost, fchild, nsib, bnext, isgoal, stack = tree
