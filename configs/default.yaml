@@ -234,6 +234,8 @@ planning:
   footprint_scale: 0.5
   # Footprint scale (x robot) of node validity only: the disc the robot sweeps when it turns in place at a tree node or waypoint; the footprint along each segment keeps footprint_scale. null = footprint_scale
   node_footprint_scale: null
+  # Node validity of RRT* and smoothing: 'swept' = the footprint (node_footprint_scale) at every heading, so the robot may turn in place at any waypoint in any direction; 'turn' = only the turn the path makes at the waypoint, from the incoming to the outgoing segment's heading, at footprint_scale (a straight path through a gap needs the footprint's width, not its turning disc). The goal and the grid search keep the swept check
+  node_check: swept
   # Heading bins of the precomputed footprint masks
   n_heading_bins: 32
   # Footprint rasterization: 'centre' = cells whose centres lie in the rectangle placed at the centre of the pose's cell at the bin's heading; 'conservative' = their union over every position in the cell and heading in the bin (no centre-covered cell missed, about half a cell larger per side)
@@ -557,8 +559,8 @@ navigation:
     mppi_dt_s: null
     # LiDAR azimuth samples per ring inside the loop (a VLP-16 has 1800)
     lidar_points_per_ring: 360
-  # Collision monitor: a command that, held this long, would move the robot's body (plus command_check_margin_m) onto an observed lethal cell of the map that it is not on now is replaced by a turn in place in a safe direction, else a back-off, else a stop, and a replan follows; seconds, 0 = off
-  command_check_s: 0.0
+  # Collision monitor: a command that, held this long, would move the robot's body (plus command_check_margin_m) onto an observed lethal cell of the map that it is not on now is replaced by a turn in place in a safe direction, else a back-off, else a stop, and a replan follows, on every tier; seconds, 0 = off
+  command_check_s: 0.5
   # Collision monitor: added to each side of the robot's outline, metres; the monitored body never exceeds the footprint of the tier being driven, and on the tight tier (the smallest footprint) it is the bare outline (with the margin the monitor stopped the robot in the gaps that tier plans through)
   command_check_margin_m: 0.05
   # Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed if that enters no lethal cell (else stop); m/s, 0 = stop

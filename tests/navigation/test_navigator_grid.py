@@ -909,7 +909,9 @@ def test_rotation_shim_turns_in_place_to_face_the_path_before_driving(gate_rad):
 
 def test_rotation_shim_does_not_turn_into_an_obstacle():
     cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(rotate_to_path_rad=0.6, clear_own_footprint=False))
+    # the shim alone: the collision monitor (on by default) would veto the controller's drive into the ring
+    cfg = cfg.replace(navigation=cfg.navigation.replace(rotate_to_path_rad=0.6, clear_own_footprint=False,
+                                                        command_check_s=0.0))
     g = _open_grid()
     state = np.array([2.0, 1.5, -1.2])
     yy, xx = np.mgrid[0:g.shape[0], 0:g.shape[1]]

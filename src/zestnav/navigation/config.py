@@ -319,9 +319,10 @@ class NavigatorConfig(ConfigModel):
     convoi: ConvoiConfig = ConvoiConfig()
     budget: LoopBudgetConfig = LoopBudgetConfig()
     command_check_s: float = field(
-        0.0, "Collision monitor: a command that, held this long, would move the robot's body (plus "
+        0.5, "Collision monitor: a command that, held this long, would move the robot's body (plus "
         "command_check_margin_m) onto an observed lethal cell of the map that it is not on now is replaced by a "
-        "turn in place in a safe direction, else a back-off, else a stop, and a replan follows; seconds, 0 = off",
+        "turn in place in a safe direction, else a back-off, else a stop, and a replan follows, on every tier; seconds, "
+        "0 = off",
         ge=0
     )
     command_check_margin_m: float = field(
