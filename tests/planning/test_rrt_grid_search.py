@@ -374,8 +374,8 @@ def test_turn_node_check_plans_only_clear_turns_in_clutter(maps, seed):
     assert _turns_are_clear(field, res.path, start[2])
     assert math.isfinite(field.path_cost(res.path, start_psi=start[2]))
     swept = plan(g, start, goal, base, seed=seed)
-    if swept.status == "ok":
-        assert res.cost <= swept.cost * 1.15  # a larger feasible set; RRT* is random, so only roughly
+    assert swept.status == "ok"
+    assert res.cost <= swept.cost * 1.15  # a larger feasible set; RRT* is random, so only roughly
 
 
 def test_smooth_path_with_turn_check_rejects_a_path_whose_turn_is_blocked(maps):

@@ -258,7 +258,7 @@ def root_edge_cost(ctx, prm, sx, sy, spsi, bx, by):
     (free, but must stay valid) then the segment; -1.0 if invalid."""
     if bx == sx and by == sy:
         return 0.0
-    if not rotation_ok(ctx, prm, sx, sy, spsi, math.atan2(by - sy, bx - sx)):
+    if not turn_ok(ctx, prm, sx, sy, spsi, bx, by):
         return -1.0
     return segment_cost(ctx, prm, sx, sy, bx, by)
 

@@ -289,8 +289,7 @@ def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead
                 if turn:
                     # the turn at x_new onto the edge to p, and p's turns onto its children's edges
                     # from the new incoming heading
-                    if not K.turn_ok(ctx, prm, newx, newy, math.atan2(newy - ny[best_par], newx - nx[best_par]),
-                                     nx[p], ny[p]):
+                    if not K.turn_ok(ctx, prm, newx, newy, _heading_in(nx, ny, parent, geo, k), nx[p], ny[p]):
                         continue
                     if not _children_turns_ok(ctx, prm, nx, ny, fchild, nsib, p,
                                               math.atan2(ny[p] - newy, nx[p] - newx)):
