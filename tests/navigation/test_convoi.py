@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from zestnav.navigation.config import ConvoiConfig
 from zestnav.errors import InputError
+from zestnav.navigation.config import ConvoiConfig
 from zestnav.navigation.convoi import PathChoiceRequest, SimulatedPathChoiceOracle, candidate_arcs, parse_path_choice
 
 
@@ -48,7 +48,7 @@ def test_simulated_path_choice_prefers_passable_ground_over_the_goal_bearing():
     oracle = SimulatedPathChoiceOracle({0: (0.9, 0.05), 1: (0.05, 0.03)}, ConvoiConfig(choice_noise_std=0.0), seed=0)
     left = [(u, 30) for u in range(5, 25)]
     right = [(u, 30) for u in range(35, 55)]
-    mixed = [(u, 30) for u in range(20, 40)]  # a short stretch of mud: the 10th percentile counts it
+    mixed = [(u, 30) for u in range(20, 34)]  # 4 of 14 poses on mud: the 10th percentile counts them
     ans = oracle.choose(_request(cls, [right, left, mixed], [0.0, 0.6, 0.3]))  # the mud path points at the goal
     assert ans.choice == 1 and ans.latency_s > 0
     assert ans.scores[1] > ans.scores[2] > ans.scores[0]
