@@ -229,12 +229,10 @@ def _rrt_chunk(ctx, prm, nx, ny, parent, cost, ecost, fchild, nsib, bnext, bhead
                     near_c[j] = np.nan
                     continue
                 c = _edge(ctx, prm, geo, nx, ny, p, newx, newy)
+                near_c[j] = c  # the rewire step reuses it for the reverse edge (segments are symmetric)
                 if turn and c >= 0.0 and p != 0 and not K.turn_ok(
                         ctx, prm, nx[p], ny[p], _heading_in(nx, ny, parent, geo, p), newx, newy):
-                    c = -1.0  # the edge is fine but the robot cannot turn onto it at p
-                    near_c[j] = np.nan  # (the rewire step checks the reverse edge itself)
-                else:
-                    near_c[j] = c
+                    continue  # the edge is fine but the robot cannot turn onto it at p
                 if c >= 0.0 and cost[p] + c < best_c:
                     best_c = cost[p] + c
                     best_par = p
