@@ -698,6 +698,20 @@ def test_recovery_turn_goes_the_way_whose_swept_corners_hit_nothing(blocked, exp
     assert nav._safe_turn_direction(np.array([1.02, 1.0, 0.0])) == expected
 
 
+@pytest.mark.parametrize("overlap, expected", [(False, 1.0), (True, -1.0)])
+def test_recovery_turn_overlap_rule_counts_a_cell_the_body_overlaps_short_of_its_centre(overlap, expected):
+    grid = _open_grid()
+    occ = np.zeros(grid.shape)
+    occ[grid.world_to_cell([1.25, 1.25])] = 1.0  # the cell spanning x, y = 1.2 .. 1.3
+    grid = grid.with_layers(occupancy=occ)
+    cfg = ZestConfig()
+    nav = _GridNavigator(cfg.replace(navigation=cfg.navigation.replace(overlap_cells=overlap)), grid, seed=0)
+    nav._base_grid = grid
+    # at (1.0, 1.0) a left turn of 0.3 rad swings the front-left corner to (1.227, 1.272): into the cell,
+    # though its centre (1.25, 1.25) stays outside the swept body at every checked heading
+    assert nav._safe_turn_direction(np.array([1.0, 1.0, 0.0])) == expected
+
+
 def test_recovery_turn_ignores_cells_already_under_the_body():
     grid = _open_grid()
     occ = np.zeros(grid.shape)
@@ -751,6 +765,53 @@ def test_command_enters_lethal_checks_the_swept_body_and_ignores_what_it_stands_
         command_enters_lethal(lethal, state=state, command=[np.nan, 0.0], **args)
     with pytest.raises(InputError, match="horizon_s"):
         command_enters_lethal(lethal, state=state, command=[0.6, 0.0], **{**args, "horizon_s": 0.0})
+
+
+@pytest.mark.parametrize("cells, enters", [("centre", False), ("overlap", True)])
+def test_command_enters_lethal_overlap_rule_sees_a_face_between_cell_centres(cells, enters):
+    lethal = np.zeros((20, 20), bool)
+    lethal[:, 15] = True  # lethal cells spanning x = 1.5 .. 1.6 (centres at 1.55)
+    args = dict(origin_xy=[0.0, 0.0], resolution_m=0.1, horizon_s=0.5, dt_s=0.05, half_length_m=0.3,
+                half_width_m=0.2, cells=cells)
+    state = np.array([1.0, 1.0, 0.0])  # body front at x = 1.3
+    # front reaches 1.525: inside the lethal cells, short of their centres
+    assert command_enters_lethal(lethal, state=state, command=[0.45, 0.0], **args) is enters
+    assert not command_enters_lethal(lethal, state=state, command=[0.35, 0.0], **args)  # front at 1.475
+    # a turn in place beside the column (0.3 rad): the front-right corner swings from x = 1.48 to 1.526,
+    # again inside the cells and short of their centres
+    beside = np.array([1.18, 1.0, 0.0])
+    assert command_enters_lethal(lethal, state=beside, command=[0.0, 0.6], **args) is enters
+    with pytest.raises(InputError, match="cells"):
+        command_enters_lethal(lethal, state=state, command=[0.45, 0.0], **{**args, "cells": "corners"})
+
+
+def test_rect_mask_overlap_rule_matches_a_dense_sampling_of_each_cell():
+    from zestnav.navigation.navigator import _rect_mask
+
+    rng = np.random.default_rng(3)
+    cell = 0.1
+    cx, cy = np.meshgrid(np.arange(-6, 7) * cell, np.arange(-6, 7) * cell)  # cell centres round the body
+    u = (np.arange(21) / 20 - 0.5) * cell  # 0.005 m sample spacing across a cell, edges included
+    su, sv = np.meshgrid(u, u)
+    n_disagree = 0
+    for _ in range(25):
+        psi = rng.uniform(-np.pi, np.pi)
+        hl, hw = rng.uniform(0.1, 0.35), rng.uniform(0.05, 0.25)
+        off = rng.uniform(-0.05, 0.05, 2)  # the body centre anywhere inside its cell
+        got = _rect_mask(cx - off[0], cy - off[1], psi, hl, hw, cell)
+        shrunk = _rect_mask(cx - off[0], cy - off[1], psi, hl - 0.01, hw - 0.01, cell)
+        centre = _rect_mask(cx - off[0], cy - off[1], psi, hl, hw)
+        assert (got >= centre).all()  # the overlap rule never drops a cell the centre rule takes
+        for i, j in np.ndindex(cx.shape):
+            pts_dx = cx[i, j] + su - off[0]
+            pts_dy = cy[i, j] + sv - off[1]
+            sampled = _rect_mask(pts_dx, pts_dy, psi, hl, hw).any()
+            # a sample of the cell inside the body: the cell overlaps it
+            assert not sampled or got[i, j]
+            # overlapping even the body shrunk by 0.01 m: some sample lies inside the body
+            assert not shrunk[i, j] or sampled
+            n_disagree += int(got[i, j] != centre[i, j])
+    assert n_disagree > 100  # the two rules do differ along the outline
 
 
 class _StraightOn:
@@ -870,6 +931,26 @@ def test_collision_monitor_body_never_exceeds_the_tiers_footprint():
     nav.stats.tier_plans["squeeze"] = 1
     assert not nav._command_enters_lethal(state, ahead)
     assert nav._command_enters_lethal(np.array([1.1, 0.9, 0.0]), ahead)
+
+
+@pytest.mark.parametrize("bare_overlap", [False, True])
+def test_collision_monitor_bare_overlap_sees_a_cell_the_bare_outline_overlaps(bare_overlap):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.5, clear_own_footprint=False,
+                                                        overlap_cells=bare_overlap))
+    g = _open_grid()
+    occ = np.array(g["occupancy"])
+    occ[g.world_to_cell([1.65, 1.05])] = 1.0  # a post in the cell spanning y = 1.0 .. 1.1 (centre 1.05)
+    g = g.with_layers(occupancy=occ)
+    nav = _GridNavigator(cfg, g, seed=0)
+    nav._base_grid = g
+    nav.tier = "tight"  # the bare outline (half-width 0.175 m)
+    ahead = np.array([0.6, 0.0])
+    # centreline at y = 0.84: the cell's near edge 0.16 m away (inside the outline), its centre 0.21 m away
+    assert nav._command_enters_lethal(np.array([1.1, 0.84, 0.0]), ahead) is bare_overlap
+    assert not nav._command_enters_lethal(np.array([1.1, 0.80, 0.0]), ahead)  # the edge 0.20 m away
+    nav.tier = "strict"  # the outline + 0.05 m: the centre rule takes the cell either way
+    assert nav._command_enters_lethal(np.array([1.1, 0.84, 0.0]), ahead)
 
 
 def test_path_heading_error_faces_the_point_a_lookahead_along_the_path():

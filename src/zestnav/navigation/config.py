@@ -330,6 +330,13 @@ class NavigatorConfig(ConfigModel):
         "exceeds the footprint of the tier being driven, and on the tight tier (the smallest footprint) it is "
         "the bare outline (with the margin the monitor stopped the robot in the gaps that tier plans through)", ge=0
     )
+    overlap_cells: bool = field(
+        False, "The collision monitor on the tiers that check the bare outline (tight, squeeze) and the turn-in-place "
+        "check (no-path recovery, the monitor's alternative) count a cell when the body overlaps any part of it, not "
+        "only when its centre lies inside the body (an obstacle face can lie anywhere inside its cell: docs/navigation.md, "
+        "session 19); the other tiers' monitor margin (command_check_margin_m, half a cell) already covers that with "
+        "the centre rule"
+    )
     command_check_reverse_mps: float = field(
         0.15, "Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed "
         "if that enters no lethal cell (else stop); m/s, 0 = stop", ge=0

@@ -206,10 +206,22 @@ def _clamp_goal_to_grid(grid: GridMap, goal_xy: NDArray[np.float64], margin_m: f
 
 
 def _rect_mask(dx: NDArray[np.float64], dy: NDArray[np.float64], psi: float, half_l: float,
-               half_w: float) -> NDArray[np.bool_]:
-    """Offsets ``(dx, dy)`` (broadcast) inside a rectangle of half-sizes ``half_l, half_w`` at heading ``psi``."""
+               half_w: float, cell_m: float = 0.0) -> NDArray[np.bool_]:
+    """Cells at offsets ``(dx, dy)`` (broadcast) that a rectangle of half-sizes ``half_l, half_w`` at heading
+    ``psi`` (centred at offset 0) covers.
+
+    ``cell_m = 0``: a cell is covered when its centre lies inside the rectangle. ``cell_m > 0``: when the
+    rectangle overlaps any part of the axis-aligned square cell of that side centred at the offset (the
+    separating-axis test over the two rectangles' four axes; touching counts).
+    """
     c, s = np.cos(psi), np.sin(psi)
-    return (np.abs(c * dx + s * dy) <= half_l) & (np.abs(-s * dx + c * dy) <= half_w)
+    along, across = c * dx + s * dy, -s * dx + c * dy
+    if cell_m <= 0.0:
+        return (np.abs(along) <= half_l) & (np.abs(across) <= half_w)
+    h = 0.5 * cell_m
+    ac, as_ = abs(c), abs(s)
+    return ((np.abs(along) <= half_l + h * (ac + as_)) & (np.abs(across) <= half_w + h * (ac + as_))
+            & (np.abs(dx) <= h + half_l * ac + half_w * as_) & (np.abs(dy) <= h + half_l * as_ + half_w * ac))
 
 
 def _connected_to(obstacle: NDArray[np.bool_], seeds: NDArray[np.bool_], within: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -229,14 +241,16 @@ def _connected_to(obstacle: NDArray[np.bool_], seeds: NDArray[np.bool_], within:
 
 def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: float,
                           state: ArrayLike, command: ArrayLike, horizon_s: float, dt_s: float,
-                          half_length_m: float, half_width_m: float) -> bool:
+                          half_length_m: float, half_width_m: float, cells: str = "centre") -> bool:
     """Whether holding ``command`` for ``horizon_s`` moves the body onto a lethal cell it is not on now.
 
     The pose is rolled out with the controller's motion model
     (:func:`zestnav.control.unicycle_rollout`) at ``command = (v, omega)`` every ``dt_s`` up to
     ``horizon_s``; at each pose the body is
-    the rectangle of half-sizes ``half_length_m x half_width_m`` and a cell belongs to it when its
-    centre does. Cells under the body at ``state`` are ignored (the robot stands there; what it
+    the rectangle of half-sizes ``half_length_m x half_width_m``. With ``cells="centre"`` a cell belongs
+    to it when its centre does; with ``cells="overlap"`` when the body overlaps any part of the cell
+    (an obstacle whose face lies anywhere inside a lethal cell is then never reached unseen, at the
+    cost of up to half a cell of extra clearance). Cells under the body at ``state`` are ignored (the robot stands there; what it
     stands on is the planner's business), so a robot can always back out of, or turn within,
     what it already touches. This is the last check between the controller and the wheels (a
     collision monitor): it sees only what the map holds.
@@ -256,6 +270,8 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
         Look-ahead and rollout step, seconds (> 0).
     half_length_m, half_width_m : float
         Half-sizes of the body rectangle, metres.
+    cells : {"centre", "overlap"}, default "centre"
+        When a cell counts as under the body (see above).
 
     Returns
     -------
@@ -266,7 +282,7 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
     ------
     InputError
         ``lethal`` not a 2-D bool array; a state, command or origin of the wrong shape or not finite;
-        a non-positive horizon, step, resolution or half-size.
+        a non-positive horizon, step, resolution or half-size; an unknown ``cells`` rule.
     """
     lethal = np.asarray(lethal)
     if lethal.ndim != 2 or lethal.dtype != np.bool_:
@@ -278,6 +294,9 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
                       ("half_length_m", half_length_m), ("half_width_m", half_width_m)):
         if not np.isfinite(val) or val <= 0:
             raise InputError(f"{name}: must be a positive finite number, got {val!r}")
+    if cells not in ("centre", "overlap"):
+        raise InputError(f"cells: expected 'centre' or 'overlap', got {cells!r}")
+    cell_m = resolution_m if cells == "overlap" else 0.0
     from zestnav.control import unicycle_rollout
 
     n = max(1, int(np.ceil(horizon_s / dt_s - 1e-9)))
@@ -296,12 +315,12 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
         return False
     cx = ox + (np.arange(ix0, ix1) + 0.5) * resolution_m
     cy = oy + (np.arange(iy0, iy1) + 0.5) * resolution_m
-    now = _rect_mask(cx[None, :] - P[0, 0], cy[:, None] - P[0, 1], P[0, 2], half_length_m, half_width_m)
+    now = _rect_mask(cx[None, :] - P[0, 0], cy[:, None] - P[0, 1], P[0, 2], half_length_m, half_width_m, cell_m)
     new = sub & ~now
     if not new.any():
         return False
     for px, py, pp in P[1:]:
-        if (new & _rect_mask(cx[None, :] - px, cy[:, None] - py, pp, half_length_m, half_width_m)).any():
+        if (new & _rect_mask(cx[None, :] - px, cy[:, None] - py, pp, half_length_m, half_width_m, cell_m)).any():
             return True
     return False
 
@@ -1573,8 +1592,11 @@ class ZestNavigator:
 
         The body (10 % over the robot's outline) is checked on the grid *before* the own-footprint
         clearing, at headings up to ``max_turn_rad`` away; cells already under the body are ignored
-        (the robot stands there). ``directions`` are tried in order (the first is returned when nothing
-        is lethal nearby).
+        (the robot stands there). A cell is under the body when its centre is, or with
+        ``navigation.overlap_cells`` when the body overlaps any part of it (an obstacle face may lie anywhere
+        inside an occupied cell: with the centre rule a corner turning beside a box face on a cell boundary
+        can reach it unseen). ``directions`` are tried in order (the first is returned when nothing is
+        lethal nearby).
         """
         from zestnav.planning.footprint import lethal_from_layers
 
@@ -1605,11 +1627,13 @@ class ZestNavigator:
         dx = g.origin_xy[0] + (np.arange(ix0, ix1) + 0.5) * r - state[0]
         dy = g.origin_xy[1] + (np.arange(iy0, iy1) + 0.5) * r - state[1]
         DX, DY = np.meshgrid(dx, dy)
-        now = _rect_mask(DX, DY, float(state[2]), half_l, half_w)
+        cell_m = r if self.nav.overlap_cells else 0.0
+        now = _rect_mask(DX, DY, float(state[2]), half_l, half_w, cell_m)
         for direction in directions:
             swept = np.zeros_like(now)
             for k in range(1, 7):
-                swept |= _rect_mask(DX, DY, float(state[2]) + direction * max_turn_rad * k / 6, half_l, half_w)
+                swept |= _rect_mask(DX, DY, float(state[2]) + direction * max_turn_rad * k / 6, half_l, half_w,
+                                    cell_m)
             if not (swept & ~now & lethal).any():
                 return direction
         return 0.0
@@ -1823,8 +1847,11 @@ class ZestNavigator:
         scale = self._tier_setup()[1].footprint_scale  # never larger than the footprint the tier plans with
         half_l = min(0.5 * self.config.robot.length_m + m, 0.5 * self.config.robot.length_m * max(scale, 1.0))
         half_w = min(0.5 * self.config.robot.width_m + m, 0.5 * self.config.robot.width_m * max(scale, 1.0))
+        # with a margin of half a cell the centre rule already takes every cell the outline overlaps; the bare
+        # outline takes them with the overlap rule when overlap_cells is set
+        cells = "overlap" if bare and self.nav.overlap_cells else "centre"
         return command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, horizon_s,
-                                     min(self.nav.control_period_s, 0.05), half_l, half_w)
+                                     min(self.nav.control_period_s, 0.05), half_l, half_w, cells=cells)
 
     def close(self) -> None:
         """Release the asynchronous oracle's resources."""
