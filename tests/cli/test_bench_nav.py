@@ -37,3 +37,35 @@ def test_bench_nav_rejects_unknown_method(tmp_path):
                                    "--no-progress"])
     assert res.exit_code == 2
     assert "unknown method" in res.output
+
+
+def _doc(outcomes, seed=0):
+    eps = [{"scenario": "easy", "method": "zest", "episode": i, "seed": seed, "outcome": o, "time_s": 10.0,
+            "path_length_m": 5.0, "n_queries": 3, "n_answers": 3, "tokens": 300, "n_replans": 1,
+            "n_plan_failures": 0, "min_goal_distance_m": 0.0, "message": ""} for i, o in enumerate(outcomes)]
+    return json.dumps({"results": [], "episodes": eps, "config": {"seed": seed}})
+
+
+def test_bench_table_pools_seeds_and_compare_pairs_episodes(tmp_path):
+    a0, a1, b0 = tmp_path / "a0.json", tmp_path / "a1.json", tmp_path / "b0.json"
+    a0.write_text(_doc(["success", "timeout", "hazard"], seed=0))
+    a1.write_text(_doc(["success", "success", "success"], seed=1))
+    b0.write_text(_doc(["success", "success", "collision"], seed=0))
+    res = CliRunner().invoke(app, ["bench", "table", str(a0), str(a1), "--out", str(tmp_path / "t.md")])
+    assert res.exit_code == 0, res.output
+    assert "| zest | 4/6 |" in res.output
+    assert "| easy | zest | 4/6 | 30-90 % | 0 | 1 | 1 |" in res.output  # Wilson 95 %: 0.300-0.903
+    assert (tmp_path / "t.md").read_text() == res.output
+    res = CliRunner().invoke(app, ["bench", "compare", "--base", str(a0), "--base", str(a1), "--new", str(b0),
+                                   "--json", str(tmp_path / "c.json")])
+    assert res.exit_code == 0, res.output
+    assert "| easy | zest | 3 | 1 (" in res.output and "3 only in the base run" in res.output
+    assert "easy/zest seed 0 #1: timeout → success" in res.output
+    cmp = json.loads((tmp_path / "c.json").read_text())
+    assert (cmp["total"]["gained"], cmp["total"]["lost"], cmp["total"]["new_collision"]) == (1, 0, 1)
+    bad = tmp_path / "bad.json"
+    bad.write_text("[1, 2]")
+    res = CliRunner().invoke(app, ["bench", "compare", "--base", str(bad), "--new", str(b0)])
+    assert res.exit_code == 2 and "no 'episodes' list" in res.output
+    res = CliRunner().invoke(app, ["bench", "table", str(tmp_path / "none.json")])
+    assert res.exit_code == 2 and "cannot read" in res.output

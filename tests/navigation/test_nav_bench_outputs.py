@@ -33,6 +33,7 @@ def test_aggregate_counts_outcomes_and_means():
     assert (z["episodes"], z["successes"], z["collisions"], z["hazard_entries"], z["timeouts"]) == (2, 2, 0, 0, 0)
     assert z["mean_time_s"] == 15.0 and z["mean_path_length_m"] == 10.0 and z["mean_queries"] == 3.0
     assert z["mean_time_to_goal_s"] == 15.0
+    assert z["success_ci95_high"] == 1.0 and z["success_ci95_low"] == pytest.approx(2 / (2 + 1.959964 ** 2), abs=1e-4)
     g = by[("outdoor", "geometric")]
     assert (g["successes"], g["collisions"], g["hazard_entries"]) == (0, 1, 1)
     assert g["mean_time_to_goal_s"] is None

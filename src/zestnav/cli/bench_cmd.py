@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import typer
@@ -67,5 +68,51 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"{len(results)} episodes, {wall:.1f} s of episode CPU time"
                    + (f"; wrote {out}/table.md, results.csv, episodes.csv, results.json" if out else "")
                    + (f"; JSON {json_path}" if json_path else ""))
+
+    @group.command("table")
+    def table(
+        files: list[Path] = typer.Argument(..., help="JSON documents written by `zest bench nav --json` (e.g. "
+                                           "one per seed); their episodes are pooled."),
+        out: Path | None = typer.Option(None, "--out", "-o", help="Also write the Markdown here."),
+    ) -> None:
+        """Pool the episodes of several `zest bench nav` runs (e.g. three seeds) into one Table I, with each
+        success rate's Wilson 95 % interval."""
+        from zestnav.errors import ZestError
+        from zestnav.io import atomic_write_text
+        from zestnav.navigation.bench import aggregate, load_results, table_markdown
+
+        try:
+            md = table_markdown(aggregate(load_results(files)))
+            if out is not None:
+                atomic_write_text(out, md)
+        except (ZestError, OSError) as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2) from None
+        typer.echo(md, nl=False)
+
+    @group.command("compare")
+    def compare(
+        base: list[Path] = typer.Option(..., "--base", "-b", help="JSON of the base run (`zest bench nav "
+                                        "--json`); repeat for several seeds."),
+        new: list[Path] = typer.Option(..., "--new", "-n", help="JSON of the run to compare; repeat for "
+                                       "several seeds."),
+        json_path: Path | None = typer.Option(None, "--json", help="Also write the comparison as JSON here."),
+        max_changed: int = typer.Option(50, "--max-changed", min=0, help="Changed episodes listed in the "
+                                        "Markdown (all of them are in --json)."),
+    ) -> None:
+        """Compare two runs episode by episode: the same (scenario, method, seed, episode) plays the same world
+        in both, so each row counts the episodes a change gained and lost, with the exact McNemar p-value."""
+        from zestnav.errors import ZestError
+        from zestnav.io import atomic_write_text
+        from zestnav.navigation.compare import compare_runs, comparison_markdown, load_episodes
+
+        try:
+            cmp = compare_runs(load_episodes(base), load_episodes(new))
+            if json_path is not None:
+                atomic_write_text(json_path, json.dumps(cmp, indent=2) + "\n")
+        except (ZestError, OSError) as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2) from None
+        typer.echo(comparison_markdown(cmp, max_changed=max_changed), nl=False)
 
     app.add_typer(group, name="bench")

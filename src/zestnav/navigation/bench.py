@@ -9,6 +9,7 @@ so the results do not depend on the number of workers, the machine, or the order
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -23,11 +24,12 @@ from typing import Any
 import numpy as np
 
 from zestnav.errors import InputError
+from zestnav.navigation.compare import wilson_interval
 from zestnav.navigation.episode import SCENARIOS, EpisodeResult, run_episode
 from zestnav.navigation.methods import get_method
 
 __all__ = ["BenchTask", "run_benchmark", "aggregate", "table_markdown", "rows_csv", "episodes_csv",
-           "results_json", "write_outputs", "load_journal", "RESULT_KEYS"]
+           "results_json", "write_outputs", "load_journal", "load_results", "RESULT_KEYS"]
 
 #: Keys of each row of ``results`` in the JSON output (the public interface).
 RESULT_KEYS = ("scenario", "method", "episodes", "successes", "collisions", "hazard_entries", "timeouts",
@@ -162,6 +164,30 @@ def load_journal(path: str | Path) -> list[EpisodeResult]:
     return out
 
 
+def load_results(paths: Sequence[str | Path]) -> list[EpisodeResult]:
+    """The episodes of one or more ``zest bench nav --json`` documents as :class:`EpisodeResult` (to pool
+    several seeds' runs into one table with :func:`aggregate`).
+
+    Raises
+    ------
+    InputError
+        What :func:`~zestnav.navigation.compare.load_episodes` rejects, or an episode lacking one of
+        the metrics the tables need.
+    """
+    from zestnav.navigation.compare import load_episodes
+
+    out = []
+    required = [k for k, f in EpisodeResult.__dataclass_fields__.items() if k != "wall_s"
+                and f.default is dataclasses.MISSING]
+    for i, d in enumerate(load_episodes(paths)):
+        missing = [k for k in required if k not in d]
+        if missing:
+            raise InputError(f"episode {i} ({d['scenario']}/{d['method']} seed {d['seed']} #{d['episode']}) "
+                             f"lacks {', '.join(missing)}")
+        out.append(_result_from_dict(d))
+    return out
+
+
 def _mean(xs: Sequence[float]) -> float | None:
     return float(np.mean(xs)) if len(xs) else None
 
@@ -176,6 +202,8 @@ def aggregate(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
     ``mean_path_length_m`` and ``mean_time_s`` average over *all* episodes of the row (distance
     driven and simulated time until the episode ended); ``mean_time_to_goal_s`` and
     ``mean_path_length_success_m`` over the successful ones only (None when there are none).
+    ``success_ci95_low`` / ``success_ci95_high``: the success rate's Wilson 95 % interval
+    (:func:`~zestnav.navigation.compare.wilson_interval`).
     """
     rows: dict[tuple[str, str], list[EpisodeResult]] = {}
     for r in results:
@@ -183,6 +211,7 @@ def aggregate(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
     out = []
     for (s, m), rs in rows.items():
         succ = [r for r in rs if r.success]
+        ci = wilson_interval(len(succ), len(rs))
         out.append({
             "scenario": s,
             "method": m,
@@ -196,6 +225,8 @@ def aggregate(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
             "mean_queries": _r(_mean([r.n_queries for r in rs])),
             "mean_tokens": _r(_mean([r.tokens for r in rs]), 1),
             "success_rate": _r(len(succ) / len(rs)),
+            "success_ci95_low": _r(ci[0]),
+            "success_ci95_high": _r(ci[1]),
             "mean_time_to_goal_s": _r(_mean([r.time_s for r in succ])),
             "mean_path_length_success_m": _r(_mean([r.path_length_m for r in succ])),
             "mean_replans": _r(_mean([r.n_replans for r in rs]), 2),
@@ -220,11 +251,13 @@ def table_markdown(rows: Sequence[dict[str, Any]]) -> str:
     def f(x: Any, nd: int = 1) -> str:
         return "-" if x is None else f"{x:.{nd}f}"
 
-    lines.append("| scenario | method | success | collisions | hazard entries | timeouts | path length m | "
-                 "time to goal s | mean time s | queries/ep | tokens/ep |")
-    lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
+    lines.append("| scenario | method | success | 95 % interval | collisions | hazard entries | timeouts | "
+                 "path length m | time to goal s | mean time s | queries/ep | tokens/ep |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        lines.append(f"| {r['scenario']} | {r['method']} | {r['successes']}/{r['episodes']} | {r['collisions']} | "
+        ci = wilson_interval(r["successes"], r["episodes"])
+        lines.append(f"| {r['scenario']} | {r['method']} | {r['successes']}/{r['episodes']} | "
+                     f"{100 * ci[0]:.0f}-{100 * ci[1]:.0f} % | {r['collisions']} | "
                      f"{r['hazard_entries']} | {r['timeouts']} | {f(r['mean_path_length_m'])} | "
                      f"{f(r['mean_time_to_goal_s'])} | {f(r['mean_time_s'])} | {f(r['mean_queries'])} | "
                      f"{f(r['mean_tokens'], 0)} |")

@@ -1,0 +1,255 @@
+"""Comparing benchmark runs: success intervals, and paired episode-by-episode comparison of two runs.
+
+Two runs of ``zest bench nav`` on the same seeds play the same worlds episode by episode
+(``(scenario, seed, episode)`` fixes the world and every random stream), so a change is best judged
+on the *pairs*: how many episodes it turned from failure into success and back. With ``b`` episodes
+gained and ``c`` lost, the exact McNemar test asks how likely a split at least that uneven is if the
+change did nothing (each discordant pair equally likely to go either way): the two-sided binomial
+tail of ``min(b, c)`` in ``b + c`` fair trials. The closed loop is chaotic (a change of timing
+changes many outcomes both ways), so the discordant pairs, not the totals, are what carry the
+evidence.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from zestnav.errors import InputError
+
+__all__ = ["wilson_interval", "mcnemar_exact_p", "load_episodes", "pair_episodes", "compare_runs",
+           "comparison_markdown", "OUTCOMES"]
+
+#: Episode outcomes, in the order the tables list them.
+OUTCOMES = ("success", "collision", "hazard", "timeout")
+_KEY = ("scenario", "method", "seed", "episode")
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95 % for the default ``z``).
+
+    Parameters
+    ----------
+    successes, n : int
+        Successes and trials, ``0 <= successes <= n``.
+    z : float
+        Standard-normal quantile of the interval (1.96: 95 %).
+
+    Returns
+    -------
+    (low, high) : tuple of float
+        In [0, 1]; ``(0.0, 1.0)`` when ``n == 0``.
+
+    Raises
+    ------
+    InputError
+        Negative counts, ``successes > n``, or a non-positive or non-finite ``z``.
+    """
+    if isinstance(successes, bool) or isinstance(n, bool) or int(successes) != successes or int(n) != n:
+        raise InputError(f"successes, n: expected integers, got {successes!r}, {n!r}")
+    if n < 0 or successes < 0 or successes > n:
+        raise InputError(f"successes, n: expected 0 <= successes <= n, got {successes}, {n}")
+    if not (math.isfinite(z) and z > 0):
+        raise InputError(f"z: expected a positive finite number, got {z!r}")
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    z2 = z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def mcnemar_exact_p(gained: int, lost: int) -> float:
+    """Two-sided exact McNemar p-value for ``gained`` and ``lost`` discordant pairs.
+
+    ``min(1, 2 * P[X <= min(gained, lost)])`` with ``X ~ Binomial(gained + lost, 1/2)``; 1.0 when
+    there is no discordant pair.
+
+    Raises
+    ------
+    InputError
+        Negative or non-integer counts.
+    """
+    if isinstance(gained, bool) or isinstance(lost, bool) or int(gained) != gained or int(lost) != lost:
+        raise InputError(f"gained, lost: expected integers, got {gained!r}, {lost!r}")
+    if gained < 0 or lost < 0:
+        raise InputError(f"gained, lost: expected counts >= 0, got {gained}, {lost}")
+    n = int(gained + lost)
+    if n == 0:
+        return 1.0
+    k = int(min(gained, lost))
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0 ** n
+    return min(1.0, 2.0 * tail)
+
+
+def _check_episode(d: Any, where: str) -> dict[str, Any]:
+    if not isinstance(d, dict):
+        raise InputError(f"{where}: expected an episode object, got {type(d).__name__}")
+    missing = [k for k in (*_KEY, "outcome") if k not in d]
+    if missing:
+        raise InputError(f"{where}: episode lacks {', '.join(missing)}")
+    if d["outcome"] not in OUTCOMES:
+        raise InputError(f"{where}: unknown outcome {d['outcome']!r} (expected one of {', '.join(OUTCOMES)})")
+    for k in ("seed", "episode"):
+        if isinstance(d[k], bool) or not isinstance(d[k], int):
+            raise InputError(f"{where}: {k} must be an integer, got {d[k]!r}")
+    return d
+
+
+def load_episodes(paths: Iterable[str | Path]) -> list[dict[str, Any]]:
+    """The ``episodes`` of one or more ``zest bench nav --json`` documents, concatenated.
+
+    Raises
+    ------
+    InputError
+        A file that cannot be read or is not JSON, a document with no ``episodes`` list, an
+        episode lacking ``scenario``, ``method``, ``seed``, ``episode`` or ``outcome`` or with an
+        unknown outcome, or the same episode twice.
+    """
+    out: list[dict[str, Any]] = []
+    seen: dict[tuple[Any, ...], str] = {}
+    for path in paths:
+        p = Path(path)
+        try:
+            doc = json.loads(p.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise InputError(f"{p}: not a JSON document ({exc})") from None
+        eps = doc.get("episodes") if isinstance(doc, dict) else None
+        if not isinstance(eps, list):
+            raise InputError(f"{p}: no 'episodes' list (expected the output of `zest bench nav --json`)")
+        for i, d in enumerate(eps):
+            d = _check_episode(d, f"{p}: episodes[{i}]")
+            key = tuple(d[k] for k in _KEY)
+            if key in seen:
+                raise InputError(f"{p}: episodes[{i}] ({_label(key)}) also appears in {seen[key]}")
+            seen[key] = str(p)
+            out.append(d)
+    return out
+
+
+def _label(key: tuple[Any, ...]) -> str:
+    s, m, seed, ep = key
+    return f"{s}/{m} seed {seed} #{ep}"
+
+
+def pair_episodes(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]]
+                  ) -> tuple[list[tuple[dict[str, Any], dict[str, Any]]], int, int]:
+    """Pairs of the same ``(scenario, method, seed, episode)`` in both runs, in ``base``'s order.
+
+    Returns
+    -------
+    pairs : list of (base episode, new episode)
+    only_base, only_new : int
+        Episodes with no partner (left out of every paired figure).
+    """
+    by_new = {tuple(d[k] for k in _KEY): d for d in new}
+    pairs, only_base = [], 0
+    matched = set()
+    for d in base:
+        key = tuple(d[k] for k in _KEY)
+        if key in by_new:
+            pairs.append((d, by_new[key]))
+            matched.add(key)
+        else:
+            only_base += 1
+    return pairs, only_base, len(by_new) - len(matched)
+
+
+def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Paired comparison of two runs, per (scenario, method) and over all pairs.
+
+    Parameters
+    ----------
+    base, new : sequence of dict
+        Episode records (:func:`load_episodes`).
+
+    Returns
+    -------
+    dict
+        ``{"rows": [...], "method_totals": [...], "total": {...}, "changed": [...], "only_base": int,
+        "only_new": int}``. ``rows``: one per (scenario, method); ``method_totals``: one per method over
+        its scenarios (``scenario`` = ``"all"``); ``total``: every pair (both ``"all"``). Each holds
+        ``scenario``, ``method``, ``pairs``,
+        ``base_successes``, ``new_successes``, their Wilson 95 % intervals, ``gained`` (failure to
+        success), ``lost`` (success to failure), ``mcnemar_p``, and ``base_<outcome>`` /
+        ``new_<outcome>`` counts of every outcome. ``changed`` lists every pair whose outcome
+        differs (``scenario``, ``method``, ``seed``, ``episode``, ``base``, ``new``).
+
+    Raises
+    ------
+    InputError
+        No episode of ``base`` has a partner in ``new``.
+    """
+    pairs, only_base, only_new = pair_episodes(base, new)
+    if not pairs:
+        raise InputError("no episode of the base run is in the new run (compare runs of the same seeds, "
+                         "scenarios and methods)")
+    groups: dict[tuple[str, str], list[tuple[dict[str, Any], dict[str, Any]]]] = {}
+    for b, n in pairs:
+        groups.setdefault((b["scenario"], b["method"]), []).append((b, n))
+
+    def summary(scenario: str, method: str, ps: list[tuple[dict[str, Any], dict[str, Any]]]) -> dict[str, Any]:
+        bs = sum(b["outcome"] == "success" for b, _ in ps)
+        ns = sum(n["outcome"] == "success" for _, n in ps)
+        gained = sum(b["outcome"] != "success" and n["outcome"] == "success" for b, n in ps)
+        lost = sum(b["outcome"] == "success" and n["outcome"] != "success" for b, n in ps)
+        row: dict[str, Any] = {"scenario": scenario, "method": method, "pairs": len(ps),
+                               "base_successes": bs, "new_successes": ns,
+                               "base_success_ci95": [round(x, 4) for x in wilson_interval(bs, len(ps))],
+                               "new_success_ci95": [round(x, 4) for x in wilson_interval(ns, len(ps))],
+                               "gained": gained, "lost": lost, "mcnemar_p": round(mcnemar_exact_p(gained, lost), 4)}
+        for o in OUTCOMES[1:]:
+            row[f"base_{o}"] = sum(b["outcome"] == o for b, _ in ps)
+            row[f"new_{o}"] = sum(n["outcome"] == o for _, n in ps)
+        return row
+
+    rows = [summary(s, m, ps) for (s, m), ps in groups.items()]
+    by_method: dict[str, list[tuple[dict[str, Any], dict[str, Any]]]] = {}
+    for b, n in pairs:
+        by_method.setdefault(b["method"], []).append((b, n))
+    method_totals = [summary("all", m, ps) for m, ps in by_method.items()]
+    changed = [{"scenario": b["scenario"], "method": b["method"], "seed": b["seed"], "episode": b["episode"],
+                "base": b["outcome"], "new": n["outcome"]} for b, n in pairs if b["outcome"] != n["outcome"]]
+    return {"rows": rows, "method_totals": method_totals, "total": summary("all", "all", pairs),
+            "changed": changed, "only_base": only_base, "only_new": only_new}
+
+
+def _pct(ci: Sequence[float]) -> str:
+    return f"{100 * ci[0]:.0f}-{100 * ci[1]:.0f} %"
+
+
+def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
+    """Markdown of :func:`compare_runs`: the per-row table, the total, and the changed episodes."""
+    head = ("| scenario | method | pairs | base | new | gained | lost | McNemar p | collisions | hazards | "
+            "timeouts |")
+    lines = [head, "|---|---|---|---|---|---|---|---|---|---|---|"]
+    totals = [*cmp["method_totals"], *([cmp["total"]] if len(cmp["method_totals"]) > 1 else [])]
+    for r in [*cmp["rows"], *totals]:
+        name = (f"**{r['scenario']}**", "" if r["method"] == "all" else f"**{r['method']}**") \
+            if r["scenario"] == "all" else (r["scenario"], r["method"])
+        lines.append(
+            f"| {name[0]} | {name[1]} | {r['pairs']} | {r['base_successes']} ({_pct(r['base_success_ci95'])}) | "
+            f"{r['new_successes']} ({_pct(r['new_success_ci95'])}) | {r['gained']} | {r['lost']} | "
+            f"{r['mcnemar_p']:.3f} | {r['base_collision']} → {r['new_collision']} | "
+            f"{r['base_hazard']} → {r['new_hazard']} | {r['base_timeout']} → {r['new_timeout']} |")
+    lines.append("")
+    lines.append("Successes with their Wilson 95 % intervals; gained = failure → success, lost = success → "
+                 "failure; McNemar p = exact two-sided test on the gained and lost pairs.")
+    if cmp["only_base"] or cmp["only_new"]:
+        lines.append(f"Unpaired episodes left out: {cmp['only_base']} only in the base run, "
+                     f"{cmp['only_new']} only in the new run.")
+    ch = cmp["changed"]
+    if ch:
+        lines.append("")
+        lines.append(f"Changed outcomes ({len(ch)}):")
+        for c in ch[:max_changed]:
+            lines.append(f"- {c['scenario']}/{c['method']} seed {c['seed']} #{c['episode']}: {c['base']} → {c['new']}")
+        if len(ch) > max_changed:
+            lines.append(f"- ... and {len(ch) - max_changed} more (see --json)")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,102 @@
+"""Success intervals and the paired comparison of two benchmark runs (``zest bench compare``)."""
+
+import json
+import math
+
+import pytest
+
+from zestnav.errors import InputError
+from zestnav.navigation.compare import (
+    compare_runs,
+    comparison_markdown,
+    load_episodes,
+    mcnemar_exact_p,
+    pair_episodes,
+    wilson_interval,
+)
+
+
+def _ep(scn, m, seed, ep, outcome):
+    return {"scenario": scn, "method": m, "seed": seed, "episode": ep, "outcome": outcome, "time_s": 1.0}
+
+
+def test_wilson_interval_matches_the_closed_form_and_its_edges():
+    lo, hi = wilson_interval(14, 20)
+    # p = 0.7, z = 1.96: centre (0.7 + 0.09604) / 1.19208, half 1.96 sqrt(0.0105 + 0.0024010) / 1.19208
+    assert lo == pytest.approx(0.48100, abs=1e-4) and hi == pytest.approx(0.85451, abs=1e-4)
+    lo, hi = wilson_interval(20, 20)
+    assert hi == 1.0 and lo == pytest.approx(20 / (20 + 1.959964 ** 2), abs=1e-9)  # 0.8389: 20/20 is not "95 %"
+    assert wilson_interval(0, 20)[0] == 0.0
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+    a, b = wilson_interval(57, 60)
+    assert a < 57 / 60 < b
+    for bad in ((5, 4), (-1, 3), (1.5, 3), (True, 3)):
+        with pytest.raises(InputError, match="successes"):
+            wilson_interval(*bad)
+    with pytest.raises(InputError, match="z"):
+        wilson_interval(1, 3, z=math.nan)
+
+
+def test_mcnemar_exact_p_is_the_two_sided_binomial_tail():
+    assert mcnemar_exact_p(0, 0) == 1.0
+    assert mcnemar_exact_p(5, 0) == pytest.approx(2 / 32)           # 2 * 0.5^5
+    assert mcnemar_exact_p(0, 5) == mcnemar_exact_p(5, 0)
+    assert mcnemar_exact_p(9, 4) == pytest.approx(2 * sum(math.comb(13, i) for i in range(5)) / 2 ** 13)
+    assert mcnemar_exact_p(3, 3) == 1.0                             # capped
+    assert mcnemar_exact_p(12, 1) < 0.01
+    with pytest.raises(InputError, match="gained"):
+        mcnemar_exact_p(-1, 2)
+
+
+def test_compare_runs_counts_gains_losses_and_outcome_moves_per_row():
+    base = [_ep("outdoor", "zest", 0, 0, "success"), _ep("outdoor", "zest", 0, 1, "timeout"),
+            _ep("outdoor", "zest", 1, 0, "hazard"), _ep("indoor", "zest", 0, 0, "success"),
+            _ep("indoor", "geometric", 0, 0, "collision"), _ep("indoor", "geometric", 0, 1, "success")]
+    new = [_ep("outdoor", "zest", 0, 0, "hazard"), _ep("outdoor", "zest", 0, 1, "success"),
+           _ep("outdoor", "zest", 1, 0, "success"), _ep("indoor", "zest", 0, 0, "success"),
+           _ep("indoor", "geometric", 0, 0, "success"), _ep("indoor", "geometric", 0, 1, "success"),
+           _ep("indoor", "geometric", 0, 2, "success")]  # unpaired
+    cmp = compare_runs(base, new)
+    by = {(r["scenario"], r["method"]): r for r in cmp["rows"]}
+    o = by[("outdoor", "zest")]
+    assert (o["pairs"], o["base_successes"], o["new_successes"], o["gained"], o["lost"]) == (3, 1, 2, 2, 1)
+    assert (o["base_hazard"], o["new_hazard"], o["base_timeout"], o["new_timeout"]) == (1, 1, 1, 0)
+    assert o["mcnemar_p"] == pytest.approx(1.0)
+    g = by[("indoor", "geometric")]
+    assert (g["gained"], g["lost"], g["base_collision"], g["new_collision"]) == (1, 0, 1, 0)
+    totals = {r["method"]: r for r in cmp["method_totals"]}
+    assert totals["zest"]["pairs"] == 4 and totals["zest"]["gained"] == 2 and totals["zest"]["lost"] == 1
+    assert cmp["total"]["pairs"] == 6 and cmp["total"]["gained"] == 3
+    assert (cmp["only_base"], cmp["only_new"]) == (0, 1)
+    assert [(c["seed"], c["episode"], c["base"], c["new"]) for c in cmp["changed"] if c["scenario"] == "outdoor"] == [
+        (0, 0, "success", "hazard"), (0, 1, "timeout", "success"), (1, 0, "hazard", "success")]
+    md = comparison_markdown(cmp, max_changed=2)
+    assert "| outdoor | zest | 3 | 1 (" in md and "| **all** | **zest** | 4 |" in md
+    assert "1 only in the new run" in md and "... and 2 more" in md
+
+
+def test_pairing_needs_the_same_seed_and_episode():
+    pairs, ob, on = pair_episodes([_ep("easy", "zest", 0, 0, "success")], [_ep("easy", "zest", 1, 0, "success")])
+    assert pairs == [] and (ob, on) == (1, 1)
+    with pytest.raises(InputError, match="no episode of the base run"):
+        compare_runs([_ep("easy", "zest", 0, 0, "success")], [_ep("easy", "zest", 1, 0, "success")])
+
+
+def test_load_episodes_names_what_is_wrong(tmp_path):
+    good = tmp_path / "a.json"
+    good.write_text(json.dumps({"episodes": [_ep("easy", "zest", 0, 0, "success")]}))
+    assert load_episodes([good])[0]["outcome"] == "success"
+    with pytest.raises(InputError, match="also appears"):
+        load_episodes([good, good])
+    cases = {"b.json": "{not json", "c.json": json.dumps({"results": []}),
+             "d.json": json.dumps({"episodes": [{"scenario": "easy"}]}),
+             "e.json": json.dumps({"episodes": [_ep("easy", "zest", 0, 0, "crashed")]}),
+             "f.json": json.dumps({"episodes": [_ep("easy", "zest", "0", 0, "success")]})}
+    messages = {"b.json": "not a JSON document", "c.json": "no 'episodes' list", "d.json": "lacks method",
+                "e.json": "unknown outcome 'crashed'", "f.json": "seed must be an integer"}
+    for name, text in cases.items():
+        (tmp_path / name).write_text(text)
+        with pytest.raises(InputError, match=messages[name]):
+            load_episodes([tmp_path / name])
+    with pytest.raises(InputError, match="cannot read"):
+        load_episodes([tmp_path / "missing.json"])
