@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from zestnav.errors import InputError
-from zestnav.navigation.compare import wilson_interval
+from zestnav.navigation.compare import load_episodes, wilson_interval
 from zestnav.navigation.episode import SCENARIOS, EpisodeResult, run_episode
 from zestnav.navigation.methods import get_method
 
@@ -174,8 +174,6 @@ def load_results(paths: Sequence[str | Path]) -> list[EpisodeResult]:
         What :func:`~zestnav.navigation.compare.load_episodes` rejects, or an episode lacking one of
         the metrics the tables need.
     """
-    from zestnav.navigation.compare import load_episodes
-
     out = []
     required = [k for k, f in EpisodeResult.__dataclass_fields__.items() if k != "wall_s"
                 and f.default is dataclasses.MISSING]
