@@ -78,6 +78,9 @@ def test_compare_runs_counts_gains_losses_and_outcome_moves_per_row():
 def test_pairing_needs_the_same_seed_and_episode():
     pairs, ob, on = pair_episodes([_ep("easy", "zest", 0, 0, "success")], [_ep("easy", "zest", 1, 0, "success")])
     assert pairs == [] and (ob, on) == (1, 1)
+    twice = [_ep("easy", "zest", 0, 0, "success"), _ep("easy", "zest", 0, 0, "timeout")]
+    with pytest.raises(InputError, match="new run: easy/zest seed 0 #0 appears more than once"):
+        pair_episodes(twice[:1], twice)
     with pytest.raises(InputError, match="no episode of the base run"):
         compare_runs([_ep("easy", "zest", 0, 0, "success")], [_ep("easy", "zest", 1, 0, "success")])
 

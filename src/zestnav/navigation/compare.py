@@ -147,7 +147,17 @@ def pair_episodes(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]]
     pairs : list of (base episode, new episode)
     only_base, only_new : int
         Episodes with no partner (left out of every paired figure).
+
+    Raises
+    ------
+    InputError
+        The same episode twice in one run.
     """
+    for name, run in (("base", base), ("new", new)):
+        keys = [tuple(d[k] for k in _KEY) for d in run]
+        if len(set(keys)) != len(keys):
+            dup = next(k for k in keys if keys.count(k) > 1)
+            raise InputError(f"{name} run: {_label(dup)} appears more than once")
     by_new = {tuple(d[k] for k in _KEY): d for d in new}
     pairs, only_base = [], 0
     matched = set()
@@ -184,7 +194,7 @@ def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]]) 
     Raises
     ------
     InputError
-        No episode of ``base`` has a partner in ``new``.
+        No episode of ``base`` has a partner in ``new``, or the same episode twice in one run.
     """
     pairs, only_base, only_new = pair_episodes(base, new)
     if not pairs:
