@@ -233,7 +233,8 @@ def aggregate(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
 
 
 def table_markdown(rows: Sequence[dict[str, Any]]) -> str:
-    """The paper's Table I (successes/runs, methods x scenarios) followed by the detail table."""
+    """The paper's Table I (successes/runs, methods x scenarios) followed by the detail table (``rows`` as
+    :func:`aggregate` returns them)."""
     scen = list(dict.fromkeys(r["scenario"] for r in rows))
     meth = list(dict.fromkeys(r["method"] for r in rows))
     by = {(r["scenario"], r["method"]): r for r in rows}
@@ -253,9 +254,8 @@ def table_markdown(rows: Sequence[dict[str, Any]]) -> str:
                  "path length m | time to goal s | mean time s | queries/ep | tokens/ep |")
     lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        ci = wilson_interval(r["successes"], r["episodes"])
         lines.append(f"| {r['scenario']} | {r['method']} | {r['successes']}/{r['episodes']} | "
-                     f"{100 * ci[0]:.0f}-{100 * ci[1]:.0f} % | {r['collisions']} | "
+                     f"{100 * r['success_ci95_low']:.0f}-{100 * r['success_ci95_high']:.0f} % | {r['collisions']} | "
                      f"{r['hazard_entries']} | {r['timeouts']} | {f(r['mean_path_length_m'])} | "
                      f"{f(r['mean_time_to_goal_s'])} | {f(r['mean_time_s'])} | {f(r['mean_queries'])} | "
                      f"{f(r['mean_tokens'], 0)} |")

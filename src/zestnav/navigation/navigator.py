@@ -250,9 +250,9 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
     the rectangle of half-sizes ``half_length_m x half_width_m``. With ``cells="centre"`` a cell belongs
     to it when its centre does; with ``cells="overlap"`` when the body overlaps any part of the cell
     (an obstacle whose face lies anywhere inside a lethal cell is then never reached unseen, at the
-    cost of up to half a cell of extra clearance). Cells under the body at ``state`` are ignored (the robot stands there; what it
-    stands on is the planner's business), so a robot can always back out of, or turn within,
-    what it already touches. This is the last check between the controller and the wheels (a
+    cost of up to half a cell of extra clearance). Cells under the body at ``state`` are ignored (the
+    robot stands there; what it stands on is the planner's business), so a robot can always back out
+    of, or turn within, what it already touches. This is the last check between the controller and the wheels (a
     collision monitor): it sees only what the map holds.
 
     Parameters
@@ -1847,8 +1847,8 @@ class ZestNavigator:
         scale = self._tier_setup()[1].footprint_scale  # never larger than the footprint the tier plans with
         half_l = min(0.5 * self.config.robot.length_m + m, 0.5 * self.config.robot.length_m * max(scale, 1.0))
         half_w = min(0.5 * self.config.robot.width_m + m, 0.5 * self.config.robot.width_m * max(scale, 1.0))
-        # with a margin of half a cell the centre rule already takes every cell the outline overlaps; the bare
-        # outline takes them with the overlap rule when overlap_cells is set
+        # with a margin of half a cell the centre rule already takes every cell the outline overlaps (exactly at
+        # axis-aligned headings); the bare outline takes them with the overlap rule when overlap_cells is set
         cells = "overlap" if bare and self.nav.overlap_cells else "centre"
         return command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, horizon_s,
                                      min(self.nav.control_period_s, 0.05), half_l, half_w, cells=cells)
