@@ -785,6 +785,44 @@ def test_command_enters_lethal_overlap_rule_sees_a_face_between_cell_centres(cel
         command_enters_lethal(lethal, state=state, command=[0.45, 0.0], **{**args, "cells": "corners"})
 
 
+def test_command_enters_lethal_outline_may_not_reach_a_cell_already_inside_the_margin():
+    lethal = np.zeros((20, 20), bool)
+    lethal[10, 16] = True  # one cell spanning x = 1.6 .. 1.7, y = 1.0 .. 1.1
+    args = dict(origin_xy=[0.0, 0.0], resolution_m=0.1, horizon_s=0.5, dt_s=0.05, half_length_m=0.32,
+                half_width_m=0.225)  # the outline 0.27 x 0.175 plus a 0.05 m margin
+    # heading 45 deg: the cell's centre lies inside the margin body off the front-left corner, yet no part of
+    # the cell lies inside the outline, so the body "stands on" it and it is ignored without an outline ...
+    state = np.array([1.28, 0.98, np.pi / 4])
+    ahead = [0.3, 0.0]
+    assert not command_enters_lethal(lethal, state=state, command=ahead, **args)
+    # ... while with the outline driving ahead brings the outline's corner onto the cell
+    assert command_enters_lethal(lethal, state=state, command=ahead, outline_half_m=[0.27, 0.175], **args)
+    # moving away keeps it in the margin at most: allowed either way
+    assert not command_enters_lethal(lethal, state=state, command=[-0.3, 0.0], outline_half_m=[0.27, 0.175], **args)
+    with pytest.raises(InputError, match="outline_half_m"):
+        command_enters_lethal(lethal, state=state, command=ahead, outline_half_m=[0.4, 0.175], **args)
+    with pytest.raises(InputError, match="outline_half_m"):
+        command_enters_lethal(lethal, state=state, command=ahead, outline_half_m=[0.27, np.nan], **args)
+
+
+@pytest.mark.parametrize("inside_margin", [False, True])
+def test_collision_monitor_inside_margin_keeps_the_outline_off_a_cell_in_the_margin(inside_margin):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.5, clear_own_footprint=False,
+                                                        command_check_inside_margin=inside_margin))
+    g = _open_grid()
+    occ = np.array(g["occupancy"])
+    occ[g.world_to_cell([1.65, 1.05])] = 1.0
+    g = g.with_layers(occupancy=occ)
+    nav = _GridNavigator(cfg, g, seed=0)
+    nav._base_grid = g
+    state, ahead = np.array([1.28, 0.98, np.pi / 4]), np.array([0.3, 0.0])
+    assert nav.tier == "strict" and nav._command_enters_lethal(state, ahead) is inside_margin
+    assert not nav._command_enters_lethal(state, np.array([-0.3, 0.0]))
+    nav.tier = "tight"  # the bare outline: no margin, nothing inside it
+    assert not nav._command_enters_lethal(state, np.array([-0.3, 0.0]))
+
+
 def test_rect_mask_overlap_rule_matches_a_dense_sampling_of_each_cell():
     from zestnav.navigation.navigator import _rect_mask
 

@@ -337,6 +337,12 @@ class NavigatorConfig(ConfigModel):
         "session 19); the other tiers' monitor margin (command_check_margin_m, half a cell) already covers that with "
         "the centre rule"
     )
+    command_check_inside_margin: bool = field(
+        False, "Collision monitor, on the tiers with a margin: a lethal cell already inside the margin "
+        "(command_check_margin_m) is not ignored like the cells the robot stands on; it may stay in the margin but "
+        "the robot's outline may not overlap any part of it (without this, a lethal cell within the margin can be "
+        "driven into: docs/navigation.md, session 20)"
+    )
     command_check_reverse_mps: float = field(
         0.15, "Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed "
         "if that enters no lethal cell (else stop); m/s, 0 = stop", ge=0

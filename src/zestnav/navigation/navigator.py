@@ -241,7 +241,8 @@ def _connected_to(obstacle: NDArray[np.bool_], seeds: NDArray[np.bool_], within:
 
 def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: float,
                           state: ArrayLike, command: ArrayLike, horizon_s: float, dt_s: float,
-                          half_length_m: float, half_width_m: float, cells: str = "centre") -> bool:
+                          half_length_m: float, half_width_m: float, cells: str = "centre",
+                          outline_half_m: ArrayLike | None = None) -> bool:
     """Whether holding ``command`` for ``horizon_s`` moves the body onto a lethal cell it is not on now.
 
     The pose is rolled out with the controller's motion model
@@ -252,8 +253,11 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
     (an obstacle whose face lies anywhere inside a lethal cell is then never reached unseen, at the
     cost of up to half a cell of extra clearance). Cells under the body at ``state`` are ignored (the
     robot stands there; what it stands on is the planner's business), so a robot can always back out
-    of, or turn within, what it already touches. This is the last check between the controller and the wheels (a
-    collision monitor): it sees only what the map holds.
+    of, or turn within, what it already touches. With ``outline_half_m`` (the robot's own outline inside a
+    body that adds a margin) a lethal cell already inside that margin is not ignored altogether: it may stay
+    in the margin, but the outline may not come onto any part of it (the overlap rule, whatever ``cells``
+    says for the body). This is the last check between the controller and
+    the wheels (a collision monitor): it sees only what the map holds.
 
     Parameters
     ----------
@@ -272,6 +276,8 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
         Half-sizes of the body rectangle, metres.
     cells : {"centre", "overlap"}, default "centre"
         When a cell counts as under the body (see above).
+    outline_half_m : (2,) array_like, optional
+        ``(half_length, half_width)`` of the robot's outline, metres, no larger than the body's.
 
     Returns
     -------
@@ -282,7 +288,8 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
     ------
     InputError
         ``lethal`` not a 2-D bool array; a state, command or origin of the wrong shape or not finite;
-        a non-positive horizon, step, resolution or half-size; an unknown ``cells`` rule.
+        a non-positive horizon, step, resolution or half-size; an unknown ``cells`` rule; an outline larger
+        than the body.
     """
     lethal = np.asarray(lethal)
     if lethal.ndim != 2 or lethal.dtype != np.bool_:
@@ -296,31 +303,74 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
             raise InputError(f"{name}: must be a positive finite number, got {val!r}")
     if cells not in ("centre", "overlap"):
         raise InputError(f"cells: expected 'centre' or 'overlap', got {cells!r}")
+    outline = None
+    if outline_half_m is not None:
+        o = as_float_array(outline_half_m, "outline_half_m", shape=(2,))
+        if (o <= 0).any() or o[0] > half_length_m or o[1] > half_width_m:
+            raise InputError(f"outline_half_m: expected two positive half-sizes no larger than the body's "
+                             f"({half_length_m}, {half_width_m}), got {o.tolist()}")
+        outline = (float(o[0]), float(o[1]), float(resolution_m))
     cell_m = resolution_m if cells == "overlap" else 0.0
     from zestnav.control import unicycle_rollout
 
     n = max(1, int(np.ceil(horizon_s / dt_s - 1e-9)))
     P = unicycle_rollout(x0, np.tile(u, (n, 1)), dt_s)  # the controller's own motion model
-    rad = float(np.hypot(half_length_m, half_width_m)) + resolution_m
-    h, wd = lethal.shape
+    win = _body_window(P, half_length_m, half_width_m, origin_xy, resolution_m, lethal.shape)
+    if win is None:
+        return False
+    (iy0, iy1, ix0, ix1), cx, cy = win
+    return _swept_onto_lethal(lethal[iy0:iy1, ix0:ix1], cx, cy, P, half_length_m, half_width_m, cell_m, outline)
+
+
+def _body_window(poses: NDArray[np.float64], half_l: float, half_w: float, origin_xy: ArrayLike,
+                 resolution_m: float, shape: tuple[int, ...]
+                 ) -> tuple[tuple[int, int, int, int], NDArray[np.float64], NDArray[np.float64]] | None:
+    """The grid window a ``half_l x half_w`` body at ``poses`` (K, 2+) can touch, with its cells' centres.
+
+    Returns ``((iy0, iy1, ix0, ix1), cx (ix1 - ix0,), cy (iy1 - iy0,))`` in map metres, or None when the window
+    lies outside the ``shape`` (H, W) grid. The window reaches one cell beyond the body's circumscribed circle,
+    so both cell rules of :func:`_rect_mask` find nothing outside it.
+    """
+    rad = float(np.hypot(half_l, half_w)) + resolution_m
+    h, wd = shape[0], shape[1]
     ox, oy = float(origin_xy[0]), float(origin_xy[1])
-    ix0 = max(int(np.floor((P[:, 0].min() - rad - ox) / resolution_m)), 0)
-    iy0 = max(int(np.floor((P[:, 1].min() - rad - oy) / resolution_m)), 0)
-    ix1 = min(int(np.ceil((P[:, 0].max() + rad - ox) / resolution_m)), wd)
-    iy1 = min(int(np.ceil((P[:, 1].max() + rad - oy) / resolution_m)), h)
+    ix0 = max(int(np.floor((poses[:, 0].min() - rad - ox) / resolution_m)), 0)
+    iy0 = max(int(np.floor((poses[:, 1].min() - rad - oy) / resolution_m)), 0)
+    ix1 = min(int(np.ceil((poses[:, 0].max() + rad - ox) / resolution_m)), wd)
+    iy1 = min(int(np.ceil((poses[:, 1].max() + rad - oy) / resolution_m)), h)
     if ix1 <= ix0 or iy1 <= iy0:
-        return False
-    sub = lethal[iy0:iy1, ix0:ix1]
-    if not sub.any():
-        return False
+        return None
     cx = ox + (np.arange(ix0, ix1) + 0.5) * resolution_m
     cy = oy + (np.arange(iy0, iy1) + 0.5) * resolution_m
-    now = _rect_mask(cx[None, :] - P[0, 0], cy[:, None] - P[0, 1], P[0, 2], half_length_m, half_width_m, cell_m)
-    new = sub & ~now
-    if not new.any():
+    return (iy0, iy1, ix0, ix1), cx, cy
+
+
+def _swept_onto_lethal(lethal: NDArray[np.bool_], cx: NDArray[np.float64], cy: NDArray[np.float64],
+                       poses: NDArray[np.float64], half_l: float, half_w: float, cell_m: float,
+                       outline: tuple[float, float, float] | None = None) -> bool:
+    """Whether the body at ``poses[1:]`` (K, 3) covers a cell of ``lethal`` (h, w) that it does not cover at
+    ``poses[0]``; ``cx`` (w,), ``cy`` (h,) are the cells' centres and ``cell_m`` the cell rule of
+    :func:`_rect_mask`. With ``outline = (half_l, half_w, cell_m)`` of a smaller rectangle inside the body (and
+    its own cell rule), also whether that outline at ``poses[1:]`` covers a cell the body covers at ``poses[0]``
+    and the outline does not.
+    The kernel of :func:`command_enters_lethal` and of the turn-in-place check."""
+    if not lethal.any():
         return False
-    for px, py, pp in P[1:]:
-        if (new & _rect_mask(cx[None, :] - px, cy[:, None] - py, pp, half_length_m, half_width_m, cell_m)).any():
+    now = _rect_mask(cx[None, :] - poses[0, 0], cy[:, None] - poses[0, 1], poses[0, 2], half_l, half_w, cell_m)
+    new = lethal & ~now
+    near = None
+    if outline is not None:
+        near = lethal & now & ~_rect_mask(cx[None, :] - poses[0, 0], cy[:, None] - poses[0, 1], poses[0, 2],
+                                          outline[0], outline[1], outline[2])
+        if not near.any():
+            near = None
+    if not new.any() and near is None:
+        return False
+    for px, py, pp in poses[1:, :3]:
+        dx, dy = cx[None, :] - px, cy[:, None] - py
+        if (new & _rect_mask(dx, dy, pp, half_l, half_w, cell_m)).any():
+            return True
+        if near is not None and (near & _rect_mask(dx, dy, pp, outline[0], outline[1], outline[2])).any():
             return True
     return False
 
@@ -1605,14 +1655,11 @@ class ZestNavigator:
             return directions[0]
         r = g.resolution_m
         half_l, half_w = 0.55 * self.config.robot.length_m, 0.55 * self.config.robot.width_m
-        rad = float(np.hypot(half_l, half_w)) + r
-        h, w = g.shape
-        ix0 = max(int(np.floor((state[0] - rad - g.origin_xy[0]) / r)), 0)
-        iy0 = max(int(np.floor((state[1] - rad - g.origin_xy[1]) / r)), 0)
-        ix1 = min(int(np.ceil((state[0] + rad - g.origin_xy[0]) / r)), w)
-        iy1 = min(int(np.ceil((state[1] + rad - g.origin_xy[1]) / r)), h)
-        if ix1 <= ix0 or iy1 <= iy0:
+        state = np.asarray(state, dtype=float)
+        got = _body_window(state[None, :2], half_l, half_w, g.origin_xy, r, g.shape)
+        if got is None:
             return directions[0]
+        (iy0, iy1, ix0, ix1), cx, cy = got
         pc = self.planner_config
         win = np.s_[iy0:iy1, ix0:ix1]
         occ = np.asarray(g["occupancy"])[win]
@@ -1624,17 +1671,12 @@ class ZestNavigator:
             lethal = occ >= pc.occupancy_lethal
         if not lethal.any():
             return directions[0]
-        dx = g.origin_xy[0] + (np.arange(ix0, ix1) + 0.5) * r - state[0]
-        dy = g.origin_xy[1] + (np.arange(iy0, iy1) + 0.5) * r - state[1]
-        DX, DY = np.meshgrid(dx, dy)
         cell_m = r if self.nav.overlap_cells else 0.0
-        now = _rect_mask(DX, DY, float(state[2]), half_l, half_w, cell_m)
         for direction in directions:
-            swept = np.zeros_like(now)
-            for k in range(1, 7):
-                swept |= _rect_mask(DX, DY, float(state[2]) + direction * max_turn_rad * k / 6, half_l, half_w,
-                                    cell_m)
-            if not (swept & ~now & lethal).any():
+            # the start pose, then headings up to max_turn_rad away in six steps
+            poses = np.array([[state[0], state[1], float(state[2]) + direction * max_turn_rad * k / 6]
+                              for k in range(7)])
+            if not _swept_onto_lethal(lethal, cx, cy, poses, half_l, half_w, cell_m):
                 return direction
         return 0.0
 
@@ -1850,8 +1892,12 @@ class ZestNavigator:
         # with a margin of half a cell the centre rule already takes every cell the outline overlaps (exactly at
         # axis-aligned headings); the bare outline takes them with the overlap rule when overlap_cells is set
         cells = "overlap" if bare and self.nav.overlap_cells else "centre"
+        outline = None
+        if self.nav.command_check_inside_margin and not bare and m > 0:
+            outline = (min(0.5 * self.config.robot.length_m, half_l), min(0.5 * self.config.robot.width_m, half_w))
         return command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, horizon_s,
-                                     min(self.nav.control_period_s, 0.05), half_l, half_w, cells=cells)
+                                     min(self.nav.control_period_s, 0.05), half_l, half_w, cells=cells,
+                                     outline_half_m=outline)
 
     def close(self) -> None:
         """Release the asynchronous oracle's resources."""
