@@ -183,3 +183,39 @@ def test_fused_answers_carry_each_points_distance_from_the_camera():
     assert np.abs(q["view_range_m"][labelled] - d).max() <= 0.18
     assert d.max() - d.min() > 2.0  # near and far ground, not one distance
     nav.close()
+
+
+@pytest.mark.parametrize("skip_m", [0.0, 0.3])
+def test_skip_blind_images_keeps_the_query_slot_for_a_view_that_sees_ahead(skip_m):
+    cfg = _fixed_latency_config(1.0)
+    cfg = cfg.replace(navigation=cfg.navigation.replace(skip_blind_images_m=skip_m))
+    nav, state, T_mb, T_bo, frame, pts = _standing_robot(cfg)
+    nav.on_scan(0.0, pts, T_mb, T_base_sensor=T_bo)
+    grass = np.full(frame.depth.shape, 0.05)  # what the camera sees inside tall grass: stems 5 cm away
+    sent = nav.on_image(0.0, frame.rgb, T_mb, pts, frame.class_ids, depth=grass)
+    assert sent is (skip_m == 0.0) and nav.stats.n_blind_images == (1 if skip_m else 0)
+    assert nav.stats.n_images == 1
+    if skip_m:  # the slot is still free: the open view that follows goes out at once
+        assert nav.on_image(0.5, frame.rgb, T_mb, pts, frame.class_ids, depth=frame.depth)
+        assert nav.stats.n_queries == 1
+    nav.close()
+
+
+def test_is_blind_view_counts_near_returns_over_all_pixels():
+    from zestnav.navigation.navigator import is_blind_view
+
+    d = np.full((10, 10), 3.0)
+    assert not is_blind_view(d, 0.3)
+    d[:6] = 0.1  # 60 % of the pixels blocked
+    assert is_blind_view(d, 0.3) and not is_blind_view(d, 0.3, fraction=0.7)
+    sky = np.full((10, 10), np.inf)
+    sky[:4] = 0.1  # 40 % blocked, the rest open sky (no return): open
+    assert not is_blind_view(sky, 0.3)
+    nan = np.full((10, 10), np.nan)
+    assert not is_blind_view(nan, 0.3)  # no return at all is not blind
+    with pytest.raises(InputError, match="depth"):
+        is_blind_view(np.zeros(5), 0.3)
+    with pytest.raises(InputError, match="near_m"):
+        is_blind_view(d, 0.0)
+    with pytest.raises(InputError, match="fraction"):
+        is_blind_view(d, 0.3, fraction=1.5)

@@ -337,6 +337,12 @@ class NavigatorConfig(ConfigModel):
         "session 19); the other tiers' monitor margin (command_check_margin_m, half a cell) already covers that with "
         "the centre rule"
     )
+    skip_blind_images_m: float = field(
+        0.0, "An image in which more than half of the pixels see something nearer than this (the camera inside "
+        "tall grass, or against a wall) is not offered to the query policy, so the one query in flight is not "
+        "spent on a view that labels nothing ahead (stats.n_blind_images counts them); metres, 0 = off",
+        ge=0
+    )
     command_check_inside_margin: bool = field(
         False, "Collision monitor, on the tiers with a margin: a lethal cell already inside the margin "
         "(command_check_margin_m) is not ignored like the cells the robot stands on; it may stay in the margin but "

@@ -103,6 +103,7 @@ class NavigatorStats:
 
     n_images: int = 0
     n_queries: int = 0
+    n_blind_images: int = 0
     n_answers: int = 0
     n_failed_answers: int = 0
     prompt_tokens: int = 0
@@ -373,6 +374,39 @@ def _swept_onto_lethal(lethal: NDArray[np.bool_], cx: NDArray[np.float64], cy: N
         if near is not None and (near & _rect_mask(dx, dy, pp, outline[0], outline[1], outline[2])).any():
             return True
     return False
+
+
+def is_blind_view(depth: ArrayLike, near_m: float, fraction: float = 0.5) -> bool:
+    """Whether a camera's view is blocked right in front of it (inside vegetation, against a wall).
+
+    Parameters
+    ----------
+    depth : (H, W) array_like
+        Depth image, metres (optical z); NaN, inf or non-positive = no return (open sky counts as open).
+    near_m : float
+        A pixel is blocked when its depth is finite, positive and below this (> 0).
+    fraction : float, default 0.5
+        The view is blind when more than this fraction of all pixels is blocked, in (0, 1].
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    InputError
+        ``depth`` not 2-D or empty; ``near_m`` or ``fraction`` out of range.
+    """
+    d = np.asarray(depth, dtype=np.float64)
+    if d.ndim != 2 or d.size == 0:
+        raise InputError(f"depth: expected a non-empty (H, W) image, got shape {d.shape}")
+    if not np.isfinite(near_m) or near_m <= 0:
+        raise InputError(f"near_m: must be a positive finite number, got {near_m!r}")
+    if not 0 < fraction <= 1:
+        raise InputError(f"fraction: expected a value in (0, 1], got {fraction!r}")
+    with np.errstate(invalid="ignore"):
+        blocked = np.isfinite(d) & (d > 0) & (d < near_m)
+    return bool(np.count_nonzero(blocked) > fraction * d.size)
 
 
 def _arc_lengths(xy: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -1013,6 +1047,15 @@ class ZestNavigator:
         m = self.method
         if not m.uses_oracle:
             return False
+        image = np.asarray(rgb)
+        depth_img = None
+        if depth is not None:
+            depth_img = np.array(depth, dtype=np.float64)
+            if depth_img.shape != image.shape[:2]:
+                raise InputError(f"depth: expected shape {image.shape[:2]} like rgb, got {depth_img.shape}")
+            if self.nav.skip_blind_images_m > 0 and is_blind_view(depth_img, self.nav.skip_blind_images_m):
+                self.stats.n_blind_images += 1
+                return False
         T_mb = as_transform(T_map_base, "T_map_base")
         T_mo = T_mb @ self.T_base_optical
         pts = np.asarray(points_map_with_image, dtype=np.float64).reshape(-1, 3)
@@ -1025,12 +1068,6 @@ class ZestNavigator:
             self.stats.uncertain_fractions.append(decision.uncertain_fraction)
         if not decision.query:
             return False
-        image = np.asarray(rgb)
-        depth_img = None
-        if depth is not None:
-            depth_img = np.array(depth, dtype=np.float64)
-            if depth_img.shape != image.shape[:2]:
-                raise InputError(f"depth: expected shape {image.shape[:2]} like rgb, got {depth_img.shape}")
         idx = self.stats.n_images
         if m.grid == "convoi":
             return self._submit_path_choice(time_s, image, T_mb, T_mo, pts, class_image, idx)
