@@ -456,7 +456,8 @@ def test_release_vegetation_veto_only_amid_passable_labelled_columns():
     assert o[3, 1] == 0.0 and c[3, 1] == pytest.approx(0.2) and n[3, 1] == 1.0
     assert o[3, 7] == 0.9  # next to a labelled obstacle: the veto stays
     assert o[0, 11] == 0.9  # nothing labelled around: the veto stays
-    np.testing.assert_array_equal(np.delete(o.ravel(), [3 * w + 3, 3 * w + 1]), np.delete(occ.ravel(), [3 * w + 3, 3 * w + 1]))
+    np.testing.assert_array_equal(np.delete(o.ravel(), [3 * w + 3, 3 * w + 1]),
+                                  np.delete(occ.ravel(), [3 * w + 3, 3 * w + 1]))
 
 
 def test_obstacle_shadow_occupies_only_never_seen_cells_near_obstacles():

@@ -53,7 +53,8 @@ def test_hit_and_miss_against_server(tmp_path, req, monkeypatch, scene):
         cached.query(other)
         assert len(srv.requests) == 2
         # another temperature misses too
-        cached_t = CachedOracle(OpenAIOracle(_cfg(srv.base_url, samples_per_query=2, temperature=0.9)), tmp_path / "cache")
+        cached_t = CachedOracle(OpenAIOracle(_cfg(srv.base_url, samples_per_query=2, temperature=0.9)),
+                                tmp_path / "cache")
         cached_t.query(req)
         assert len(srv.requests) == 3
     # replay reproduces without any server

@@ -64,7 +64,8 @@ def test_noise_free_answers_equal_truth(request_factory):
 
 def test_bias_and_class_bias(request_factory):
     oracle = SimulatedOracle(
-        {0: (0.8, 0.0), 1: (0.5, 0.0), 2: (0.2, 0.0)}, _exact_cfg(bias=0.1, class_bias={1: -0.3}, min_region_fraction=0.0)
+        {0: (0.8, 0.0), 1: (0.5, 0.0), 2: (0.2, 0.0)},
+        _exact_cfg(bias=0.1, class_bias={1: -0.3}, min_region_fraction=0.0),
     )
     (ans,) = oracle.query(request_factory())
     np.testing.assert_allclose(ans.values[:3], [0.9, 0.3, 0.3])

@@ -142,7 +142,8 @@ def test_renders_a_generated_world():
 
     w = make_world("grass_passage", 0)
     cam = PinholeCamera.from_fov(80, 60, np.radians(90))
-    T = planar_to_transform(w.start) @ pose_from_xyz_rpy((0.2, 0.0, 0.45), (0.0, 0.35, 0.0)) @ optical_from_camera_link()
+    T = (planar_to_transform(w.start) @ pose_from_xyz_rpy((0.2, 0.0, 0.45), (0.0, 0.35, 0.0))
+         @ optical_from_camera_link())
     f = CameraRenderer(cam).render(w, T)
     ids = set(np.unique(f.class_ids).tolist())
     assert 0 in ids and w.terrains.id_of("short_grass") in ids

@@ -28,7 +28,8 @@ def register(app: typer.Typer) -> None:
         methods: str = typer.Option(_DEFAULT_METHODS, "--methods", help="Comma-separated methods: zest, geometric, "
                                     "convoi, ground_truth, zest_last_value, zest_no_count, zest_no_speed."),
         episodes: int = typer.Option(20, "--episodes", "-n", min=1, help="Episodes per scenario and method."),
-        seed: int = typer.Option(0, "--seed", help="Picks the worlds and every random stream (same seed, same results)."),
+        seed: int = typer.Option(0, "--seed", help="Picks the worlds and every random stream (same seed, "
+                                 "same results)."),
         workers: int = typer.Option(1, "--workers", "-w", min=1, help="Parallel worker processes."),
         out: Path | None = typer.Option(None, "--out", help="Directory for table.md, results.csv, episodes.csv, "
                                         "results.json (and episodes.jsonl, written as episodes finish)."),
@@ -37,7 +38,8 @@ def register(app: typer.Typer) -> None:
         query_policy: str | None = typer.Option(None, "--query-policy", help="Override navigation.query_policy.kind: "
                                                 "every_image or information."),
         backend: str | None = typer.Option(None, "--backend", help="Oracle backend (default: config, 'sim')."),
-        no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar; one line per episode on stderr."),
+        no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar; one line per episode "
+                                         "on stderr."),
     ) -> None:
         """Run seeded episodes of every scenario x method and print the paper's Table I (successes/runs)."""
         from zestnav.config import load_config

@@ -36,7 +36,8 @@ def register(app: typer.Typer) -> None:
 
         Every key has a comment; keys marked \\[paper] take their default from the ZeST paper.
 
-        Without --config this is the shipped default: configs/default.yaml is generated with `zest config dump -o configs/default.yaml`.
+        Without --config this is the shipped default: configs/default.yaml is generated with \
+`zest config dump -o configs/default.yaml`.
 
         Exit code 2 on an invalid --config file or an unwritable --out.
         """
@@ -64,7 +65,8 @@ def register(app: typer.Typer) -> None:
 
         Checks YAML syntax, unknown keys (typos) and every value's type and range.
 
-        Prints 'PATH: ok' and exits 0 when valid; otherwise prints each offending field (e.g. config field 'mapping.resolution_m': Input should be greater than 0) and exits 2.
+        Prints 'PATH: ok' and exits 0 when valid; otherwise prints each offending field (e.g. config field \
+'mapping.resolution_m': Input should be greater than 0) and exits 2.
         """
         try:
             load_config(path)

@@ -66,8 +66,8 @@ def _run_nav_demo(out: Path, seed: int, episode: int, scenario: str, method: str
     try:
         cfg = load_config(config)
         console.print(f"[bold]ZeST-Nav demo[/bold]: one simulated [bold]{scenario}[/bold] episode, method "
-                      f"[bold]{method}[/bold], oracle backend [bold]{backend or cfg.oracle.backend}[/bold], seed {seed}, "
-                      f"episode {episode}")
+                      f"[bold]{method}[/bold], oracle backend [bold]{backend or cfg.oracle.backend}[/bold], "
+                      f"seed {seed}, episode {episode}")
         t0 = time.perf_counter()
         result, files = run_demo(out, scenario=scenario, method=method, seed=seed, episode=episode, config=cfg,
                                  backend=backend, animation=animation)

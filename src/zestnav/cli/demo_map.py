@@ -30,8 +30,8 @@ from zestnav.mapping.config import MapConfig
 from zestnav.risk.config import RiskConfig
 from zestnav.robot import RobotConfig
 
-__all__ = ["Patch", "Solid", "Scene", "make_scene", "vlp16_directions", "lidar_scan", "camera_values", "depth_camera_directions",
-           "run_map_demo"]
+__all__ = ["Patch", "Solid", "Scene", "make_scene", "vlp16_directions", "lidar_scan", "camera_values",
+           "depth_camera_directions", "run_map_demo"]
 
 
 @dataclass(frozen=True)
@@ -295,7 +295,8 @@ def _plot(grid: GridMap, scene: Scene, poses: NDArray[np.float64], path: Path) -
     for s in scene.solids:
         axes[0, 0].text((s.lo[0] + s.hi[0]) / 2, s.hi[1] + 0.5, s.name, ha="center", fontsize=8)
     fig.suptitle("ZeST-Nav map demo: synthetic scene -> NIG voxel map (0.1 m) -> pillar-compressed grid "
-                 "(grey = no traversability observation / unknown; dots = scan poses; the camera looks +x)", fontsize=12)
+                 "(grey = no traversability observation / unknown; dots = scan poses; the camera looks +x)",
+                 fontsize=12)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

@@ -16,8 +16,10 @@ Outputs in ``--out`` (default ``out/label``):
     ``{prompt, completion, total}``), ``samples`` (every answer),
     ``regions`` (id, anchor, pixel count, value), ``prompt``, ``endpoint``, timings.
 
-Backends (default ``openai``; with ``--config``, that file's ``oracle.backend``): ``openai`` (any OpenAI-compatible endpoint: ``$OPENAI_API_KEY``, ``$OPENAI_BASE_URL``
-or ``--base-url``; the model from ``--model`` or ``$ZEST_ORACLE_MODEL``, else ``oracle.model``), ``sim`` (needs ``--class-image``: a PNG of integer class ids with the same
+Backends (default ``openai``; with ``--config``, that file's ``oracle.backend``): ``openai`` (any \
+OpenAI-compatible endpoint: ``$OPENAI_API_KEY``, ``$OPENAI_BASE_URL``
+or ``--base-url``; the model from ``--model`` or ``$ZEST_ORACLE_MODEL``, else ``oracle.model``), ``sim`` \
+(needs ``--class-image``: a PNG of integer class ids with the same
 size as the photo; the simulated oracle answers from those ground-truth classes and cannot rate a
 real photo), ``replay`` (answers recorded earlier in ``--cache-dir``; never uses the network).
 
@@ -301,7 +303,9 @@ def register(app: typer.Typer) -> None:
     def label(
         image: Path = typer.Argument(..., help="Photo to label (PNG/JPEG; RGB, RGBA or gray; 8 or 16 bit)."),
         segmenter: str = typer.Option(None, "--segmenter", help="slic | felzenszwalb | sam (default: config)."),
-        backend: str = typer.Option(None, "--backend", help="openai | sim | replay (default: openai; with --config, its oracle.backend)."),
+        backend: str = typer.Option(
+            None, "--backend", help="openai | sim | replay (default: openai; with --config, its oracle.backend)."
+        ),
         out: Path = typer.Option(Path("out/label"), "--out", help="Output directory."),
         config: Path = typer.Option(None, "--config", help="ZeST-Nav YAML config file."),
         profile: Path = typer.Option(None, "--profile", help="Robot profile YAML for the prompt."),
@@ -309,15 +313,21 @@ def register(app: typer.Typer) -> None:
             None, "--model", envvar="ZEST_ORACLE_MODEL",
             help="Model name (default: $ZEST_ORACLE_MODEL, else the config's oracle.model, gpt-4o).",
         ),
-        base_url: str = typer.Option(None, "--base-url", help="OpenAI-compatible endpoint, e.g. http://localhost:11434/v1."),
+        base_url: str = typer.Option(
+            None, "--base-url", help="OpenAI-compatible endpoint, e.g. http://localhost:11434/v1."
+        ),
         samples: int = typer.Option(None, "--samples", min=1, help="Answers per image (samples_per_query)."),
         max_regions: int = typer.Option(None, "--max-regions", min=1, help="Upper bound on the number of regions."),
         cache_dir: Path = typer.Option(None, "--cache-dir", help="Answer cache directory (records; replay reads it)."),
         class_image: Path = typer.Option(None, "--class-image", help="sim backend: PNG of ground-truth class ids."),
-        class_table: Path = typer.Option(None, "--class-table", help="sim backend: YAML mapping id -> (mean, std), or a simulator terrain file."),
+        class_table: Path = typer.Option(
+            None, "--class-table", help="sim backend: YAML mapping id -> (mean, std), or a simulator terrain file."
+        ),
         seed: int = typer.Option(0, "--seed", help="Seed of the simulated oracle."),
         strict: bool = typer.Option(False, "--strict", help="Strict parse policy (a flawed answer counts as failed)."),
-        sam_checkpoint: Path = typer.Option(None, "--sam-checkpoint", help="SAM checkpoint file (with --segmenter sam)."),
+        sam_checkpoint: Path = typer.Option(
+            None, "--sam-checkpoint", help="SAM checkpoint file (with --segmenter sam)."
+        ),
     ) -> None:
         """Segment IMAGE, number its regions, ask the oracle for their traversability, write the results."""
         from zestnav.errors import ConfigError, ZestError

@@ -58,12 +58,17 @@ METHODS: dict[str, MethodSpec] = {
     m.name: m
     for m in (
         MethodSpec("zest", "zest", "nig", description="ZeST: NIG map + CVaR, RRT*, speed-conditioned MPPI"),
-        MethodSpec("geometric", "geometric", "none", description="LiDAR occupancy/height only, same planner and controller"),
-        MethodSpec("convoi", "convoi", "none", description="CoNVOI-style: oracle picks one of the candidate paths drawn on the image"),
+        MethodSpec("geometric", "geometric", "none",
+                   description="LiDAR occupancy/height only, same planner and controller"),
+        MethodSpec("convoi", "convoi", "none",
+                   description="CoNVOI-style: oracle picks one of the candidate paths drawn on the image"),
         MethodSpec("ground_truth", "ground_truth", "none", description="True traversability map (upper bound)"),
-        MethodSpec("zest_last_value", "zest", "last_value", description="Ablation: last oracle value per cell instead of the NIG posterior"),
-        MethodSpec("zest_no_count", "zest", "nig", count_cost=False, description="Ablation: planner count cost off (w2 = 0)"),
-        MethodSpec("zest_no_speed", "zest", "nig", speed_conditioning=False, description="Ablation: no speed conditioning in MPPI"),
+        MethodSpec("zest_last_value", "zest", "last_value",
+                   description="Ablation: last oracle value per cell instead of the NIG posterior"),
+        MethodSpec("zest_no_count", "zest", "nig", count_cost=False,
+                   description="Ablation: planner count cost off (w2 = 0)"),
+        MethodSpec("zest_no_speed", "zest", "nig", speed_conditioning=False,
+                   description="Ablation: no speed conditioning in MPPI"),
     )
 }
 

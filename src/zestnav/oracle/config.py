@@ -108,7 +108,9 @@ class SimOracleConfig(ConfigModel):
     def _check_ranges(self) -> SimOracleConfig:
         lo, hi = self.latency_outlier_range_s
         if not (0 <= lo <= hi):
-            raise ValueError(f"latency_outlier_range_s: expected 0 <= lower <= upper, got {self.latency_outlier_range_s}")
+            raise ValueError(
+                f"latency_outlier_range_s: expected 0 <= lower <= upper, got {self.latency_outlier_range_s}"
+            )
         if self.latency_max_s < self.latency_min_s:
             raise ValueError(
                 f"latency_max_s ({self.latency_max_s}) must be >= latency_min_s ({self.latency_min_s})"

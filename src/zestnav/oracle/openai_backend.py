@@ -57,7 +57,8 @@ def not_configured_message(api_key_env: str = "OPENAI_API_KEY") -> str:
         "model you pulled, e.g. --model llava (or oracle.model in the config)\n"
         "  - vLLM, LM Studio or llama.cpp's server: export OPENAI_BASE_URL=http://<host>:<port>/v1 "
         "(or set oracle.base_url / --base-url)\n"
-        "  - no model at all: --backend replay --cache-dir DIR (answers recorded earlier), or --backend sim --class-image CLASSES.png (simulated oracle from ground-truth class ids, not a VLM)"
+        "  - no model at all: --backend replay --cache-dir DIR (answers recorded earlier), or --backend sim "
+        "--class-image CLASSES.png (simulated oracle from ground-truth class ids, not a VLM)"
     )
 
 
@@ -196,7 +197,10 @@ class OpenAIOracle:
         if cfg.system_prompt:
             messages.append({"role": "system", "content": cfg.system_prompt})
         messages.append(
-            {"role": "user", "content": [{"type": "text", "text": prompt}, {"type": "image_url", "image_url": image_part}]}
+            {
+                "role": "user",
+                "content": [{"type": "text", "text": prompt}, {"type": "image_url", "image_url": image_part}],
+            }
         )
         return messages, data, prompt
 

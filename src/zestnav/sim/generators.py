@@ -76,7 +76,8 @@ class _Canvas:
         return (f - f.mean()) / (f.std() + 1e-12)
 
 
-def segment_classes(world: World, a: NDArray[np.float64], b: NDArray[np.float64], step_m: float | None = None) -> NDArray[np.int32]:
+def segment_classes(world: World, a: NDArray[np.float64], b: NDArray[np.float64],
+                    step_m: float | None = None) -> NDArray[np.int32]:
     """Class ids sampled along the segment a→b (spacing half a cell)."""
     step = 0.5 * world.resolution_m if step_m is None else step_m
     n = max(2, int(np.ceil(np.hypot(*(b - a)) / step)) + 1)
@@ -125,7 +126,8 @@ def _gen_easy(c: _Canvas, T: TerrainSet, rng: np.random.Generator) -> tuple[NDAr
     return start, goal
 
 
-def _gen_outdoor(c: _Canvas, T: TerrainSet, rng: np.random.Generator) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _gen_outdoor(c: _Canvas, T: TerrainSet,
+                 rng: np.random.Generator) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     sg, tg, gr = T.id_of("short_grass"), T.id_of("tall_grass"), T.id_of("gravel")
     start = np.array([1.5, rng.uniform(0.3, 0.7) * c.sy, rng.uniform(-0.5, 0.5)])
     goal = np.array([c.sx - 1.5, rng.uniform(0.3, 0.7) * c.sy])
@@ -179,7 +181,8 @@ def _gen_indoor(c: _Canvas, T: TerrainSet, rng: np.random.Generator) -> tuple[ND
     doors = []
     for k, x in enumerate(xs):
         high = up_first if k == 0 else not up_first
-        yd = (c.sy - t - 0.3 - door_w / 2 - rng.uniform(0, 1.0)) if high else (t + 0.3 + door_w / 2 + rng.uniform(0, 1.0))
+        yd = ((c.sy - t - 0.3 - door_w / 2 - rng.uniform(0, 1.0)) if high
+              else (t + 0.3 + door_w / 2 + rng.uniform(0, 1.0)))
         c.rect(x - 0.08, x + 0.08, 0, yd - door_w / 2, wall)
         c.rect(x - 0.08, x + 0.08, yd + door_w / 2, c.sy, wall)
         doors.append((x, yd))
@@ -187,7 +190,8 @@ def _gen_indoor(c: _Canvas, T: TerrainSet, rng: np.random.Generator) -> tuple[ND
     start = np.array([1.0, y_lo if up_first else y_hi, np.pi / 2 if up_first else -np.pi / 2])
     goal = np.array([c.sx - 1.0, y_hi if up_first else y_lo])
     avoid = [(start[0], start[1], 1.2), (goal[0], goal[1], 1.2)] + [(x, y, door_w / 2 + 0.9) for x, y in doors]
-    for x, y in _scatter(rng, int(rng.integers(10, 18)), (t + 0.3, t + 0.3), (c.sx - t - 0.3, c.sy - t - 0.3), 1.0, avoid):
+    for x, y in _scatter(rng, int(rng.integers(10, 18)), (t + 0.3, t + 0.3), (c.sx - t - 0.3, c.sy - t - 0.3),
+                         1.0, avoid):
         if any(abs(x - xd) < 0.6 for xd in xs):
             continue
         wx, wy = rng.uniform(0.3, 0.5), rng.uniform(0.3, 0.5)
@@ -195,7 +199,8 @@ def _gen_indoor(c: _Canvas, T: TerrainSet, rng: np.random.Generator) -> tuple[ND
     return start, goal
 
 
-def _gen_mud_trap(c: _Canvas, T: TerrainSet, rng: np.random.Generator) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _gen_mud_trap(c: _Canvas, T: TerrainSet,
+                  rng: np.random.Generator) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     sg, gr = T.id_of("short_grass"), T.id_of("gravel")
     hazard = T.id_of("mud") if rng.integers(0, 2) == 0 else T.id_of("water")
     c.cm[:] = sg
@@ -222,7 +227,8 @@ def _gen_mud_trap(c: _Canvas, T: TerrainSet, rng: np.random.Generator) -> tuple[
     return start, goal
 
 
-def _gen_grass_passage(c: _Canvas, T: TerrainSet, rng: np.random.Generator) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _gen_grass_passage(c: _Canvas, T: TerrainSet,
+                       rng: np.random.Generator) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     sg, tg, rock = T.id_of("short_grass"), T.id_of("tall_grass"), T.id_of("rock")
     c.cm[:] = sg
     start = np.array([1.5, c.sy / 2 + rng.uniform(-1.5, 1.5), 0.0])
@@ -247,7 +253,8 @@ def _gen_grass_passage(c: _Canvas, T: TerrainSet, rng: np.random.Generator) -> t
     return start, goal
 
 
-_GENERATORS: dict[str, Callable[[_Canvas, TerrainSet, np.random.Generator], tuple[NDArray[np.float64], NDArray[np.float64]]]] = {
+_GENERATORS: dict[str, Callable[[_Canvas, TerrainSet, np.random.Generator],
+                                tuple[NDArray[np.float64], NDArray[np.float64]]]] = {
     "outdoor": _gen_outdoor,
     "indoor": _gen_indoor,
     "mud_trap": _gen_mud_trap,

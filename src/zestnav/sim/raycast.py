@@ -66,8 +66,8 @@ def cast_ray_simple(ox: float, oy: float, oz: float, dx: float, dy: float, dz: f
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def cast_rays(origin: NDArray[np.float64], dirs: NDArray[np.float64], heights: NDArray[np.float64],
-              coarse: NDArray[np.float64], x0: float, y0: float, res: float, max_t: float) -> tuple[NDArray[np.float64], NDArray[np.int64],
-                                                                      NDArray[np.int64], NDArray[np.int64]]:
+              coarse: NDArray[np.float64], x0: float, y0: float, res: float,
+              max_t: float) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """Cast ``(N, 3)`` unit directions from one origin; returns ``t (N,)``, ``iy, ix, face (N,)``."""
     n = dirs.shape[0]
     hmax = heights.max()

@@ -99,12 +99,14 @@ def _value_noise(u: float, v: float, seed: int) -> float:
 def texture_noise(u: float, v: float, scale: float, seed: int) -> float:
     """Two-octave value noise in about [-1, 1] at feature size ``scale`` (metres)."""
     s = 1.0 / scale
-    return 0.65 * _value_noise(u * s, v * s, seed) + 0.35 * _value_noise(u * s * 2.7 + 17.3, v * s * 2.7 - 5.1, seed + 101)
+    return (0.65 * _value_noise(u * s, v * s, seed)
+            + 0.35 * _value_noise(u * s * 2.7 + 17.3, v * s * 2.7 - 5.1, seed + 101))
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def _render_kernel(rays: NDArray[np.float64], R: NDArray[np.float64], o: NDArray[np.float64],
-                   heights: NDArray[np.float64], coarse: NDArray[np.float64], class_map: NDArray[np.int32], x0: float, y0: float, res: float,
+                   heights: NDArray[np.float64], coarse: NDArray[np.float64], class_map: NDArray[np.int32],
+                   x0: float, y0: float, res: float,
                    max_t: float, color_lut: NDArray[np.float64], amp_lut: NDArray[np.float64],
                    scale_lut: NDArray[np.float64], ambient: float, fog_m: float, sun: NDArray[np.float64],
                    sky_h: NDArray[np.float64], sky_z: NDArray[np.float64], haze: NDArray[np.float64],

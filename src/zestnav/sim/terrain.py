@@ -259,7 +259,9 @@ class TerrainSet(Mapping[int, TerrainClass]):
         """
         return self._lut[key]
 
-    def with_overrides(self, overrides: Mapping[str, Mapping[str, Any]], where: str = "terrain_overrides") -> TerrainSet:
+    def with_overrides(
+        self, overrides: Mapping[str, Mapping[str, Any]], where: str = "terrain_overrides"
+    ) -> TerrainSet:
         """A new set where some classes' fields are replaced.
 
         Parameters

@@ -150,7 +150,8 @@ def _dense_adjacency(labels: np.ndarray, n: int) -> np.ndarray:  # pragma: no co
 
 
 @numba.njit(cache=True)
-def _sizes_and_colour_sums(labels: np.ndarray, n: int, img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+def _sizes_and_colour_sums(labels: np.ndarray, n: int,
+                           img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
     h, w = labels.shape
     sizes = np.zeros(n + 1, dtype=np.int64)
     csum = np.zeros((n + 1, 3), dtype=np.float64)

@@ -18,7 +18,8 @@ def rgb_to_lab(rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
 
 
 @numba.njit(cache=True)
-def _slic_kernel(lab: np.ndarray, n_segments: int, compactness: float, iterations: int) -> np.ndarray:  # pragma: no cover
+def _slic_kernel(lab: np.ndarray, n_segments: int, compactness: float,
+                 iterations: int) -> np.ndarray:  # pragma: no cover
     """SLIC of Achanta et al. (2012), Alg. 1, on a CIELAB float32 image (H, W, 3).
 
     Seeds on a regular grid of step S = sqrt(HW / K), moved to the lowest gradient in their
