@@ -563,8 +563,8 @@ navigation:
   command_check_s: 0.5
   # Collision monitor: added to each side of the robot's outline, metres; the monitored body never exceeds the footprint of the tier being driven, and on the tight tier (the smallest footprint) it is the bare outline (with the margin the monitor stopped the robot in the gaps that tier plans through)
   command_check_margin_m: 0.05
-  # The collision monitor on the tiers that check the bare outline (tight, squeeze) and the turn-in-place check (no-path recovery, the monitor's alternative) count a cell when the body overlaps any part of it, not only when its centre lies inside the body (an obstacle face can lie anywhere inside its cell: docs/navigation.md, session 19); the other tiers' monitor margin (command_check_margin_m, half a cell) already covers that with the centre rule
-  overlap_cells: false
+  # The collision monitor on the tiers that check the bare outline (tight, squeeze) and the turn-in-place check (no-path recovery, the monitor's alternative) count a cell when the body overlaps any part of it, not only when its centre lies inside the body (an obstacle face can lie anywhere inside its cell); the other tiers' monitor margin (command_check_margin_m, half a cell) already covers that with the centre rule (session 19, the default since session 20: docs/navigation.md)
+  overlap_cells: true
   # An image in which more than half of the pixels see something nearer than this (the camera inside tall grass, or against a wall) is not offered to the query policy, so the one query in flight is not spent on a view that labels nothing ahead (stats.n_blind_images counts them); metres, 0 = off
   skip_blind_images_m: 0.0
   # Collision monitor, on the tiers with a margin: a lethal cell already inside the margin (command_check_margin_m) is not ignored like the cells the robot stands on; it may stay in the margin but the robot's outline may not overlap any part of it (without this, a lethal cell within the margin can be driven into: docs/navigation.md, session 20)

@@ -948,8 +948,9 @@ def test_squeeze_command_check_runs_the_collision_monitor_on_the_squeeze_tier_or
 
 
 def test_collision_monitor_body_never_exceeds_the_tiers_footprint():
-    cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.5, clear_own_footprint=False))
+    cfg = ZestConfig()  # the centre rule throughout (the overlap rule of the bare outline: the test below)
+    cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.5, clear_own_footprint=False,
+                                                        overlap_cells=False))
     g = _open_grid()
     occ = np.array(g["occupancy"])
     occ[g.world_to_cell([1.65, 1.05])] = 1.0  # a post whose cell centre passes 0.21 m beside the robot's centreline

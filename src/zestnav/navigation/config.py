@@ -331,11 +331,11 @@ class NavigatorConfig(ConfigModel):
         "the bare outline (with the margin the monitor stopped the robot in the gaps that tier plans through)", ge=0
     )
     overlap_cells: bool = field(
-        False, "The collision monitor on the tiers that check the bare outline (tight, squeeze) and the turn-in-place "
+        True, "The collision monitor on the tiers that check the bare outline (tight, squeeze) and the turn-in-place "
         "check (no-path recovery, the monitor's alternative) count a cell when the body overlaps any part of it, not "
-        "only when its centre lies inside the body (an obstacle face can lie anywhere inside its cell: docs/navigation.md, "
-        "session 19); the other tiers' monitor margin (command_check_margin_m, half a cell) already covers that with "
-        "the centre rule"
+        "only when its centre lies inside the body (an obstacle face can lie anywhere inside its cell); the other "
+        "tiers' monitor margin (command_check_margin_m, half a cell) already covers that with the centre rule "
+        "(session 19, the default since session 20: docs/navigation.md)"
     )
     skip_blind_images_m: float = field(
         0.0, "An image in which more than half of the pixels see something nearer than this (the camera inside "
