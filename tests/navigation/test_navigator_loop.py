@@ -219,3 +219,19 @@ def test_is_blind_view_counts_near_returns_over_all_pixels():
         is_blind_view(d, 0.0)
     with pytest.raises(InputError, match="fraction"):
         is_blind_view(d, 0.3, fraction=1.5)
+
+
+@pytest.mark.parametrize("skip_m", [0.0, 0.3])
+def test_episode_runner_hands_the_depth_image_to_the_blind_view_check(skip_m, monkeypatch):
+    seen = []
+    original = ZestNavigator.on_image
+
+    def spy(self, time_s, rgb, T_map_base, points, class_image=None, depth=None):
+        seen.append(depth is not None)
+        return original(self, time_s, rgb, T_map_base, points, class_image, depth=depth)
+
+    monkeypatch.setattr(ZestNavigator, "on_image", spy)
+    cfg = _cfg(episode_timeout_s=1.0)
+    cfg = cfg.replace(navigation=cfg.navigation.replace(skip_blind_images_m=skip_m))
+    run_episode("easy", "zest", seed=0, episode=0, config=cfg)
+    assert seen and all(s is (skip_m > 0) for s in seen)

@@ -269,7 +269,10 @@ def run_episode(
                     labelled = np.vstack([p_map, last_scan])
                     navigator.on_image(t, frame.rgb, T_mb, labelled, frame.class_ids, depth=frame.depth)
                 else:
-                    navigator.on_image(t, frame.rgb, T_mb, p_map, frame.class_ids)
+                    # the labelled points come from this depth image, so the labels need no occlusion test; the
+                    # depth image goes along only when the blind-view check (skip_blind_images_m) reads it
+                    navigator.on_image(t, frame.rgb, T_mb, p_map, frame.class_ids,
+                                       depth=frame.depth if nav.skip_blind_images_m > 0 else None)
                 if rec is not None:
                     rec.camera_rgb = frame.rgb
             if k % k_ctrl == 0:
