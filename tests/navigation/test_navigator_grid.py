@@ -808,15 +808,7 @@ def test_command_enters_lethal_outline_may_not_reach_a_cell_already_inside_the_m
 
 @pytest.mark.parametrize("inside_margin", [False, True])
 def test_collision_monitor_inside_margin_keeps_the_outline_off_a_cell_in_the_margin(inside_margin):
-    cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.5, clear_own_footprint=False,
-                                                        command_check_inside_margin=inside_margin))
-    g = _open_grid()
-    occ = np.array(g["occupancy"])
-    occ[g.world_to_cell([1.65, 1.05])] = 1.0
-    g = g.with_layers(occupancy=occ)
-    nav = _GridNavigator(cfg, g, seed=0)
-    nav._base_grid = g
+    nav = _monitor_navigator([1.65, 1.05], command_check_inside_margin=inside_margin)
     state, ahead = np.array([1.28, 0.98, np.pi / 4]), np.array([0.3, 0.0])
     assert nav.tier == "strict" and nav._command_enters_lethal(state, ahead) is inside_margin
     assert not nav._command_enters_lethal(state, np.array([-0.3, 0.0]))
@@ -947,6 +939,21 @@ def test_squeeze_command_check_runs_the_collision_monitor_on_the_squeeze_tier_or
         assert out.status == "tracking" and out.command[0] == pytest.approx(0.6) and nav.stats.n_command_vetoes == 0
 
 
+def _monitor_navigator(post_xy, **navigation):
+    """A navigator on the open grid with one lethal post cell at ``post_xy``, its collision monitor on (0.5 s) and
+    no own-footprint clearing; ``navigation`` overrides further navigation keys."""
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.5, clear_own_footprint=False,
+                                                        **navigation))
+    g = _open_grid()
+    occ = np.array(g["occupancy"])
+    occ[g.world_to_cell(post_xy)] = 1.0
+    g = g.with_layers(occupancy=occ)
+    nav = _GridNavigator(cfg, g, seed=0)
+    nav._base_grid = g
+    return nav
+
+
 def test_collision_monitor_body_never_exceeds_the_tiers_footprint():
     cfg = ZestConfig()  # the centre rule throughout (the overlap rule of the bare outline: the test below)
     cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.5, clear_own_footprint=False,
@@ -975,15 +982,7 @@ def test_collision_monitor_body_never_exceeds_the_tiers_footprint():
 
 @pytest.mark.parametrize("bare_overlap", [False, True])
 def test_collision_monitor_bare_overlap_sees_a_cell_the_bare_outline_overlaps(bare_overlap):
-    cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.5, clear_own_footprint=False,
-                                                        overlap_cells=bare_overlap))
-    g = _open_grid()
-    occ = np.array(g["occupancy"])
-    occ[g.world_to_cell([1.65, 1.05])] = 1.0  # a post in the cell spanning y = 1.0 .. 1.1 (centre 1.05)
-    g = g.with_layers(occupancy=occ)
-    nav = _GridNavigator(cfg, g, seed=0)
-    nav._base_grid = g
+    nav = _monitor_navigator([1.65, 1.05], overlap_cells=bare_overlap)  # the cell spanning y = 1.0 .. 1.1
     nav.tier = "tight"  # the bare outline (half-width 0.175 m)
     ahead = np.array([0.6, 0.0])
     # centreline at y = 0.84: the cell's near edge 0.16 m away (inside the outline), its centre 0.21 m away
