@@ -257,8 +257,8 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
     of, or turn within, what it already touches. With ``outline_half_m`` (the robot's own outline inside a
     body that adds a margin) a lethal cell already inside that margin is not ignored altogether: it may stay
     in the margin, but the outline may not come onto any part of it (the overlap rule, whatever ``cells``
-    says for the body). This is the last check between the controller and
-    the wheels (a collision monitor): it sees only what the map holds.
+    says for the body). This is the last check between the controller and the wheels (a collision
+    monitor): it sees only what the map holds.
 
     Parameters
     ----------
@@ -353,8 +353,7 @@ def _swept_onto_lethal(lethal: NDArray[np.bool_], cx: NDArray[np.float64], cy: N
     ``poses[0]``; ``cx`` (w,), ``cy`` (h,) are the cells' centres and ``cell_m`` the cell rule of
     :func:`_rect_mask`. With ``outline = (half_l, half_w, cell_m)`` of a smaller rectangle inside the body (and
     its own cell rule), also whether that outline at ``poses[1:]`` covers a cell the body covers at ``poses[0]``
-    and the outline does not.
-    The kernel of :func:`command_enters_lethal` and of the turn-in-place check."""
+    and the outline does not. The kernel of :func:`command_enters_lethal` and of the turn-in-place check."""
     if not lethal.any():
         return False
     now = _rect_mask(cx[None, :] - poses[0, 0], cy[:, None] - poses[0, 1], poses[0, 2], half_l, half_w, cell_m)
