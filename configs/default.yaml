@@ -481,6 +481,8 @@ navigation:
   squeeze_footprint_scale: 1.0
   # Footprint scale (x robot length, width) of the squeeze tier's node validity (planning.node_footprint_scale): the disc checked for turning in place at a tree node or waypoint (capped at squeeze_footprint_scale)
   squeeze_node_footprint_scale: 1.0
+  # Footprint coverage of the squeeze tier's planner and MPPI (see footprint_coverage); null = footprint_coverage. 'conservative' makes the tier plan with the cells its collision monitor checks with overlap_cells (every cell the outline overlaps; docs/navigation.md, session 20)
+  squeeze_footprint_coverage: null
   # Map-based methods, after the squeeze tier: once the robot has not moved stall_progress_m for this many seconds, plan and drive at the relaxed footprint on the uninferred tier's grid (no margins, no inferred values) where flat ground labelled lethal only from farther than far_label_range_m counts as unobserved: far labels are wrong far more often than near ones (docs/navigation.md, session 13), and the camera labels that ground again from near as the robot approaches it; null = off
   far_label_after_s: null
   # Flat lethal labels whose closest view was farther than this are unobserved on the far-label tier (far_label_after_s), metres

@@ -723,6 +723,17 @@ def test_recovery_turn_ignores_cells_already_under_the_body():
     assert nav._safe_turn_direction(np.array([1.0, 1.0, 0.0])) == 1.0
 
 
+@pytest.mark.parametrize("squeeze", [None, "conservative"])
+def test_squeeze_footprint_coverage_sets_only_the_squeeze_tiers_masks(squeeze):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(squeeze_footprint_coverage=squeeze))
+    nav = _GridNavigator(cfg, _open_grid(), seed=0)
+    assert nav.squeeze_planner_config.footprint_coverage == (squeeze or "centre")
+    assert nav._tier_setup("squeeze")[1] is nav.squeeze_planner_config
+    for pc in (nav.planner_config, nav.relaxed_planner_config, nav.tight_planner_config):
+        assert pc.footprint_coverage == "centre"
+
+
 @pytest.mark.parametrize("coverage", ["centre", "conservative"])
 def test_loop_footprint_coverage_reaches_every_tier_and_the_checks(coverage):
     cfg = ZestConfig()
@@ -732,7 +743,7 @@ def test_loop_footprint_coverage_reaches_every_tier_and_the_checks(coverage):
     occ[15, 24] = 1.0  # 0.4 m ahead of a pose at the centre of cell [15, 20]: outside the 1.3 x length (0.351 m)
     g = g.with_layers(occupancy=occ)
     nav = _GridNavigator(cfg, g, seed=0)
-    for pc in (nav.planner_config, nav.relaxed_planner_config, nav.tight_planner_config):
+    for pc in (nav.planner_config, nav.relaxed_planner_config, nav.tight_planner_config, nav.squeeze_planner_config):
         assert pc.footprint_coverage == coverage
     assert nav._footprint_model(g).coverage == coverage
     path = np.array([[1.0, 1.55, 0.0], [2.05, 1.55, 0.0]])  # ends at the centre of cell [15, 20]

@@ -228,6 +228,11 @@ class NavigatorConfig(ConfigModel):
         "node_footprint_scale): the disc checked for turning in place at a tree node or waypoint (capped at "
         "squeeze_footprint_scale)", gt=0,
     )
+    squeeze_footprint_coverage: Optional[Literal["centre", "conservative"]] = field(
+        None, "Footprint coverage of the squeeze tier's planner and MPPI (see footprint_coverage); null = "
+        "footprint_coverage. 'conservative' makes the tier plan with the cells its collision monitor checks with "
+        "overlap_cells (every cell the outline overlaps; docs/navigation.md, session 20)"
+    )
     far_label_after_s: Optional[float] = field(
         None, "Map-based methods, after the squeeze tier: once the robot has not moved stall_progress_m for this "
         "many seconds, plan and drive at the relaxed footprint on the uninferred tier's grid (no margins, no "

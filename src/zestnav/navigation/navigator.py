@@ -897,7 +897,8 @@ class ZestNavigator:
         # the squeeze tier sets its own turning disc (rotation_footprint_scale does not apply to it)
         self.squeeze_planner_config = self.planner_config.replace(
             footprint_scale=self.nav.squeeze_footprint_scale,
-            node_footprint_scale=min(self.nav.squeeze_node_footprint_scale, self.nav.squeeze_footprint_scale))
+            node_footprint_scale=min(self.nav.squeeze_node_footprint_scale, self.nav.squeeze_footprint_scale),
+            footprint_coverage=self.nav.squeeze_footprint_coverage or self.nav.footprint_coverage)
         # the controller of each fallback tier driven so far (built when first needed; strict uses ``mppi``)
         self.fallback_mppi: dict[str, Any] = {}
         self._no_path_since_s: float | None = None
