@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from zestnav.errors import InputError
-from zestnav.navigation.compare import load_episodes, wilson_interval
+from zestnav.navigation.compare import interval_text, load_episodes, wilson_interval
 from zestnav.navigation.episode import SCENARIOS, EpisodeResult, run_episode
 from zestnav.navigation.methods import get_method
 
@@ -255,7 +255,7 @@ def table_markdown(rows: Sequence[dict[str, Any]]) -> str:
     lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         lines.append(f"| {r['scenario']} | {r['method']} | {r['successes']}/{r['episodes']} | "
-                     f"{100 * r['success_ci95_low']:.0f}-{100 * r['success_ci95_high']:.0f} % | {r['collisions']} | "
+                     f"{interval_text((r['success_ci95_low'], r['success_ci95_high']))} | {r['collisions']} | "
                      f"{r['hazard_entries']} | {r['timeouts']} | {f(r['mean_path_length_m'])} | "
                      f"{f(r['mean_time_to_goal_s'])} | {f(r['mean_time_s'])} | {f(r['mean_queries'])} | "
                      f"{f(r['mean_tokens'], 0)} |")

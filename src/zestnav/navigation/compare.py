@@ -21,7 +21,7 @@ from typing import Any
 from zestnav.errors import InputError
 
 __all__ = ["wilson_interval", "mcnemar_exact_p", "load_episodes", "pair_episodes", "compare_runs",
-           "comparison_markdown", "OUTCOMES"]
+           "comparison_markdown", "interval_text", "OUTCOMES"]
 
 #: Episode outcomes, in the order the tables list them.
 OUTCOMES = ("success", "collision", "hazard", "timeout")
@@ -230,7 +230,8 @@ def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]]) 
             "changed": changed, "only_base": only_base, "only_new": only_new}
 
 
-def _pct(ci: Sequence[float]) -> str:
+def interval_text(ci: Sequence[float]) -> str:
+    """A ``(low, high)`` proportion interval as whole percentages, e.g. ``"38-62 %"``."""
     return f"{100 * ci[0]:.0f}-{100 * ci[1]:.0f} %"
 
 
@@ -244,8 +245,8 @@ def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
         name = (f"**{r['scenario']}**", "" if r["method"] == "all" else f"**{r['method']}**") \
             if r["scenario"] == "all" else (r["scenario"], r["method"])
         lines.append(
-            f"| {name[0]} | {name[1]} | {r['pairs']} | {r['base_successes']} ({_pct(r['base_success_ci95'])}) | "
-            f"{r['new_successes']} ({_pct(r['new_success_ci95'])}) | {r['gained']} | {r['lost']} | "
+            f"| {name[0]} | {name[1]} | {r['pairs']} | {r['base_successes']} ({interval_text(r['base_success_ci95'])}) | "
+            f"{r['new_successes']} ({interval_text(r['new_success_ci95'])}) | {r['gained']} | {r['lost']} | "
             f"{r['mcnemar_p']:.3f} | {r['base_collision']} → {r['new_collision']} | "
             f"{r['base_hazard']} → {r['new_hazard']} | {r['base_timeout']} → {r['new_timeout']} |")
     lines.append("")

@@ -364,11 +364,12 @@ def _swept_onto_lethal(lethal: NDArray[np.bool_], cx: NDArray[np.float64], cy: N
                                           outline[0], outline[1], outline[2])
         if not near.any():
             near = None
-    if not new.any() and near is None:
+    any_new = bool(new.any())
+    if not any_new and near is None:
         return False
     for px, py, pp in poses[1:, :3]:
         dx, dy = cx[None, :] - px, cy[:, None] - py
-        if (new & _rect_mask(dx, dy, pp, half_l, half_w, cell_m)).any():
+        if any_new and (new & _rect_mask(dx, dy, pp, half_l, half_w, cell_m)).any():
             return True
         if near is not None and (near & _rect_mask(dx, dy, pp, outline[0], outline[1], outline[2])).any():
             return True
@@ -1048,12 +1049,11 @@ class ZestNavigator:
         if not m.uses_oracle:
             return False
         image = np.asarray(rgb)
-        depth_img = None
         if depth is not None:
-            depth_img = np.array(depth, dtype=np.float64)
-            if depth_img.shape != image.shape[:2]:
-                raise InputError(f"depth: expected shape {image.shape[:2]} like rgb, got {depth_img.shape}")
-            if self.nav.skip_blind_images_m > 0 and is_blind_view(depth_img, self.nav.skip_blind_images_m):
+            depth = np.asarray(depth)
+            if depth.shape != image.shape[:2]:
+                raise InputError(f"depth: expected shape {image.shape[:2]} like rgb, got {depth.shape}")
+            if self.nav.skip_blind_images_m > 0 and is_blind_view(depth, self.nav.skip_blind_images_m):
                 self.stats.n_blind_images += 1
                 return False
         T_mb = as_transform(T_map_base, "T_map_base")
@@ -1068,6 +1068,8 @@ class ZestNavigator:
             self.stats.uncertain_fractions.append(decision.uncertain_fraction)
         if not decision.query:
             return False
+        # the answer is fused later: keep a copy of the depth image only for an image that is sent
+        depth_img = None if depth is None else np.array(depth, dtype=np.float64)
         idx = self.stats.n_images
         if m.grid == "convoi":
             return self._submit_path_choice(time_s, image, T_mb, T_mo, pts, class_image, idx)
