@@ -272,6 +272,26 @@ def test_path_switch_gain_keeps_a_valid_path_unless_the_new_one_is_clearly_cheap
         assert nav.path is not first and nav.stats.n_kept_paths == 0
 
 
+@pytest.mark.parametrize("fallback_tiers", [False, True])
+def test_path_switch_fallback_tiers_keeps_the_relaxed_tiers_path_too(fallback_tiers):
+    cfg = ZestConfig()
+    # the corridor only the relaxed footprint fits (as in the relaxed-fallback test): every plan is a relaxed one
+    nav_cfg = cfg.navigation.replace(footprint_scale=3.0, relaxed_footprint_scale=1.3, clear_own_footprint=False,
+                                     path_switch_gain=0.5, path_switch_fallback_tiers=fallback_tiers)
+    cfg = cfg.replace(navigation=nav_cfg)
+    nav = _GridNavigator(cfg, _corridor_grid(), goal_xy=[5.5, 1.45], seed=0)
+    nav.step(0.0, [0.5, 1.45, 0.0])
+    first = nav.path
+    assert nav.tier == "relaxed" and first is not None
+    # the fallback tier's replan is due (same grid, so a new plan of about the same cost)
+    nav.step(nav.nav.relaxed_replan_period_s + 0.01, [0.5, 1.45, 0.0])
+    assert nav.stats.n_replans >= 2 and nav.tier == "relaxed"
+    if fallback_tiers:
+        assert nav.path is first and nav.stats.n_kept_paths == 1
+    else:  # path_switch_gain alone applies to the strict tier only
+        assert nav.path is not first and nav.stats.n_kept_paths == 0
+
+
 @pytest.mark.parametrize("tight", [1.3, None])
 def test_tight_footprint_is_tried_only_after_tight_after_s_without_any_path(tight):
     cfg = ZestConfig()

@@ -156,6 +156,11 @@ class NavigatorConfig(ConfigModel):
         "place costs less than (1 - this) times the current path's remainder; 0 = always take the new plan",
         ge=0, lt=1,
     )
+    path_switch_fallback_tiers: bool = field(
+        False, "path_switch_gain on the fallback tiers too: a new plan on the tier being driven replaces that tier's "
+        "current path only when clearly cheaper on the tier's own grid and footprint (without it every fallback "
+        "replan, each relaxed_replan_period_s, takes the new plan; docs/navigation.md, session 21)"
+    )
     relaxed_fallback: bool = field(
         True, "Recovery when no path exists on the planning grid: plan on the grid without the margins "
         "(fill_unobserved_m, cvar_slope_per_m, cvar_margin_m) with the footprint relaxed_footprint_scale, and "

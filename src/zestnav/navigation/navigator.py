@@ -1632,7 +1632,8 @@ class ZestNavigator:
             self._no_path_since_s = time_s
         self._next_replan_s = time_s + (self.nav.replan_period_s if tier == "strict"
                                         else min(self.nav.replan_period_s, self.nav.relaxed_replan_period_s))
-        if path is not None and tier == "strict" and self.tier == "strict" and self._keep_current(state, path, res):
+        if (path is not None and tier == self.tier and (tier == "strict" or self.nav.path_switch_fallback_tiers)
+                and self._keep_current(state, path, res, tier)):
             self.stats.n_kept_paths += 1
             return False
         if path is not None:
@@ -1649,20 +1650,24 @@ class ZestNavigator:
         self._next_replan_s = time_s + min(self.nav.replan_period_s, 0.5)
         return False
 
-    def _keep_current(self, state: NDArray[np.float64], new_path: NDArray[np.float64], res: Any) -> bool:
+    def _keep_current(self, state: NDArray[np.float64], new_path: NDArray[np.float64], res: Any,
+                      tier: str = "strict") -> bool:
         """Hysteresis: keep the current path when a new plan to the same place is not clearly cheaper.
 
         RRT*'s anytime answers differ from replan to replan (another side of a tree, another gap);
         switching each time makes the robot dither. The current path is kept while it is valid, ends
         within the goal tolerance of the new plan's end, and the new plan's cost is not below
         ``(1 - path_switch_gain)`` times the cost of the current path's remainder on the new grid.
+        ``tier`` is the tier both paths were planned on (the current one is driven on it): its grid and
+        footprint judge the current path (``path_switch_fallback_tiers`` lets the fallback tiers keep theirs).
         """
         gain = self.nav.path_switch_gain
         if gain <= 0 or self.path is None or len(self.path) < 2 or res is None or not np.isfinite(res.cost):
             return False
         if np.hypot(*(self.path[-1, :2] - new_path[-1, :2])) > self.nav.goal_tolerance_m:
             return False
-        if not self.path_is_valid(self.grid, self.path, state):
+        grid, pc = self._tier_setup(tier)
+        if grid is None or pc is None or not self.path_is_valid(grid, self.path, state, pc):
             return False
         from zestnav.planning.cost import CostField
 
@@ -1672,7 +1677,7 @@ class ZestNavigator:
         if rest is None or len(rest) < 2:
             return False
         # inf when some part of the remainder is invalid on the new grid: then the new plan is taken
-        old_cost = CostField.from_grid(self.grid, self.planner_config, self.config.robot).path_cost(rest[:, :2])
+        old_cost = CostField.from_grid(grid, pc, self.config.robot).path_cost(rest[:, :2])
         return bool(np.isfinite(old_cost) and float(res.cost) >= (1.0 - gain) * old_cost)
 
     def _safe_turn_direction(self, state: NDArray[np.float64], max_turn_rad: float = 0.3,
