@@ -913,6 +913,31 @@ def test_collision_monitor_vetoes_a_command_onto_an_observed_lethal_cell(check_s
     assert not nav2._command_enters_lethal(state, np.array([0.6, 0.0]))
 
 
+@pytest.mark.parametrize("to_path, path_y, turn", [
+    (False, 2.0, 0.5), (False, 0.1, 0.5),  # counter-clockwise first, wherever the path goes
+    (True, 2.0, 0.5), (True, 0.1, -0.5),  # towards the path: left of the robot / right of it
+])
+def test_veto_turn_to_path_turns_the_vetoed_robot_towards_its_path(to_path, path_y, turn):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.5, clear_own_footprint=False,
+                                                        veto_turn_to_path=to_path))
+    g = _open_grid()
+    cvar = np.array(g["cvar"])
+    iy, ix = g.world_to_cell([1.65, 1.05])
+    cvar[iy - 3:iy + 4, ix - 1:ix + 2] = -0.3  # labelled water ahead (as above); turning in place is safe both ways
+    g = g.with_layers(cvar=cvar)
+    nav = _GridNavigator(cfg, g, goal_xy=[5.0, 1.05], seed=0)
+    state = np.array([1.1, 1.05, 0.0])
+    nav.update(0.0, state)
+    side = np.pi / 2 if path_y > 1.05 else -np.pi / 2
+    nav.path = np.array([[1.1, 1.05, 0.0], [1.1, path_y, side], [5.0, path_y, 0.0], [5.0, 1.05, -side]])
+    nav._next_replan_s = 1e9
+    nav.mppi = _StraightOn()
+    out = nav.step(0.0, state)
+    assert out.status == "vetoed"
+    assert out.command[0] == 0.0 and out.command[1] == pytest.approx(turn)
+
+
 @pytest.mark.parametrize("ratio", [0.0, 1.5])
 def test_relaxed_shortcut_takes_the_gap_only_the_margins_close_instead_of_a_long_detour(ratio):
     h, w, r = 80, 80, 0.1  # 8 m x 8 m

@@ -363,6 +363,11 @@ class NavigatorConfig(ConfigModel):
         0.15, "Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed "
         "if that enters no lethal cell (else stop); m/s, 0 = stop", ge=0
     )
+    veto_turn_to_path: bool = field(
+        False, "Collision monitor: a vetoed robot turns in place towards its path (the point "
+        "rotate_to_path_lookahead_m ahead) when that turn is safe, instead of counter-clockwise first; without a "
+        "path, or with that turn unsafe, the other way (docs/navigation.md, session 21)"
+    )
     rotate_to_path_rad: float = field(
         0.0, "Rotation shim (as Nav2's RotationShimController): when the path point rotate_to_path_lookahead_m "
         "ahead lies more than this far from the heading, turn in place towards it (if the swept body hits "

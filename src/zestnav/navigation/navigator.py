@@ -1910,8 +1910,13 @@ class ZestNavigator:
 
     def _monitor_alternative(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
         """What the robot does instead of a vetoed command: turn in place where the swept corners hit
-        nothing, else back off slowly (``command_check_reverse_mps``) if that enters nothing lethal, else stop."""
-        turn = self._safe_turn_direction(state)
+        nothing (towards the path first with ``veto_turn_to_path``, else counter-clockwise first), else back off
+        slowly (``command_check_reverse_mps``) if that enters nothing lethal, else stop."""
+        directions = (1.0, -1.0)
+        if self.nav.veto_turn_to_path and self.path is not None and len(self.path) > 0:
+            if path_heading_error(self.path, state, self.nav.rotate_to_path_lookahead_m) < 0:
+                directions = (-1.0, 1.0)
+        turn = self._safe_turn_direction(state, directions=directions)
         if turn != 0.0:
             return np.array([0.0, 0.5 * turn])
         back = np.array([-self.nav.command_check_reverse_mps, 0.0])
