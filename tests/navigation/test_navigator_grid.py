@@ -938,6 +938,38 @@ def test_veto_turn_to_path_turns_the_vetoed_robot_towards_its_path(to_path, path
     assert out.command[0] == 0.0 and out.command[1] == pytest.approx(turn)
 
 
+@pytest.mark.parametrize("reach_m", [0.0, 1.0])
+def test_fallback_monitor_cells_makes_the_monitors_lethal_cells_near_the_robot_lethal_in_a_fallback_grid(reach_m):
+    from zestnav.planning.footprint import lethal_from_layers
+
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(command_check_s=0.5, clear_own_footprint=False,
+                                                        fallback_monitor_cells_m=reach_m))
+    g = _open_grid()
+    cvar = np.array(g["cvar"])
+    cells = {"under": [1.1, 1.05], "ahead": [1.65, 1.05], "far": [2.6, 1.05]}
+    for xy in cells.values():
+        cvar[g.world_to_cell(xy)] = -0.3  # water the monitor's grid holds (e.g. inferred behind grass)
+    monitor = g.with_layers(cvar=cvar)
+    nav = _GridNavigator(cfg, monitor, goal_xy=[5.0, 1.05], seed=0)
+    state = np.array([1.1, 1.05, 0.0])
+    nav.update(0.0, state)
+    nav._base_grid, nav._base_state = monitor, state
+    nav._monitor_cache = None
+    before = nav.stats.n_monitor_cells
+    out = nav._with_monitor_cells(g)  # a fallback grid that dropped those values
+    pc = nav.planner_config
+    lethal = lethal_from_layers(np.asarray(out["cvar"]), np.asarray(out["count"]), np.asarray(out["occupancy"]),
+                                pc.cvar_lethal, occupancy_lethal=pc.occupancy_lethal)
+    got = {k: bool(lethal[g.world_to_cell(xy)]) for k, xy in cells.items()}
+    # the cell 0.55 m ahead only with the rule; never the one under the outline (the monitor lets the robot move
+    # within what it touches) nor the one 1.5 m away
+    assert got == {"under": False, "ahead": reach_m > 0, "far": False}
+    assert int(lethal.sum()) == (1 if reach_m > 0 else 0)
+    assert (out is g) is (reach_m == 0) and nav.stats.n_monitor_cells - before == (1 if reach_m > 0 else 0)
+    assert np.asarray(g["cvar"]).min() == pytest.approx(0.8)  # the input grid is not changed
+
+
 @pytest.mark.parametrize("ratio", [0.0, 1.5])
 def test_relaxed_shortcut_takes_the_gap_only_the_margins_close_instead_of_a_long_detour(ratio):
     h, w, r = 80, 80, 0.1  # 8 m x 8 m

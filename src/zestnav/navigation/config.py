@@ -363,6 +363,13 @@ class NavigatorConfig(ConfigModel):
         0.15, "Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed "
         "if that enters no lethal cell (else stop); m/s, 0 = stop", ge=0
     )
+    fallback_monitor_cells_m: float = field(
+        0.0, "The fallback tiers' grids (relaxed, tight, uninferred, squeeze, far_label) take the collision monitor's "
+        "lethal cells within this distance of the robot as lethal too: the monitor vetoes every command onto them "
+        "on every tier, so a fallback plan through them (through water the hazard shadow inferred, which the "
+        "uninferred tier drops) is one the robot cannot drive; metres, 0 = off (docs/navigation.md, session 21)",
+        ge=0,
+    )
     veto_turn_to_path: bool = field(
         False, "Collision monitor: a vetoed robot turns in place towards its path (the point "
         "rotate_to_path_lookahead_m ahead) when that turn is safe, instead of counter-clockwise first; without a "

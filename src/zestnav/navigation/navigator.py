@@ -117,6 +117,9 @@ class NavigatorStats:
     n_escapes: int = 0
     tier_plans: dict[str, int] = field(default_factory=lambda: dict.fromkeys(_FALLBACK_TIERS, 0))
     n_kept_paths: int = 0
+    #: cells of the collision monitor made lethal in the fallback tiers' grids (fallback_monitor_cells_m), summed
+    #: over the grids built
+    n_monitor_cells: int = 0
     n_command_vetoes: int = 0
     n_relaxed_shortcuts: int = 0
     n_rotations: int = 0
@@ -1217,7 +1220,7 @@ class ZestNavigator:
             if self.nav.relaxed_fill_unobserved:
                 base = self._with_margins(base, margins=False, soft=self.nav.relaxed_soft_margin,
                                           inferred=self._inferred)
-            self._relaxed_grid = self._finish_grid(base, state)
+            self._relaxed_grid = self._with_monitor_cells(self._finish_grid(base, state))
         return self._relaxed_grid
 
     @property
@@ -1225,7 +1228,7 @@ class ZestNavigator:
         """The grid without the margins and without inferred values (``uninferred_after_s``; map-based methods), or None."""
         if (self._uninferred_grid is None and self.nav.uninferred_after_s is not None
                 and self._uninferred_base is not None and self.method.grid == "zest"):
-            self._uninferred_grid = self._finish_grid(self._uninferred_base, self._base_state)
+            self._uninferred_grid = self._with_monitor_cells(self._finish_grid(self._uninferred_base, self._base_state))
         return self._uninferred_grid
 
     @property
@@ -1249,7 +1252,7 @@ class ZestNavigator:
             if far.any():
                 g = g.with_layers(cvar=np.where(far, prior_cvar(self.voxels.config, self.config.risk), cv),
                                   count=np.where(far, 0.0, cn))
-            self._far_label_grid = self._finish_grid(g, self._base_state)
+            self._far_label_grid = self._with_monitor_cells(self._finish_grid(g, self._base_state))
         return self._far_label_grid
 
     def _refine_geometry(self, g: GridMap) -> GridMap:
@@ -1426,6 +1429,52 @@ class ZestNavigator:
         if cvar_changed:
             return g.with_layers(occupancy=occ, cvar=cvar)
         return g.with_layers(occupancy=occ) if changed else g
+
+    def _with_monitor_cells(self, g: GridMap) -> GridMap:
+        """A fallback tier's grid with the collision monitor's lethal cells near the robot made lethal in it too.
+
+        With ``fallback_monitor_cells_m`` > 0 (and the monitor on), the cells the monitor holds lethal (the
+        grid before the margins, with the inferred values: :meth:`_monitor_lethal`) within that distance of
+        the pose the grid was built at, other than those under the robot's outline there (the monitor lets
+        the robot move within what it touches), take a lethal CVaR and at least one observation. The
+        fallback tiers drop margins or inferred values to open a way, but the monitor vetoes every command
+        onto these cells whatever the tier: a tier that plans through them plans a path its robot cannot
+        drive, and stands vetoed until the stall timeout (docs/navigation.md, session 21).
+        """
+        reach = self.nav.fallback_monitor_cells_m
+        if reach <= 0 or g is None or (self.nav.command_check_s <= 0 and self.nav.squeeze_command_check_s <= 0):
+            return g
+        if "cvar" not in g or "count" not in g:
+            return g
+        got = self._monitor_lethal()
+        if got is None:
+            return g
+        mg, lethal = got
+        if mg.shape != g.shape or not np.allclose(mg.origin_xy, g.origin_xy):
+            return g
+        state = self._base_state
+        r = g.resolution_m
+        h, w = g.shape
+        xs = g.origin_xy[0] + (np.arange(w) + 0.5) * r
+        ys = g.origin_xy[1] + (np.arange(h) + 0.5) * r
+        jx = np.nonzero(np.abs(xs - state[0]) <= reach)[0]
+        jy = np.nonzero(np.abs(ys - state[1]) <= reach)[0]
+        if not (jx.size and jy.size):
+            return g
+        win = np.s_[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1]
+        dx = xs[jx][None, :] - state[0]
+        dy = ys[jy][:, None] - state[1]
+        body = _rect_mask(dx, dy, state[2], 0.5 * self.config.robot.length_m, 0.5 * self.config.robot.width_m)
+        add = lethal[win] & (np.hypot(dx, dy) <= reach) & ~body
+        if not add.any():
+            return g
+        cvar = np.array(g["cvar"], dtype=np.float64)
+        count = np.array(g["count"], dtype=np.float64)
+        csub, nsub = cvar[win], count[win]
+        csub[add] = np.minimum(csub[add], self.planner_config.cvar_lethal - 0.05)
+        nsub[add] = np.maximum(nsub[add], 1.0)
+        self.stats.n_monitor_cells += int(add.sum())
+        return g.with_layers(cvar=cvar, count=count)
 
     def _flat_cells(self, g: GridMap) -> NDArray[np.bool_]:
         """Cells with no occupied voxel above the climbable step (ground, mud, water, or nothing seen)."""
