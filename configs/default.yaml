@@ -451,6 +451,8 @@ navigation:
   margins_from_inferred: false
   # Hysteresis of periodic replanning: the current (valid) path is kept unless a new plan to the same place costs less than (1 - this) times the current path's remainder; 0 = always take the new plan
   path_switch_gain: 0.0
+  # path_switch_gain on the fallback tiers too: a new plan on the tier being driven replaces that tier's current path only when clearly cheaper on the tier's own grid and footprint (without it every fallback replan, each relaxed_replan_period_s, takes the new plan; docs/navigation.md, session 21)
+  path_switch_fallback_tiers: false
   # Recovery when no path exists on the planning grid: plan on the grid without the margins (fill_unobserved_m, cvar_slope_per_m, cvar_margin_m) with the footprint relaxed_footprint_scale, and drive that path (MPPI on the same grid) until a normal plan exists again
   relaxed_fallback: true
   # The relaxed grid keeps the hole filling (fill_unobserved_m): it corrects sparse observations of mud and water, it is not a margin; false = the relaxed grid is the plain map
@@ -573,6 +575,10 @@ navigation:
   command_check_inside_margin: false
   # Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed if that enters no lethal cell (else stop); m/s, 0 = stop
   command_check_reverse_mps: 0.15
+  # The fallback tiers' grids (relaxed, tight, uninferred, squeeze, far_label) take the collision monitor's lethal cells within this distance of the robot as lethal too: the monitor vetoes every command onto them on every tier, so a fallback plan through them (through water the hazard shadow inferred, which the uninferred tier drops) is one the robot cannot drive; metres, 0 = off (docs/navigation.md, session 21)
+  fallback_monitor_cells_m: 0.0
+  # Collision monitor: a vetoed robot turns in place towards its path (the point rotate_to_path_lookahead_m ahead) when that turn is safe, instead of counter-clockwise first; without a path, or with that turn unsafe, the other way (docs/navigation.md, session 21)
+  veto_turn_to_path: false
   # Rotation shim (as Nav2's RotationShimController): when the path point rotate_to_path_lookahead_m ahead lies more than this far from the heading, turn in place towards it (if the swept body hits nothing) instead of driving and turning at once, so the camera sees the ground before the robot enters it; radians, 0 = off
   rotate_to_path_rad: 0.0
   # Rotation shim: arc length along the path, past its point nearest the robot, of the point to face, metres
