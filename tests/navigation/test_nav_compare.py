@@ -72,6 +72,7 @@ def test_compare_runs_counts_gains_losses_and_outcome_moves_per_row():
         (0, 0, "success", "hazard"), (0, 1, "timeout", "success"), (1, 0, "hazard", "success")]
     md = comparison_markdown(cmp, max_changed=2)
     assert "| outdoor | zest | 3 | 1 (" in md and "| **all** | **zest** | 4 |" in md
+    assert "| **all** | **every method** | 6 |" in md  # the pooled row says that it pools the methods
     assert "1 only in the new run" in md and "... and 2 more" in md
 
 

@@ -242,7 +242,7 @@ def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
     lines = [head, "|---|---|---|---|---|---|---|---|---|---|---|"]
     totals = [*cmp["method_totals"], *([cmp["total"]] if len(cmp["method_totals"]) > 1 else [])]
     for r in [*cmp["rows"], *totals]:
-        name = (f"**{r['scenario']}**", "" if r["method"] == "all" else f"**{r['method']}**") \
+        name = (f"**{r['scenario']}**", "**every method**" if r["method"] == "all" else f"**{r['method']}**") \
             if r["scenario"] == "all" else (r["scenario"], r["method"])
         lines.append(
             f"| {name[0]} | {name[1]} | {r['pairs']} | {r['base_successes']} ({interval_text(r['base_success_ci95'])}) | "
