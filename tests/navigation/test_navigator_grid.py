@@ -255,41 +255,28 @@ def _open_grid():
     return GridMap(layers=layers, resolution_m=r, origin_xy=np.zeros(2))
 
 
-@pytest.mark.parametrize("gain", [0.0, 0.5])
-def test_path_switch_gain_keeps_a_valid_path_unless_the_new_one_is_clearly_cheaper(gain):
+@pytest.mark.parametrize("tier, gain, fallback_tiers, kept", [
+    ("strict", 0.0, False, False),  # no hysteresis: always the new plan
+    ("strict", 0.5, False, True),
+    ("relaxed", 0.5, False, False),  # path_switch_gain alone applies to the strict tier only ...
+    ("relaxed", 0.5, True, True),  # ... and with path_switch_fallback_tiers to the fallback tier being driven
+])
+def test_path_switch_gain_keeps_a_valid_path_unless_the_new_one_is_clearly_cheaper(tier, gain, fallback_tiers, kept):
     cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(path_switch_gain=gain, clear_own_footprint=False))
-    nav = _GridNavigator(cfg, _open_grid(), goal_xy=[5.5, 1.5], seed=0)
-    nav.step(0.0, [0.5, 1.5, 0.0])
+    nav_cfg = cfg.navigation.replace(path_switch_gain=gain, path_switch_fallback_tiers=fallback_tiers,
+                                     clear_own_footprint=False)
+    if tier == "strict":
+        grid, goal, state, period = _open_grid(), [5.5, 1.5], [0.5, 1.5, 0.0], nav_cfg.replan_period_s
+    else:  # the corridor only the relaxed footprint fits (as in the relaxed-fallback test): every plan is relaxed
+        nav_cfg = nav_cfg.replace(footprint_scale=3.0, relaxed_footprint_scale=1.3)
+        grid, goal, state, period = _corridor_grid(), [5.5, 1.45], [0.5, 1.45, 0.0], nav_cfg.relaxed_replan_period_s
+    nav = _GridNavigator(cfg.replace(navigation=nav_cfg), grid, goal_xy=goal, seed=0)
+    nav.step(0.0, state)
     first = nav.path
-    assert first is not None
-    t = cfg.navigation.replan_period_s + 0.01  # periodic replan due, same grid: a new plan of about the same cost
-    nav.step(t, [0.5, 1.5, 0.0])
-    assert nav.stats.n_replans >= 2
-    if gain > 0:
-        assert nav.path is first and nav.stats.n_kept_paths == 1
-    else:
-        assert nav.path is not first and nav.stats.n_kept_paths == 0
-
-
-@pytest.mark.parametrize("fallback_tiers", [False, True])
-def test_path_switch_fallback_tiers_keeps_the_relaxed_tiers_path_too(fallback_tiers):
-    cfg = ZestConfig()
-    # the corridor only the relaxed footprint fits (as in the relaxed-fallback test): every plan is a relaxed one
-    nav_cfg = cfg.navigation.replace(footprint_scale=3.0, relaxed_footprint_scale=1.3, clear_own_footprint=False,
-                                     path_switch_gain=0.5, path_switch_fallback_tiers=fallback_tiers)
-    cfg = cfg.replace(navigation=nav_cfg)
-    nav = _GridNavigator(cfg, _corridor_grid(), goal_xy=[5.5, 1.45], seed=0)
-    nav.step(0.0, [0.5, 1.45, 0.0])
-    first = nav.path
-    assert nav.tier == "relaxed" and first is not None
-    # the fallback tier's replan is due (same grid, so a new plan of about the same cost)
-    nav.step(nav.nav.relaxed_replan_period_s + 0.01, [0.5, 1.45, 0.0])
-    assert nav.stats.n_replans >= 2 and nav.tier == "relaxed"
-    if fallback_tiers:
-        assert nav.path is first and nav.stats.n_kept_paths == 1
-    else:  # path_switch_gain alone applies to the strict tier only
-        assert nav.path is not first and nav.stats.n_kept_paths == 0
+    assert first is not None and nav.tier == tier
+    nav.step(period + 0.01, state)  # the tier's periodic replan is due, same grid: a new plan of about the same cost
+    assert nav.stats.n_replans >= 2 and nav.tier == tier
+    assert (nav.path is first) is kept and nav.stats.n_kept_paths == int(kept)
 
 
 @pytest.mark.parametrize("tight", [1.3, None])
