@@ -1453,17 +1453,13 @@ class ZestNavigator:
         if mg.shape != g.shape or not np.allclose(mg.origin_xy, g.origin_xy):
             return g
         state = self._base_state
-        r = g.resolution_m
-        h, w = g.shape
-        xs = g.origin_xy[0] + (np.arange(w) + 0.5) * r
-        ys = g.origin_xy[1] + (np.arange(h) + 0.5) * r
-        jx = np.nonzero(np.abs(xs - state[0]) <= reach)[0]
-        jy = np.nonzero(np.abs(ys - state[1]) <= reach)[0]
-        if not (jx.size and jy.size):
+        # the window a disc of radius ``reach`` round the robot touches (a "body" of half-sizes reach x 0)
+        got = _body_window(state[None, :2], reach, 0.0, g.origin_xy, g.resolution_m, g.shape)
+        if got is None:
             return g
-        win = np.s_[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1]
-        dx = xs[jx][None, :] - state[0]
-        dy = ys[jy][:, None] - state[1]
+        (iy0, iy1, ix0, ix1), cx, cy = got
+        win = np.s_[iy0:iy1, ix0:ix1]
+        dx, dy = cx[None, :] - state[0], cy[:, None] - state[1]
         body = _rect_mask(dx, dy, state[2], 0.5 * self.config.robot.length_m, 0.5 * self.config.robot.width_m)
         add = lethal[win] & (np.hypot(dx, dy) <= reach) & ~body
         if not add.any():
@@ -1700,7 +1696,7 @@ class ZestNavigator:
         return False
 
     def _keep_current(self, state: NDArray[np.float64], new_path: NDArray[np.float64], res: Any,
-                      tier: str = "strict") -> bool:
+                      tier: str) -> bool:
         """Hysteresis: keep the current path when a new plan to the same place is not clearly cheaper.
 
         RRT*'s anytime answers differ from replan to replan (another side of a tree, another gap);
