@@ -595,6 +595,12 @@ navigation:
   label_lidar_points: false
   # A point captured with an image whose optical depth exceeds the depth image at its pixel by more than this is occluded and gets no value, metres
   label_depth_tolerance_m: 0.2
+  # Every image region is cut at this height above the robot's base (from the depth image captured with the image) before the marks are drawn, so that a region never holds both ground and an obstacle's face: seen from afar, gravel and a grey rock, or grass and a tree trunk, share one colour region and the rock's answer lands on the gravel (docs/navigation.md, session 22). Needs the depth image (the episode runner passes it); metres, null = off
+  split_regions_height_m: null
+  # split_regions_height_m: pieces smaller than this many pixels are absorbed into a neighbour
+  split_min_pixels: 32
+  # split_regions_height_m: at most this many regions after the split (the smallest are merged into their neighbour of most similar colour)
+  split_max_regions: 80
   # Points captured with an image that project within this many pixels of a region boundary get no value (values bleed across boundaries that miss the class edge; other views label those points); 0 = keep all
   label_boundary_px: 4
   # With label_boundary_px: a region the erosion would remove entirely (a stream or mud patch seen from afar, a few pixels tall) loses only its outer pixel ring instead

@@ -118,6 +118,40 @@ def test_information_policy_skips_a_view_the_map_already_holds(kind):
     nav.close()
 
 
+def test_split_regions_height_cuts_a_region_at_the_height_the_depth_image_shows():
+    """One colour region over the ground and something standing on it becomes two regions, and the
+    labels the answer is fused with are the split ones; without a depth image the key is an error."""
+    cfg = _fixed_latency_config(1.0)
+    cfg = cfg.replace(navigation=cfg.navigation.replace(split_regions_height_m=0.12, split_min_pixels=8))
+    nav, state, T_mb, T_bo, frame, pts = _standing_robot(cfg)
+
+    class OneRegion:
+        name = "one"
+
+        def segment(self, image):
+            return np.ones(np.asarray(image).shape[:2], dtype=np.int32)
+
+    nav.segmenter = OneRegion()
+    T_mo = T_mb @ T_bo
+    from zestnav.perception.geometry_split import pixel_heights_m
+
+    z = pixel_heights_m(frame.depth, T_mo, nav.camera) - T_mb[2, 3]
+    raised = np.isfinite(z) & (z > 0.12)
+    ground = np.isfinite(z) & (z <= 0.12)
+    assert raised.sum() > 50 and ground.sum() > 50  # the easy world's start view shows both
+    with pytest.raises(InputError, match="split_regions_height_m needs the depth image"):
+        nav.on_image(0.0, frame.rgb, T_mb, pts, frame.class_ids)
+    assert nav.on_image(0.0, frame.rgb, T_mb, pts, frame.class_ids, depth=frame.depth)
+    lab = nav.last_labels
+    assert lab.max() >= 2
+    # almost every ground pixel shares one region, and no region holds many of both kinds
+    ids, n = np.unique(lab[ground], return_counts=True)
+    assert n.max() > 0.9 * ground.sum()
+    g_id = ids[np.argmax(n)]
+    assert (lab[raised] == g_id).mean() < 0.1
+    nav.close()
+
+
 @pytest.mark.parametrize("scenario, episode", [("mud_trap", 0), ("grass_passage", 6)])
 def test_zest_handles_the_semantic_trap_where_geometry_fails(scenario, episode):
     cfg = _cfg(episode_timeout_s=80.0)

@@ -409,6 +409,20 @@ class NavigatorConfig(ConfigModel):
         0.2, "A point captured with an image whose optical depth exceeds the depth image at its pixel by more than "
         "this is occluded and gets no value, metres", ge=0
     )
+    split_regions_height_m: Optional[float] = field(
+        None, "Every image region is cut at this height above the robot's base (from the depth image captured with "
+        "the image) before the marks are drawn, so that a region never holds both ground and an obstacle's face: "
+        "seen from afar, gravel and a grey rock, or grass and a tree trunk, share one colour region and the rock's "
+        "answer lands on the gravel (docs/navigation.md, session 22). Needs the depth image (the episode runner "
+        "passes it); metres, null = off", gt=0
+    )
+    split_min_pixels: int = field(
+        32, "split_regions_height_m: pieces smaller than this many pixels are absorbed into a neighbour", ge=1
+    )
+    split_max_regions: int = field(
+        80, "split_regions_height_m: at most this many regions after the split (the smallest are merged into their "
+        "neighbour of most similar colour)", ge=1
+    )
     label_boundary_px: int = field(
         4, "Points captured with an image that project within this many pixels of a region boundary get no value "
         "(values bleed across boundaries that miss the class edge; other views label those points); 0 = keep all",

@@ -1036,11 +1036,14 @@ class ZestNavigator:
             Depth image (optical z, metres; NaN/inf = no return) captured with the image. With it,
             a point hidden behind the surface the camera saw (e.g. a LiDAR return behind tall
             grass) gets no value; without it every point in view takes its pixel's region value.
+            Required with ``navigation.split_regions_height_m`` (the regions are cut by the height
+            each pixel sees).
 
         Raises
         ------
         InputError
-            ``depth`` is not ``(H, W)`` like ``rgb``, or a transform is not rigid.
+            ``depth`` is not ``(H, W)`` like ``rgb`` (or missing with ``split_regions_height_m``), or a
+            transform is not rigid.
 
         Returns
         -------
@@ -1059,6 +1062,9 @@ class ZestNavigator:
             if self.nav.skip_blind_images_m > 0 and is_blind_view(depth, self.nav.skip_blind_images_m):
                 self.stats.n_blind_images += 1
                 return False
+        elif self.nav.split_regions_height_m is not None and m.grid != "convoi":
+            raise InputError("depth: navigation.split_regions_height_m needs the depth image captured with the "
+                             "image (on_image(..., depth=...)); set the key to null to label without it")
         T_mb = as_transform(T_map_base, "T_map_base")
         T_mo = T_mb @ self.T_base_optical
         pts = np.asarray(points_map_with_image, dtype=np.float64).reshape(-1, 3)
@@ -1080,6 +1086,8 @@ class ZestNavigator:
         from zestnav.perception.marks import draw_marks
 
         labels = np.asarray(self.segmenter.segment(image), dtype=np.int32)
+        if self.nav.split_regions_height_m is not None:
+            labels = self._split_by_height(labels, image, depth, T_mb, T_mo)
         marked = draw_marks(image, labels)
         request = OracleRequest(image=marked, labels=labels, n_regions=int(labels.max()),
                                 class_image=None if class_image is None else np.asarray(class_image, np.int32),
@@ -1093,6 +1101,16 @@ class ZestNavigator:
             self.last_query_rgb = image
             self.last_labels = labels
         return sent
+
+    def _split_by_height(self, labels: NDArray[np.int32], image: NDArray[Any], depth: NDArray[Any],
+                         T_mb: NDArray[np.float64], T_mo: NDArray[np.float64]) -> NDArray[np.int32]:
+        """``split_regions_height_m``: cut every region at that height above the base (zestnav.perception.geometry_split)."""
+        from zestnav.perception.geometry_split import pixel_heights_m, split_regions_by_height
+
+        heights = pixel_heights_m(depth, T_mo, self.camera) - T_mb[2, 3]
+        return split_regions_by_height(labels, heights, [self.nav.split_regions_height_m],
+                                       min_pixels=self.nav.split_min_pixels, max_regions=self.nav.split_max_regions,
+                                       image=image[..., :3] if image.ndim == 3 else None)
 
     def _in_flight(self) -> int:
         if self.method.grid == "convoi":
