@@ -577,8 +577,8 @@ navigation:
   command_check_reverse_mps: 0.15
   # The fallback tiers' grids (relaxed, tight, uninferred, squeeze, far_label) take the collision monitor's lethal cells within this distance of the robot as lethal too: the monitor vetoes every command onto them on every tier, so a fallback plan through them (through water the hazard shadow inferred, which the uninferred tier drops) is one the robot cannot drive; metres, 0 = off (docs/navigation.md, session 21)
   fallback_monitor_cells_m: 0.0
-  # Collision monitor: a vetoed robot turns in place towards its path (the point rotate_to_path_lookahead_m ahead) when that turn is safe, instead of counter-clockwise first; without a path, or with that turn unsafe, the other way (docs/navigation.md, session 21)
-  veto_turn_to_path: false
+  # Collision monitor: a vetoed robot turns in place towards its path (the point rotate_to_path_lookahead_m ahead) when that turn is safe, instead of counter-clockwise first; without a path, or with that turn unsafe, the other way; false = counter-clockwise first (docs/navigation.md, sessions 21 and 22; the default since session 22)
+  veto_turn_to_path: true
   # Rotation shim (as Nav2's RotationShimController): when the path point rotate_to_path_lookahead_m ahead lies more than this far from the heading, turn in place towards it (if the swept body hits nothing) instead of driving and turning at once, so the camera sees the ground before the robot enters it; radians, 0 = off
   rotate_to_path_rad: 0.0
   # Rotation shim: arc length along the path, past its point nearest the robot, of the point to face, metres

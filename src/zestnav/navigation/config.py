@@ -371,9 +371,10 @@ class NavigatorConfig(ConfigModel):
         ge=0,
     )
     veto_turn_to_path: bool = field(
-        False, "Collision monitor: a vetoed robot turns in place towards its path (the point "
+        True, "Collision monitor: a vetoed robot turns in place towards its path (the point "
         "rotate_to_path_lookahead_m ahead) when that turn is safe, instead of counter-clockwise first; without a "
-        "path, or with that turn unsafe, the other way (docs/navigation.md, session 21)"
+        "path, or with that turn unsafe, the other way; false = counter-clockwise first (docs/navigation.md, "
+        "sessions 21 and 22; the default since session 22)"
     )
     rotate_to_path_rad: float = field(
         0.0, "Rotation shim (as Nav2's RotationShimController): when the path point rotate_to_path_lookahead_m "
