@@ -114,3 +114,16 @@ def test_split_rejects_bad_input(kwargs, match):
     labels, heights, edges = args.pop("labels"), args.pop("heights_m"), args.pop("edges_m")
     with pytest.raises(InputError, match=match):
         split_regions_by_height(labels, heights, edges, **args)
+
+
+def test_no_region_pixels_stay_zero_and_ids_stay_contiguous():
+    labels = np.ones((12, 12), dtype=np.int32)
+    labels[:, 6:] = 2
+    labels[:3, :] = 0  # no region
+    heights = np.zeros((12, 12))
+    heights[6:, :6] = 0.5
+    rgb = np.zeros((12, 12, 3), dtype=np.float64)  # a float image in [0, 1] is accepted for the colours
+    out = split_regions_by_height(labels, heights, [0.12], min_pixels=4, image=rgb)
+    assert (out[:3] == 0).all() and (out[3:] > 0).all()
+    assert set(np.unique(out[3:])) == {1, 2, 3}
+    assert out[3, 0] == 1 and out[3, 6] == 2 and out[6, 0] == 3  # raster order of the first pixel

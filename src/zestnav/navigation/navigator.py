@@ -1110,7 +1110,7 @@ class ZestNavigator:
         heights = pixel_heights_m(depth, T_mo, self.camera) - T_mb[2, 3]
         return split_regions_by_height(labels, heights, [self.nav.split_regions_height_m],
                                        min_pixels=self.nav.split_min_pixels, max_regions=self.nav.split_max_regions,
-                                       image=image[..., :3] if image.ndim == 3 else None)
+                                       image=image)
 
     def _in_flight(self) -> int:
         if self.method.grid == "convoi":

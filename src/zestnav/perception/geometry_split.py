@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from zestnav.errors import InputError
 from zestnav.perception.camera import PinholeCamera
-from zestnav.perception.segmentation._regions import finalize_labels
+from zestnav.perception.segmentation import as_rgb_image, finalize_labels
 from zestnav.validation import as_float_array, as_transform
 
 __all__ = ["pixel_heights_m", "split_regions_by_height"]
@@ -81,7 +81,7 @@ def split_regions_by_height(
     Parameters
     ----------
     labels : (H, W) array_like of int
-        A contract label image (ids ``1..N``).
+        A label image with ids ``1..N``; pixels labelled 0 (no region) stay 0.
     heights_m : (H, W) array_like of float
         Height of each pixel's surface (e.g. :func:`pixel_heights_m` minus the ground height),
         metres; NaN = unknown.
@@ -91,8 +91,9 @@ def split_regions_by_height(
         Smallest piece kept as a region of its own (>= 1).
     max_regions : int, default 80
         Upper bound on the number of regions after the split (>= 1).
-    image : (H, W, 3) uint8, optional
-        Colours that choose the merge partner when the count exceeds ``max_regions``.
+    image : (H, W, 3) array_like, optional
+        Colours that choose the merge partner when the count exceeds ``max_regions`` (any image
+        :func:`~zestnav.perception.segmentation.as_rgb_image` accepts).
 
     Returns
     -------
@@ -122,10 +123,21 @@ def split_regions_by_height(
         raise InputError(f"min_pixels: must be >= 1, got {min_pixels}")
     if int(max_regions) < 1:
         raise InputError(f"max_regions: must be >= 1, got {max_regions}")
-    n_bands = edges.size + 2  # the bands of np.digitize plus one for pixels without a height
-    band = np.where(np.isfinite(h), np.digitize(np.nan_to_num(h), edges), n_bands - 1)
-    raw = lab.astype(np.int64) * n_bands + band
-    rgb = None if image is None else np.asarray(image, dtype=np.uint8)
+    rgb = None if image is None else as_rgb_image(image)
     if rgb is not None and rgb.shape[:2] != lab.shape:
         raise InputError(f"image: expected shape {lab.shape} (+ channels) like labels, got {rgb.shape}")
-    return finalize_labels(raw, min_size=int(min_pixels), max_regions=int(max_regions), image=rgb)
+    n_bands = edges.size + 2  # the bands of np.digitize plus one for pixels without a height
+    band = np.where(np.isfinite(h), np.digitize(np.nan_to_num(h), edges), n_bands - 1)
+    none = lab == 0
+    raw = np.where(none, 0, lab.astype(np.int64) * n_bands + band + 1)  # label 0 (no region) stays one value
+    out = finalize_labels(raw, min_size=int(min_pixels), max_regions=int(max_regions), image=rgb)
+    if not none.any():
+        return out
+    # keep "no region" pixels at 0 and renumber the rest 1..M in raster order of their first pixel
+    out = np.where(none, 0, out)
+    ids, first = np.unique(out.ravel(), return_index=True)
+    keep = ids > 0
+    order = ids[keep][np.argsort(first[keep], kind="stable")]
+    lut = np.zeros(int(out.max()) + 1, dtype=np.int32)
+    lut[order] = np.arange(1, order.size + 1, dtype=np.int32)
+    return lut[out]
