@@ -132,6 +132,10 @@ def test_split_regions_height_cuts_a_region_at_the_height_the_depth_image_shows(
             return np.ones(np.asarray(image).shape[:2], dtype=np.int32)
 
     nav.segmenter = OneRegion()
+    assert nav.needs_depth_image  # so the episode runner passes the depth image
+    plain = _standing_robot(_fixed_latency_config(1.0))[0]
+    assert not plain.needs_depth_image
+    plain.close()
     T_mo = T_mb @ T_bo
     from zestnav.perception.geometry_split import pixel_heights_m
 

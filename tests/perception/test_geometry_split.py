@@ -36,6 +36,7 @@ def test_pixel_heights_of_a_tilted_camera_match_the_back_projected_points():
     cam = PinholeCamera(width=10, height=8, fx=6.0, fy=6.0, cx=4.5, cy=3.5)
     rng = np.random.default_rng(0)
     depth = rng.uniform(0.5, 5.0, (8, 10))
+    before = depth.copy()
     c, s = np.cos(0.4), np.sin(0.4)
     # optical axes in the map frame: a camera 0.45 m up, pitched 0.4 rad down, looking along map +x
     R = np.array([[0.0, -s, c], [-1.0, 0.0, 0.0], [0.0, -c, -s]])
@@ -45,13 +46,15 @@ def test_pixel_heights_of_a_tilted_camera_match_the_back_projected_points():
     z = pixel_heights_m(depth, T, cam)
     pts, rows, cols = cam.depth_to_points(depth, 1, return_pixels=True)
     np.testing.assert_allclose(z[rows, cols], (pts @ R.T + T[:3, 3])[:, 2])
-    assert depth.min() >= 0.5  # input untouched
+    np.testing.assert_array_equal(depth, before)  # input untouched
 
 
 def test_pixel_heights_reject_a_depth_image_of_the_wrong_shape():
     cam = PinholeCamera(width=8, height=6, fx=5.0, fy=5.0, cx=3.5, cy=2.5)
     with pytest.raises(InputError, match="depth: expected shape"):
         pixel_heights_m(np.ones((6, 7)), _down_looking(1.0), cam)
+    with pytest.raises(InputError, match="depth: expected a numeric image"):
+        pixel_heights_m(np.full((6, 8), "x"), _down_looking(1.0), cam)
     with pytest.raises(InputError, match="T_map_optical"):
         pixel_heights_m(np.ones((6, 8)), np.ones((4, 4)), cam)
 

@@ -270,11 +270,9 @@ def run_episode(
                     navigator.on_image(t, frame.rgb, T_mb, labelled, frame.class_ids, depth=frame.depth)
                 else:
                     # the labelled points come from this depth image, so the labels need no occlusion test; the
-                    # depth image goes along only when the blind-view check (skip_blind_images_m) or the region
-                    # split (split_regions_height_m) reads it
+                    # depth image goes along only when the navigator reads it (the blind-view check, the region split)
                     navigator.on_image(t, frame.rgb, T_mb, p_map, frame.class_ids,
-                                       depth=frame.depth if (nav.skip_blind_images_m > 0
-                                                             or nav.split_regions_height_m is not None) else None)
+                                       depth=frame.depth if navigator.needs_depth_image else None)
                 if rec is not None:
                     rec.camera_rgb = frame.rgb
             if k % k_ctrl == 0:

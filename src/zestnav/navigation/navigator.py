@@ -1102,6 +1102,11 @@ class ZestNavigator:
             self.last_labels = labels
         return sent
 
+    @property
+    def needs_depth_image(self) -> bool:
+        """Whether :meth:`on_image` reads the depth image (``skip_blind_images_m`` or ``split_regions_height_m``)."""
+        return self.nav.skip_blind_images_m > 0 or self.nav.split_regions_height_m is not None
+
     def _split_by_height(self, labels: NDArray[np.int32], image: NDArray[Any], depth: NDArray[Any],
                          T_mb: NDArray[np.float64], T_mo: NDArray[np.float64]) -> NDArray[np.int32]:
         """``split_regions_height_m``: cut every region at that height above the base (zestnav.perception.geometry_split)."""

@@ -45,17 +45,11 @@ def pixel_heights_m(depth: ArrayLike, T_map_optical: ArrayLike, camera: PinholeC
     Raises
     ------
     InputError
-        ``depth`` of the wrong shape, or ``T_map_optical`` not a rigid transform.
+        ``depth`` of the wrong shape or not numeric, or ``T_map_optical`` not a rigid transform.
     """
-    try:
-        d = np.asarray(depth, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"depth: expected a numeric (H, W) depth image ({exc})") from None
-    if d.shape != (camera.height, camera.width):
-        raise InputError(f"depth: expected shape {(camera.height, camera.width)} (the camera's), got {d.shape}")
     T = as_transform(T_map_optical, "T_map_optical")
-    pts, rows, cols = camera.depth_to_points(d, 1, return_pixels=True)
-    z = np.full(d.shape, np.nan)
+    pts, rows, cols = camera.depth_to_points(depth, 1, return_pixels=True)  # validates the shape and dtype
+    z = np.full((camera.height, camera.width), np.nan)
     z[rows, cols] = pts @ T[2, :3] + T[2, 3]
     return z
 
