@@ -421,8 +421,6 @@ navigation:
   lidar_period_s: 0.25
   # The 2-D grid is rebuilt from the voxel map every this many seconds
   map_period_s: 0.5
-  # Also rebuild the grid at once when an oracle answer has been fused (not only every map_period_s): water labelled 0.4 s before the robot reaches it is then in the collision monitor's grid in time (docs/navigation.md, session 23)
-  rebuild_on_answer: false
   # Replan with RRT* at least this often, seconds
   replan_period_s: 2.0
   # MPPI computes a new command every this many seconds (10 Hz)

@@ -273,24 +273,3 @@ def test_episode_runner_hands_the_depth_image_to_the_blind_view_check(skip_m, mo
     cfg = cfg.replace(navigation=cfg.navigation.replace(skip_blind_images_m=skip_m))
     run_episode("easy", "zest", seed=0, episode=0, config=cfg)
     assert seen and all(s is (skip_m > 0) for s in seen)
-
-
-@pytest.mark.parametrize("on", [False, True])
-def test_rebuild_on_answer_puts_a_fused_answer_into_the_grid_before_the_next_map_tick(on):
-    cfg = _fixed_latency_config(2.05)  # captured at 0.5 s: arrives at 2.55 s, between the map ticks at 2.5 and 3.0
-    cfg = cfg.replace(navigation=cfg.navigation.replace(rebuild_on_answer=on))
-    nav, state, T_mb, T_bo, frame, pts = _standing_robot(cfg)
-    assert nav.nav.map_period_s == 0.5
-    for t in np.round(np.arange(0.0, 2.65, 0.1), 2):
-        nav.on_scan(float(t), pts, T_mb, T_base_sensor=T_bo)  # a scan every tick keeps the map changing
-        if t == 0.5:
-            assert nav.on_image(0.5, frame.rgb, T_mb, pts, frame.class_ids)
-        nav.step(float(t), state)
-        if t < 2.55:
-            assert float(np.max(nav.grid["count"])) == 0.0  # no answer yet
-    assert nav.stats.n_answers == 1 and nav.stats.fusions[0].fused_time_s == pytest.approx(2.6)
-    # with the key the grid holds the answer's labels at once; without, only from the map tick at 3.0 s
-    assert (float(np.max(nav.grid["count"])) > 0.0) is on
-    nav.step(3.0, state)
-    assert float(np.max(nav.grid["count"])) > 0.0
-    nav.close()

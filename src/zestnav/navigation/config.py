@@ -91,11 +91,6 @@ class NavigatorConfig(ConfigModel):
     camera_period_s: float = field(0.5, "A camera image is captured every this many seconds", gt=0)
     lidar_period_s: float = field(0.25, "A LiDAR scan is inserted every this many seconds (4 Hz)", gt=0)
     map_period_s: float = field(0.5, "The 2-D grid is rebuilt from the voxel map every this many seconds", gt=0)
-    rebuild_on_answer: bool = field(
-        False, "Also rebuild the grid at once when an oracle answer has been fused (not only every map_period_s): "
-        "water labelled 0.4 s before the robot reaches it is then in the collision monitor's grid in time "
-        "(docs/navigation.md, session 23)"
-    )
     replan_period_s: float = field(2.0, "Replan with RRT* at least this often, seconds", gt=0)
     control_period_s: float = field(0.1, "MPPI computes a new command every this many seconds (10 Hz)", gt=0)
     window_size_m: float = field(

@@ -938,7 +938,6 @@ class ZestNavigator:
         self.last_query_rgb: NDArray[np.uint8] | None = None
         self.last_answer_values: NDArray[np.float64] | None = None
         self.last_labels: NDArray[np.int32] | None = None
-        self._answer_fused = False  # an answer was fused since the last update (rebuild_on_answer)
 
     # ------------------------------------------------------------------ construction helpers
     def _wrap_oracle(self, oracle: Any) -> Any:
@@ -1189,7 +1188,6 @@ class ZestNavigator:
                 ranges_m = np.linalg.norm(pts_ok - ctx.T_map_optical[:3, 3], axis=1)
                 self.voxels.insert_values(pts_ok, pv[ok], ranges_m=ranges_m)
                 self._dirty = True
-                self._answer_fused = True
             self.last_answer_values = values
             self.stats.fusions.append(FusionRecord(d.request.request_id, d.capture_time_s, d.arrival_time_s,
                                                    float(time_s), n, ans.error))
@@ -1869,9 +1867,7 @@ class ZestNavigator:
             self._progress_anchor = (float(time_s), s[:2].copy())
         self._fuse(float(time_s), s)
         new_grid = False
-        due = time_s >= self._next_grid_s or (self.nav.rebuild_on_answer and self._answer_fused)
-        self._answer_fused = False
-        if due and (self._dirty or self.grid is None or self.method.grid == "ground_truth"):
+        if time_s >= self._next_grid_s and (self._dirty or self.grid is None or self.method.grid == "ground_truth"):
             self._rebuild_grids(s)
             self.stats.n_grids += 1
             self._dirty = False
