@@ -26,8 +26,8 @@ robot:
 
 # Segmenter choice, region count and post-processing.
 segmentation:
-  # Segmenter; the paper deploys SLIC (0.1 s) over SAM (1 s) [paper]
-  method: slic
+  # Segmenter. The paper deploys SLIC (0.1 s) over SAM (1 s); the default since session 23 is Felzenszwalb's graph segmentation, whose regions follow colour boundaries instead of a grid, so that the far ground (a few pixel rows at a grazing angle) keeps its own regions (docs/perception.md, 'Ground labels by range'; 'slic' is configs/slic-segmentation.yaml)
+  method: felzenszwalb
   # Upper bound N on the number of regions
   max_regions: 40
   # Regions smaller than this fraction of the image are merged into the neighbour they share the longest boundary with (so every number has room)

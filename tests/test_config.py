@@ -31,6 +31,9 @@ def test_shipped_profiles_load_and_change_only_their_keys():
     assert cfg.navigation.margins_from_inferred  # and margins from the hazard shadow's cells
     default = ZestConfig()
     assert cfg.replace(sim=default.sim, navigation=default.navigation) == default
+    slic = load_config(REPO / "configs" / "slic-segmentation.yaml")  # the paper's segmenter
+    assert slic.segmentation.method == "slic" != default.segmentation.method
+    assert slic.replace(segmentation=default.segmentation) == default
 
 
 def test_dumped_yaml_round_trips(tmp_path):

@@ -6,7 +6,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from zestnav.config_base import ConfigModel, field, paper
+from zestnav.config_base import ConfigModel, field
 
 __all__ = [
     "SegmentationConfig",
@@ -112,8 +112,11 @@ class MarksConfig(ConfigModel):
 class SegmentationConfig(ConfigModel):
     """Segmenter choice, region count and post-processing."""
 
-    method: Literal["slic", "felzenszwalb", "sam"] = paper(
-        "slic", "Segmenter; the paper deploys SLIC (0.1 s) over SAM (1 s)"
+    method: Literal["slic", "felzenszwalb", "sam"] = field(
+        "felzenszwalb", "Segmenter. The paper deploys SLIC (0.1 s) over SAM (1 s); the default since session 23 is "
+        "Felzenszwalb's graph segmentation, whose regions follow colour boundaries instead of a grid, so that the "
+        "far ground (a few pixel rows at a grazing angle) keeps its own regions (docs/perception.md, 'Ground labels "
+        "by range'; 'slic' is configs/slic-segmentation.yaml)"
     )
     max_regions: int = field(40, "Upper bound N on the number of regions", ge=1)
     min_region_fraction: float = field(
