@@ -82,7 +82,7 @@ def _pil_jpeg(rgb: np.ndarray, quality: int) -> bytes | None:
 
 def part_overhead() -> dict:
     images = _load_images()
-    seg = make_segmenter(SegmentationConfig())
+    seg = make_segmenter(SegmentationConfig(method="slic"))  # as measured before session 23 (not timed itself)
     profile = default_profile()
     cfg = OracleConfig()
     oracle = OpenAIOracle(cfg, profile)  # only used to build requests; no network

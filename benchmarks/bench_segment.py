@@ -146,10 +146,11 @@ def make_methods(n_seg: int) -> dict[str, tuple[str, object]]:
 
     def cfg(**kw) -> SegmentationConfig:
         slic_kw = {k: kw.pop(k) for k in list(kw) if k in ("backend", "iterations")}
-        return SegmentationConfig(max_regions=n_seg, slic=SlicConfig(n_segments=n_seg, **slic_kw), **kw)
+        return SegmentationConfig(method="slic", max_regions=n_seg, slic=SlicConfig(n_segments=n_seg, **slic_kw),
+                                  **kw)
 
     m: dict[str, tuple[str, object]] = {}
-    default = SegmentationConfig()
+    default = SegmentationConfig()  # its working resolution and SLIC iterations (the loop's segmenter is Felzenszwalb)
     m[f"zest slic numba (default: {_res_name(default.max_working_pixels)}, {default.slic.iterations} it)"] = (
         "ours", make_segmenter(cfg()).segment
     )
@@ -200,7 +201,7 @@ def main(argv: list[str]) -> int:
 
     # warm up numba (compilation is cached on disk, but loading still costs once)
     warm = synth[0][0]
-    draw_marks(warm, make_segmenter(SegmentationConfig()).segment(warm), config=marks_cfg)
+    draw_marks(warm, make_segmenter(SegmentationConfig(method="slic")).segment(warm), config=marks_cfg)
 
     speed_imgs = list(images.values()) or [s[0] for s in synth]
     rows = []
@@ -289,7 +290,7 @@ def main(argv: list[str]) -> int:
     fig_src = images.get("mountain_bike_trail_raw") if images else None
     if fig_src is None:
         fig_src = speed_imgs[0]
-    seg = make_segmenter(SegmentationConfig())
+    seg = make_segmenter(SegmentationConfig(method="slic"))  # the figure shows SLIC's 40 regions
     marked = draw_marks(fig_src, seg.segment(fig_src), config=marks_cfg)
     FIG.parent.mkdir(parents=True, exist_ok=True)
     save_png_small(marked, FIG)
