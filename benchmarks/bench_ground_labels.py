@@ -86,20 +86,18 @@ def label_errors(cfg: ZestConfig, scenario: str, seed: int, episodes: int, metho
         world = make_scenario_world(scenario, episode_seeds(seed, scenario, ep)["world"], cfg)
         T = world.terrains
         truth = world.class_traversability()
+        is_hazard, is_valid = T.lut("hazard"), T.lut("valid")
+        best: tuple[int, int, np.ndarray, dict[str, np.ndarray]] | None = None  # this episode's figure frame
         for pose in ground_truth_poses(cfg, scenario, seed, ep, period_s):
             T_mo = pose_to_T(pose) @ T_bo
             frame = renderer.render(world, T_mo)
             depth = np.where(np.asarray(frame.depth) <= nav.depth_max_range_m, frame.depth, np.nan)
             p = cam.depth_to_points(depth, stride=nav.depth_stride_px) @ T_mo[:3, :3].T + T_mo[:3, 3]
             ground = np.abs(p[:, 2]) < GROUND_Z_M
-            ix = np.clip(((p[:, 0] - world.origin_xy[0]) / world.resolution_m).astype(int), 0,
-                         world.class_map.shape[1] - 1)
-            iy = np.clip(((p[:, 1] - world.origin_xy[1]) / world.resolution_m).astype(int), 0,
-                         world.class_map.shape[0] - 1)
-            cls = world.class_map[iy, ix]
+            cls = world.class_at(p[:, :2])  # 0 (not a class) outside the world
             band = np.digitize(np.linalg.norm(p - T_mo[:3, 3], axis=1), BANDS_M) - 1
             n_frames += 1
-            hazard_px = int(np.isin(np.asarray(frame.class_ids), [c for c, t in T.items() if t.hazard]).sum())
+            hazard_px = int(is_hazard[np.asarray(frame.class_ids)].sum())
             frame_labels: dict[str, np.ndarray] = {}
             for m, seg in segmenters.items():
                 t0 = time.perf_counter()
@@ -112,7 +110,7 @@ def label_errors(cfg: ZestConfig, scenario: str, seed: int, episodes: int, metho
                                           cfg.oracle.sim.min_region_fraction)
                 pv = point_values_from_labels(p, T_mo, cam, labels, mean, boundary_px=nav.label_boundary_px,
                                               keep_thin_regions=nav.label_keep_thin_regions)
-                in_band = np.isfinite(pv) & (band >= 0) & (band < len(BANDS_M) - 1)
+                in_band = np.isfinite(pv) & (band >= 0) & (band < len(BANDS_M) - 1) & is_valid[cls]
                 ok = ground & in_band
                 out[m]["ground_points"] += int(ground.sum())
                 out[m]["labelled_points"] += int((ground & np.isfinite(pv)).sum())
@@ -131,12 +129,10 @@ def label_errors(cfg: ZestConfig, scenario: str, seed: int, episodes: int, metho
                     tab = out[m]["counts"][name]
                     np.add.at(tab[:, 0], band[sel], 1)
                     np.add.at(tab[:, 1], band[sel], wrong.astype(np.int64))
-            # keep, per episode, the frame showing the most hazard pixels (for --figure)
-            best = [i for i, f in enumerate(shown) if f[1] == ep]
-            if not best:
-                shown.append((hazard_px, ep, frame.rgb, frame_labels))
-            elif hazard_px > shown[best[0]][0]:
-                shown[best[0]] = (hazard_px, ep, frame.rgb, frame_labels)
+            if best is None or hazard_px > best[0]:  # the frame showing the most hazard pixels (for --figure)
+                best = (hazard_px, ep, frame.rgb, frame_labels)
+        if best is not None:
+            shown.append(best)
     for m in methods:
         out[m]["frames"] = n_frames
     return out, sorted(shown, key=lambda f: -f[0])[:3]
