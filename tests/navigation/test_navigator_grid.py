@@ -9,6 +9,7 @@ import pytest
 from zestnav.config import ZestConfig
 from zestnav.errors import InputError
 from zestnav.mapping.grid import GridMap
+from zestnav.navigation.methods import get_method
 from zestnav.navigation.navigator import (
     ZestNavigator,
     command_enters_lethal,
@@ -1250,3 +1251,118 @@ def test_own_footprint_clearing_counts_released_grass_under_the_robot_and_frees_
     nav = _ReleasingNavigator(cfg, grid.with_layers(count=count), released, goal_xy=[3.5, 2.0], seed=0)
     nav.update(0.0, [2.0, 2.0, 0.0])
     assert np.asarray(nav.grid["occupancy"])[22, 23] == 0.0
+
+
+def _unseen_ahead_navigator(method="zest", sensed=True, **navigation):
+    """A ZeST-grid navigator at (1.1, 1.05) facing east; flat ground from x = 1.2 m holds no answer.
+
+    With ``sensed`` the range sensors have seen that ground (a finite elevation), else nothing has.
+    Hole filling (0.3 m) lends the labels behind to the planning grid's cells up to x = 1.5 m.
+    """
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(clear_own_footprint=False, **navigation))
+    g = _open_grid()
+    xs = (np.arange(g.shape[1]) + 0.5) * g.resolution_m
+    count = np.where(xs[None, :] >= 1.2, 0.0, np.asarray(g["count"]))
+    elevation = np.zeros(g.shape) if sensed else np.where(xs[None, :] >= 1.2, np.nan, 0.0) + np.zeros(g.shape)
+    g = g.with_layers(count=count, elevation=elevation)
+    nav = _GridNavigator(cfg, g, method="geometric", goal_xy=[5.0, 1.05], seed=0)
+    base = get_method(method)
+    nav.method = dataclasses.replace(nav.method, grid="zest", speed_conditioning=base.speed_conditioning)
+    state = np.array([1.1, 1.05, 0.0])
+    nav.update(0.0, state)
+    nav.path = np.array([[1.1, 1.05, 0.0], [3.0, 1.05, 0.0], [5.0, 1.05, 0.0]])
+    nav._next_replan_s = 1e9
+    nav.mppi = _StraightOn()
+    return nav, state
+
+
+@pytest.mark.parametrize("reach_m", [0.0, 0.3])
+def test_look_before_entering_holds_a_forward_command_onto_unlabelled_ground(reach_m):
+    nav, state = _unseen_ahead_navigator(unseen_check_m=reach_m)
+    out = nav.step(0.0, state)
+    if reach_m:
+        assert out.status == "looking" and nav.stats.n_unseen_holds == 1
+        np.testing.assert_array_equal(out.command, [0.0, 0.0])  # facing the path: stand and wait for an answer
+    else:
+        assert out.status == "tracking" and out.command[0] == pytest.approx(0.6)
+        assert nav.stats.n_unseen_holds == 0
+    # the cells hole filling lent labels to count as labelled (outline front at 1.17 m, 0.3 m on reaches 1.47 m;
+    # labels lent up to 1.5 m): nothing to hold
+    nav3, _ = _unseen_ahead_navigator(unseen_check_m=0.3)
+    assert nav3.grid["count"][nav3.grid.world_to_cell([1.45, 1.05])] > 0
+    out3 = nav3.step(0.0, np.array([0.9, 1.05, 0.0]))
+    assert out3.status == "tracking" and out3.command[0] == pytest.approx(0.6)
+
+
+def test_look_before_entering_releases_after_the_wait_and_rearms_after_the_pass():
+    nav, state = _unseen_ahead_navigator(unseen_check_m=0.3, unseen_wait_s=1.0, unseen_pass_s=0.5)
+    assert nav.step(0.0, state).status == "looking"
+    assert nav.step(0.5, state).status == "looking"  # still no answer: still held
+    out = nav.step(1.0, state)  # held for unseen_wait_s: drive on
+    assert out.status == "tracking" and out.command[0] == pytest.approx(0.6)
+    assert nav.stats.n_unseen_releases == 1 and nav.stats.n_unseen_holds == 2
+    assert nav.step(1.4, state).status == "tracking"  # within unseen_pass_s the check is off
+    assert nav.step(1.6, state).status == "looking"  # then it holds again
+    assert nav.stats.n_unseen_holds == 3
+
+
+def test_look_before_entering_turns_towards_a_path_off_the_heading():
+    nav, state = _unseen_ahead_navigator(unseen_check_m=0.3)
+    nav.path = np.array([[1.1, 1.05, 0.0], [1.1, 2.5, np.pi / 2], [5.0, 2.5, 0.0]])  # the path turns left
+    out = nav.step(0.0, state)
+    assert out.status == "looking"
+    assert out.command[0] == 0.0 and out.command[1] == pytest.approx(nav.nav.rotate_to_path_radps)
+
+
+@pytest.mark.parametrize("method, sensed", [("zest_no_speed", True), ("zest", False)])
+def test_look_before_entering_needs_speed_conditioning_and_range_sensed_ground(method, sensed):
+    # the no-speed ablation drives as the paper without f(n); ground nothing has seen (inside tall grass)
+    # would not be shown to the camera by waiting
+    nav, state = _unseen_ahead_navigator(method=method, sensed=sensed, unseen_check_m=0.3)
+    out = nav.step(0.0, state)
+    assert out.status == "tracking" and out.command[0] == pytest.approx(0.6)
+    assert nav.stats.n_unseen_holds == 0
+
+
+def _unlabelled_obstacle_navigator(keep, occupied_x, **navigation):
+    """A ZeST-grid navigator at (1.1, 1.05) facing east on labelled floor; cells at ``occupied_x`` (metres, a
+    slice along x over the robot's width) are occupied and unlabelled (a box face no answer has reached)."""
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(keep_unlabelled_obstacles=keep, **navigation))
+    g = _open_grid()
+    xs = (np.arange(g.shape[1]) + 0.5) * g.resolution_m
+    ys = (np.arange(g.shape[0]) + 0.5) * g.resolution_m
+    box = ((xs[None, :] >= occupied_x[0]) & (xs[None, :] <= occupied_x[1])
+           & (np.abs(ys[:, None] - 1.05) <= 0.3))
+    g = g.with_layers(occupancy=np.where(box, 1.0, 0.0), count=np.where(box, 0.0, np.asarray(g["count"])),
+                      elevation=np.where(box, 0.6, 0.0))
+    nav = _GridNavigator(cfg, g, method="geometric", goal_xy=[5.0, 1.05], seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    state = np.array([1.1, 1.05, 0.0])
+    nav.update(0.0, state)
+    return nav, state
+
+
+@pytest.mark.parametrize("keep", [False, True])
+def test_keep_unlabelled_obstacles_lets_the_monitor_veto_an_unlabelled_box_face(keep):
+    # the face 0.05-0.15 m ahead of the bumper (x = 1.37 m): inside the monitor's 0.5 s at 0.6 m/s
+    nav, state = _unlabelled_obstacle_navigator(keep, (1.45, 1.75), clear_own_footprint=False)
+    assert nav._command_enters_lethal(state, np.array([0.6, 0.0])) is keep
+    assert not nav._command_enters_lethal(state, np.array([-0.15, 0.0]))  # backing away is never vetoed
+
+
+def test_keep_unlabelled_obstacles_spares_the_vegetation_the_robot_stands_in():
+    # unlabelled occupied cells from under the robot to 0.6 m ahead: grass it stands in, not an obstacle
+    nav, state = _unlabelled_obstacle_navigator(True, (0.95, 1.75), clear_own_footprint=False)
+    assert not nav._command_enters_lethal(state, np.array([0.6, 0.0]))
+
+
+@pytest.mark.parametrize("keep", [False, True])
+def test_keep_unlabelled_obstacles_keeps_an_unlabelled_face_in_the_cleared_ring(keep):
+    # the face 0.03-0.13 m beyond the bumper, inside the own-footprint clearing's ring (1.3 x the outline + a cell);
+    # without hole filling, which would lend the floor's count to the face cells next to it
+    nav, state = _unlabelled_obstacle_navigator(keep, (1.4, 1.5), fill_unobserved_m=0.0)
+    cell = nav.grid.world_to_cell([1.45, 1.05])
+    assert nav._base_grid["occupancy"][cell] == 1.0
+    assert bool(nav.grid["occupancy"][cell] == 1.0) is keep  # cleared (free) without the key

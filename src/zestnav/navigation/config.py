@@ -359,6 +359,14 @@ class NavigatorConfig(ConfigModel):
         "the robot's outline may not overlap any part of it (without this, a lethal cell within the margin can be "
         "driven into: docs/navigation.md, session 20)"
     )
+    keep_unlabelled_obstacles: bool = field(
+        False, "Map-based methods: occupied cells no answer has labelled (count 0) are obstacles unless they are "
+        "vegetation the robot stands in (8-connected through occupied cells to one under its outline, the rule of "
+        "clear_ring_connected_only): the collision monitor counts them as lethal, and the own-footprint clearing "
+        "no longer frees them in the ring round the robot. false = the monitor reads only labelled cells and the "
+        "clearing frees every unlabelled cell in the ring, so an unlabelled box face beside the robot is driven "
+        "into (docs/navigation.md, session 24)"
+    )
     command_check_reverse_mps: float = field(
         0.15, "Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed "
         "if that enters no lethal cell (else stop); m/s, 0 = stop", ge=0
@@ -387,6 +395,20 @@ class NavigatorConfig(ConfigModel):
         "metres", gt=0
     )
     rotate_to_path_radps: float = field(0.6, "Rotation shim: yaw rate of the turn in place, rad/s", gt=0)
+    unseen_check_m: float = field(
+        0.0, "Look before entering (map-based methods with speed conditioning): a forward command whose swept "
+        "outline over the next this many metres reaches flat ground the range sensors have seen and no answer has "
+        "labelled (count 0 on the planning grid, after hole filling) is held: the robot stops, or turns in place towards its path, until "
+        "an answer labels that ground (the paper's speed factor f(n) taken to its limit ahead of the robot; "
+        "docs/navigation.md, session 24); metres, 0 = off", ge=0,
+    )
+    unseen_wait_s: float = field(
+        4.0, "Look before entering: after holding this long without the ground ahead being labelled (the camera "
+        "cannot see it: right ahead of the bumper, behind tall grass), drive on anyway; seconds", gt=0,
+    )
+    unseen_pass_s: float = field(
+        2.0, "Look before entering: after such a release, the check stays off for this long; seconds", gt=0,
+    )
     stuck_timeout_s: float = field(
         40.0, "Episode runner: a timeout also ends an episode whose robot moved less than 0.5 m in this long "
         "(the episode's overall limit is sim.episode_timeout_s)", gt=0

@@ -123,6 +123,9 @@ class NavigatorStats:
     n_command_vetoes: int = 0
     n_relaxed_shortcuts: int = 0
     n_rotations: int = 0
+    #: control ticks held by the look-before-entering check (unseen_check_m), and its releases after unseen_wait_s
+    n_unseen_holds: int = 0
+    n_unseen_releases: int = 0
     plan_statuses: dict[str, int] = field(default_factory=dict)
     fusions: list[FusionRecord] = field(default_factory=list)
     uncertain_fractions: list[float] = field(default_factory=list)
@@ -932,6 +935,9 @@ class ZestNavigator:
         self._last_query_s: float | None = None
         self._command = np.zeros(2)
         self._monitor_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
+        self._unseen_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
+        self._unseen_hold_since_s: float | None = None  # when the current look-before-entering hold began
+        self._unseen_off_until_s = -np.inf  # the check is off until then (after a release)
         self._rollout: NDArray[np.float64] | None = None
         self._pending_paths: list[tuple[float, Any, ImageContext, PathChoiceRequest]] = []
         self.last_marked_image: NDArray[np.uint8] | None = None
@@ -1430,7 +1436,7 @@ class ZestNavigator:
                         if raw is not None and raw.shape == occ.shape:
                             obstacle = obstacle | (raw[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1] >= thr)
                         clearable = body | _connected_to(obstacle, body, own)
-                        if "count" in g:
+                        if "count" in g and not self.nav.keep_unlabelled_obstacles:
                             # and what no answer has labelled yet: the camera never sees the ground right
                             # beside the robot (the baselines' grids claim a saturated count everywhere)
                             clearable |= np.asarray(g["count"])[jy[0]:jy[-1] + 1, jx[0]:jx[-1] + 1] <= 0
@@ -1937,7 +1943,78 @@ class ZestNavigator:
             self._command = self._monitor_alternative(s)
             self._next_replan_s = min(self._next_replan_s, time_s + 0.5)
             return NavStep(self._command.copy(), self.path, self._rollout, replanned, "vetoed")
+        if self._holds_for_unseen(time_s, s, self._command):
+            self.stats.n_unseen_holds += 1
+            self._command = self._look_command(s)
+            return NavStep(self._command.copy(), self.path, self._rollout, replanned, "looking")
         return NavStep(self._command.copy(), self.path, self._rollout, replanned, "tracking")
+
+    def _unseen_cells(self) -> tuple[GridMap, NDArray[np.bool_]] | None:
+        """The planning grid and its flat, unoccupied, range-sensed cells that hold no answer (count 0).
+
+        Count 0 on the planning grid: hole filling (``fill_unobserved_m``) has lent the labels around to
+        the small gaps between one image's labelled points (on the grid before it, those gaps would hold
+        the robot at every step; session 24). Cached per grid. None when the look-before-entering check
+        does not apply to the method (it needs labels and speed conditioning) or there is no grid yet.
+        """
+        g = self.grid
+        if (g is None or self.method.grid != "zest" or not self.method.speed_conditioning
+                or "count" not in g or "occupancy" not in g):
+            return None
+        if self._unseen_cache is not None and self._unseen_cache[0] is g:
+            return self._unseen_cache
+        # ground the range sensors have seen (a finite elevation, flat) that no answer labels; ground nothing has
+        # seen (inside tall grass, occluded) stays the planner's business: waiting would not show it to the camera
+        seen = np.isfinite(np.asarray(g["elevation"])) if "elevation" in g else np.ones(g.shape, dtype=bool)
+        unseen = ((np.asarray(g["count"]) <= 0) & seen & self._flat_cells(g)
+                  & (np.asarray(g["occupancy"]) < self.planner_config.occupancy_lethal))
+        self._unseen_cache = (g, unseen)
+        return self._unseen_cache
+
+    def _holds_for_unseen(self, time_s: float, state: NDArray[np.float64], command: NDArray[np.float64]) -> bool:
+        """Look before entering (``unseen_check_m``): whether ``command`` drives the outline onto unlabelled flat ground.
+
+        Only forward commands are held (a turn in place is how the camera looks; backing off is the collision
+        monitor's business). The swept outline is rolled out over ``unseen_check_m`` of travel at the command
+        (:func:`command_enters_lethal` on the unseen cells; cells under the outline now are ignored). A hold
+        that has lasted ``unseen_wait_s`` is released: the check is then off for ``unseen_pass_s``. A forward
+        command that is not held ends the current hold.
+        """
+        reach = self.nav.unseen_check_m
+        v = float(command[0])
+        if reach <= 0 or time_s < self._unseen_off_until_s:
+            return False
+        if v <= 0.02:  # turning in place (or backing off): not a step onto new ground
+            return False
+        got = self._unseen_cells()
+        if got is None:
+            return False
+        g, unseen = got
+        half_l, half_w = 0.5 * self.config.robot.length_m, 0.5 * self.config.robot.width_m
+        horizon_s = min(reach / v, 5.0)
+        if not command_enters_lethal(unseen, g.origin_xy, g.resolution_m, state, command, horizon_s,
+                                     min(self.nav.control_period_s, 0.05), half_l, half_w):
+            self._unseen_hold_since_s = None
+            return False
+        if self._unseen_hold_since_s is None:
+            self._unseen_hold_since_s = float(time_s)
+        if time_s - self._unseen_hold_since_s >= self.nav.unseen_wait_s:
+            self.stats.n_unseen_releases += 1
+            self._unseen_hold_since_s = None
+            self._unseen_off_until_s = float(time_s) + self.nav.unseen_pass_s
+            return False
+        return True
+
+    def _look_command(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
+        """While held by the look-before-entering check: turn in place towards the path when it lies more than
+        ``rotate_to_path_rad`` (at least 0.3 rad) off the heading and that turn is safe, else stand still."""
+        if self.path is not None and len(self.path) > 0:
+            err = path_heading_error(self.path, state, self.nav.rotate_to_path_lookahead_m)
+            if abs(err) > max(self.nav.rotate_to_path_rad, 0.3):
+                d = float(np.sign(err))
+                if self._safe_turn_direction(state, directions=(d,)) == d:
+                    return np.array([0.0, d * self.nav.rotate_to_path_radps])
+        return np.zeros(2)
 
     def _monitor_lethal(self) -> tuple[GridMap, NDArray[np.bool_]] | None:
         """The grid the collision monitor reads (before margins and own-footprint clearing) and its lethal cells.
@@ -1958,10 +2035,39 @@ class ZestNavigator:
             cn = np.asarray(g["count"])
             lethal = lethal_from_layers(np.asarray(g["cvar"]), cn, occ, pc.cvar_lethal,
                                         occupancy_lethal=pc.occupancy_lethal) & (cn > 0)
+            if self.nav.keep_unlabelled_obstacles:
+                lethal = lethal | self._unlabelled_obstacles(g, cn)
         else:
             lethal = occ >= pc.occupancy_lethal
         self._monitor_cache = (g, lethal)
         return self._monitor_cache
+
+    def _unlabelled_obstacles(self, g: GridMap, count: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Occupied cells no answer labels that are not vegetation the robot stands in (``keep_unlabelled_obstacles``).
+
+        An occupied cell with count 0 is vegetation the robot stands in when it is 8-connected, through cells
+        occupied before the vegetation release, to such a cell under the robot's outline at the pose the grid
+        was built at (the own-footprint clearing's rule, ``clear_ring_connected_only``); any other is taken
+        for an obstacle: a box face the camera has not labelled, beside a robot on free ground.
+        """
+        thr = self.planner_config.occupancy_lethal
+        occupied = np.asarray(g["occupancy"]) >= thr
+        unlabelled = occupied & (count <= 0)
+        state = self._base_state
+        if not unlabelled.any() or state is None:
+            return unlabelled
+        raw = self._raw_occupancy
+        obstacle = occupied | (raw >= thr) if raw is not None and raw.shape == occupied.shape else occupied
+        got = _body_window(state[None, :2], 0.5 * self.config.robot.length_m, 0.5 * self.config.robot.width_m,
+                           g.origin_xy, g.resolution_m, g.shape)
+        if got is None:
+            return unlabelled
+        (iy0, iy1, ix0, ix1), cx, cy = got
+        seeds = np.zeros(g.shape, dtype=bool)
+        seeds[iy0:iy1, ix0:ix1] = _rect_mask(cx[None, :] - state[0], cy[:, None] - state[1], state[2],
+                                             0.5 * self.config.robot.length_m, 0.5 * self.config.robot.width_m)
+        stood_in = _connected_to(obstacle, seeds, np.ones(g.shape, dtype=bool))
+        return unlabelled & ~stood_in
 
     def _monitor_s(self) -> float:
         """The collision monitor's look-ahead now: ``squeeze_command_check_s`` when set on the squeeze tier (and
