@@ -573,8 +573,8 @@ navigation:
   skip_blind_images_m: 0.0
   # Collision monitor, on the tiers with a margin: a lethal cell already inside the margin (command_check_margin_m) is not ignored like the cells the robot stands on; it may stay in the margin but the robot's outline may not overlap any part of it (without this, a lethal cell within the margin can be driven into: docs/navigation.md, session 20)
   command_check_inside_margin: false
-  # Map-based methods: occupied cells no answer has labelled (count 0) are obstacles unless they are vegetation the robot stands in (8-connected through occupied cells to one under its outline, the rule of clear_ring_connected_only): the collision monitor counts them as lethal, and the own-footprint clearing no longer frees them in the ring round the robot. false = the monitor reads only labelled cells and the clearing frees every unlabelled cell in the ring, so an unlabelled box face beside the robot is driven into (docs/navigation.md, session 24)
-  keep_unlabelled_obstacles: false
+  # Map-based methods: occupied cells no answer has labelled (count 0) are obstacles unless they are vegetation the robot stands in (8-connected through occupied cells to one under its outline, the rule of clear_ring_connected_only): the collision monitor counts them as lethal, and the own-footprint clearing no longer frees them in the ring round the robot. false = the monitor reads only labelled cells and the clearing frees every unlabelled cell in the ring, so an unlabelled box face beside the robot is driven into (docs/navigation.md, session 24; the default since session 24)
+  keep_unlabelled_obstacles: true
   # Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed if that enters no lethal cell (else stop); m/s, 0 = stop
   command_check_reverse_mps: 0.15
   # The fallback tiers' grids (relaxed, tight, uninferred, squeeze, far_label) take the collision monitor's lethal cells within this distance of the robot as lethal too: the monitor vetoes every command onto them on every tier, so a fallback plan through them (through water the hazard shadow inferred, which the uninferred tier drops) is one the robot cannot drive; metres, 0 = off (docs/navigation.md, session 21)
@@ -587,9 +587,9 @@ navigation:
   rotate_to_path_lookahead_m: 1.0
   # Rotation shim: yaw rate of the turn in place, rad/s
   rotate_to_path_radps: 0.6
-  # Look before entering (map-based methods with speed conditioning): a forward command whose swept outline over the next this many metres reaches flat ground the range sensors have seen and no answer has labelled (count 0 on the planning grid, after hole filling) is held: the robot stops, or turns in place towards its path, until an answer labels that ground (the paper's speed factor f(n) taken to its limit ahead of the robot; docs/navigation.md, session 24); metres, 0 = off
-  unseen_check_m: 0.0
-  # Look before entering: after holding this long without the ground ahead being labelled (the camera cannot see it: right ahead of the bumper, behind tall grass), drive on anyway; seconds
+  # Look before entering (map-based methods with speed conditioning): a forward command whose swept outline over the next this many metres reaches flat ground the range sensors have seen and no answer has labelled (count 0 on the planning grid, after hole filling) is held: the robot stops, or turns in place towards its path, until an answer labels that ground (the paper's speed factor f(n) taken to its limit ahead of the robot; docs/navigation.md, session 24; the default since session 24); metres, 0 = off
+  unseen_check_m: 0.3
+  # Look before entering: after holding this long without the ground ahead being labelled (the camera cannot see it: right ahead of the bumper, or outside the view), drive on anyway; seconds
   unseen_wait_s: 4.0
   # Look before entering: after such a release, the check stays off for this long; seconds
   unseen_pass_s: 2.0

@@ -1232,8 +1232,10 @@ class _ReleasingNavigator(_GridNavigator):
         return out, out
 
 
-def test_own_footprint_clearing_counts_released_grass_under_the_robot_and_frees_unlabelled_cells():
+@pytest.mark.parametrize("keep", [True, False])
+def test_own_footprint_clearing_counts_released_grass_under_the_robot_and_frees_unlabelled_cells(keep):
     cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(keep_unlabelled_obstacles=keep))
     # labelled grass under the body (released by the refinement) joins the unlabelled grass behind the robot
     grass = [(x, y) for x in np.arange(1.65, 2.3, 0.1) for y in (1.95, 2.05)]
     box = [(2.35, 2.25)]  # a box corner ahead-left, inside the ring (not the body), apart from the grass
@@ -1245,12 +1247,18 @@ def test_own_footprint_clearing_counts_released_grass_under_the_robot_and_frees_
     occ = np.asarray(nav.grid["occupancy"])
     assert occ[19, 16] == 0.0 and occ[20, 16] == 0.0  # unreleased grass behind the body (x 1.65), in the ring
     assert occ[22, 23] == pytest.approx(0.95)  # the box corner stays (labelled: count > 0)
-    # the same corner with no answer yet (count 0) is cleared: the camera never sees beside the robot
+    # the same corner with no answer yet (count 0): an obstacle with keep_unlabelled_obstacles (not joined to what
+    # the robot stands in); without it cleared as ground the camera never sees beside the robot
     count = np.array(grid["count"])
     count[22, 23] = 0.0
     nav = _ReleasingNavigator(cfg, grid.with_layers(count=count), released, goal_xy=[3.5, 2.0], seed=0)
     nav.update(0.0, [2.0, 2.0, 0.0])
-    assert np.asarray(nav.grid["occupancy"])[22, 23] == 0.0
+    occ = np.asarray(nav.grid["occupancy"])
+    assert occ[19, 16] == 0.0 and occ[20, 16] == 0.0  # the grass the robot stands in is freed either way
+    if keep:
+        assert occ[22, 23] == pytest.approx(0.95)
+    else:
+        assert occ[22, 23] == 0.0
 
 
 def _unseen_ahead_navigator(method="zest", sensed=True, **navigation):

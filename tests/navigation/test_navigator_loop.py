@@ -37,7 +37,7 @@ def test_zest_reaches_the_goal_in_an_easy_world_deterministically():
     assert ts[0] == 0.0 and ts[-1] <= r2.time_s
     k = np.round(ts / cfg.sim.dt_s).astype(int)
     np.testing.assert_allclose(np.array([s for _, s, *_ in ticks]), rec.trajectory[k])
-    assert {st for _, _, st, _ in ticks} <= {"tracking", "no_path", "vetoed", "goal"}
+    assert {st for _, _, st, _ in ticks} <= {"tracking", "no_path", "vetoed", "looking", "goal"}
     assert ticks[-1][3] == r2.n_replans
 
 

@@ -360,12 +360,12 @@ class NavigatorConfig(ConfigModel):
         "driven into: docs/navigation.md, session 20)"
     )
     keep_unlabelled_obstacles: bool = field(
-        False, "Map-based methods: occupied cells no answer has labelled (count 0) are obstacles unless they are "
+        True, "Map-based methods: occupied cells no answer has labelled (count 0) are obstacles unless they are "
         "vegetation the robot stands in (8-connected through occupied cells to one under its outline, the rule of "
         "clear_ring_connected_only): the collision monitor counts them as lethal, and the own-footprint clearing "
         "no longer frees them in the ring round the robot. false = the monitor reads only labelled cells and the "
         "clearing frees every unlabelled cell in the ring, so an unlabelled box face beside the robot is driven "
-        "into (docs/navigation.md, session 24)"
+        "into (docs/navigation.md, session 24; the default since session 24)"
     )
     command_check_reverse_mps: float = field(
         0.15, "Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed "
@@ -396,15 +396,15 @@ class NavigatorConfig(ConfigModel):
     )
     rotate_to_path_radps: float = field(0.6, "Rotation shim: yaw rate of the turn in place, rad/s", gt=0)
     unseen_check_m: float = field(
-        0.0, "Look before entering (map-based methods with speed conditioning): a forward command whose swept "
+        0.3, "Look before entering (map-based methods with speed conditioning): a forward command whose swept "
         "outline over the next this many metres reaches flat ground the range sensors have seen and no answer has "
-        "labelled (count 0 on the planning grid, after hole filling) is held: the robot stops, or turns in place towards its path, until "
-        "an answer labels that ground (the paper's speed factor f(n) taken to its limit ahead of the robot; "
-        "docs/navigation.md, session 24); metres, 0 = off", ge=0,
+        "labelled (count 0 on the planning grid, after hole filling) is held: the robot stops, or turns in place "
+        "towards its path, until an answer labels that ground (the paper's speed factor f(n) taken to its limit "
+        "ahead of the robot; docs/navigation.md, session 24; the default since session 24); metres, 0 = off", ge=0,
     )
     unseen_wait_s: float = field(
         4.0, "Look before entering: after holding this long without the ground ahead being labelled (the camera "
-        "cannot see it: right ahead of the bumper, behind tall grass), drive on anyway; seconds", gt=0,
+        "cannot see it: right ahead of the bumper, or outside the view), drive on anyway; seconds", gt=0,
     )
     unseen_pass_s: float = field(
         2.0, "Look before entering: after such a release, the check stays off for this long; seconds", gt=0,
