@@ -2020,7 +2020,9 @@ class ZestNavigator:
         """The grid the collision monitor reads (before margins and own-footprint clearing) and its lethal cells.
 
         Only cells with evidence count: occupied or lethal by CVaR, and observed (``count > 0``; the
-        baselines' grids claim a saturated count). Cached per grid.
+        baselines' grids claim a saturated count); with ``keep_unlabelled_obstacles`` also the occupied
+        cells no answer labels that are not vegetation the robot stands in (:meth:`_unlabelled_obstacles`).
+        Cached per grid (its build pose decides what the robot stands in).
         """
         from zestnav.planning.footprint import lethal_from_layers
 
