@@ -1927,13 +1927,11 @@ class ZestNavigator:
         if self.nav.rotate_to_path_rad > 0:
             # rotation shim (as Nav2's RotationShimController): face the path before driving along it, so the
             # camera has looked at the ground the robot is about to enter (it only sees +/- hfov/2 ahead)
-            err = path_heading_error(self.path, s, self.nav.rotate_to_path_lookahead_m)
-            if abs(err) > self.nav.rotate_to_path_rad:
-                d = float(np.sign(err))
-                if self._safe_turn_direction(s, directions=(d,)) == d:
-                    self.stats.n_rotations += 1
-                    self._command = np.array([0.0, d * self.nav.rotate_to_path_radps])
-                    return NavStep(self._command.copy(), self.path, None, replanned, "rotating")
+            turn = self._turn_to_path(s, self.nav.rotate_to_path_rad)
+            if turn is not None:
+                self.stats.n_rotations += 1
+                self._command = turn
+                return NavStep(self._command.copy(), self.path, None, replanned, "rotating")
         res = self._tier_controller().step(s, self._tier_setup()[0], self.path)
         self._command = np.asarray(res.command, dtype=np.float64).reshape(2).copy()
         self._rollout = None if getattr(res, "rollout", None) is None else np.asarray(res.rollout)
@@ -2005,16 +2003,25 @@ class ZestNavigator:
             return False
         return True
 
+    def _turn_to_path(self, state: NDArray[np.float64], min_error_rad: float) -> NDArray[np.float64] | None:
+        """A turn in place towards the path (``rotate_to_path_radps``) when the path point
+        ``rotate_to_path_lookahead_m`` ahead lies more than ``min_error_rad`` off the heading and that turn is
+        safe (:meth:`_safe_turn_direction`); else None. The rotation shim's and the look-before-entering hold's."""
+        if self.path is None or len(self.path) == 0:
+            return None
+        err = path_heading_error(self.path, state, self.nav.rotate_to_path_lookahead_m)
+        if abs(err) <= min_error_rad:
+            return None
+        d = float(np.sign(err))
+        if self._safe_turn_direction(state, directions=(d,)) != d:
+            return None
+        return np.array([0.0, d * self.nav.rotate_to_path_radps])
+
     def _look_command(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
         """While held by the look-before-entering check: turn in place towards the path when it lies more than
         ``rotate_to_path_rad`` (at least 0.3 rad) off the heading and that turn is safe, else stand still."""
-        if self.path is not None and len(self.path) > 0:
-            err = path_heading_error(self.path, state, self.nav.rotate_to_path_lookahead_m)
-            if abs(err) > max(self.nav.rotate_to_path_rad, 0.3):
-                d = float(np.sign(err))
-                if self._safe_turn_direction(state, directions=(d,)) == d:
-                    return np.array([0.0, d * self.nav.rotate_to_path_radps])
-        return np.zeros(2)
+        turn = self._turn_to_path(state, max(self.nav.rotate_to_path_rad, 0.3))
+        return np.zeros(2) if turn is None else turn
 
     def _monitor_lethal(self) -> tuple[GridMap, NDArray[np.bool_]] | None:
         """The grid the collision monitor reads (before margins and own-footprint clearing) and its lethal cells.
