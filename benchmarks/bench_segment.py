@@ -151,7 +151,7 @@ def make_methods(n_seg: int) -> dict[str, tuple[str, object]]:
 
     m: dict[str, tuple[str, object]] = {}
     default = SegmentationConfig()  # its working resolution and SLIC iterations (the loop's segmenter is Felzenszwalb)
-    m[f"zest slic numba (default: {_res_name(default.max_working_pixels)}, {default.slic.iterations} it)"] = (
+    m[f"zest slic numba (slic defaults: {_res_name(default.max_working_pixels)}, {default.slic.iterations} it)"] = (
         "ours", make_segmenter(cfg()).segment
     )
     for px in (160 * 120, 240 * 180, 320 * 240, None):

@@ -567,7 +567,7 @@ navigation:
   command_check_s: 0.5
   # Collision monitor: added to each side of the robot's outline, metres; the monitored body never exceeds the footprint of the tier being driven, and on the tight tier (the smallest footprint) it is the bare outline (with the margin the monitor stopped the robot in the gaps that tier plans through)
   command_check_margin_m: 0.05
-  # The collision monitor on the tiers that check the bare outline (tight, squeeze) and the turn-in-place check (no-path recovery, the monitor's alternative) count a cell when the body overlaps any part of it, not only when its centre lies inside the body (an obstacle face can lie anywhere inside its cell); the other tiers' monitor margin (command_check_margin_m, half a cell) already covers that with the centre rule (session 19, the default since session 20: docs/navigation.md)
+  # The collision monitor on the tiers that check the bare outline (tight, squeeze) and the turn-in-place check (no-path recovery, the monitor's alternative) count a cell when the body overlaps any part of it, not only when its centre lies inside the body (an obstacle face can lie anywhere inside its cell). The other tiers' monitor keeps the centre rule with its margin (command_check_margin_m, half a cell), which takes every cell the outline overlaps only at headings along the grid's axes: at a diagonal heading a cell the outline's corner reaches can have its centre up to half a cell's diagonal (0.07 m) off the outline (session 19, the default since session 20: docs/navigation.md)
   overlap_cells: true
   # An image in which more than half of the pixels see something nearer than this (the camera inside tall grass, or against a wall) is not offered to the query policy, so the one query in flight is not spent on a view that labels nothing ahead (stats.n_blind_images counts them); metres, 0 = off
   skip_blind_images_m: 0.0
@@ -575,12 +575,20 @@ navigation:
   command_check_inside_margin: false
   # Map-based methods: occupied cells no answer has labelled (count 0) are obstacles unless they are vegetation the robot stands in (8-connected through occupied cells to one under its outline, the rule of clear_ring_connected_only): the collision monitor counts them as lethal, and the own-footprint clearing no longer frees them in the ring round the robot. false = the monitor reads only labelled cells and the clearing frees every unlabelled cell in the ring, so an unlabelled box face beside the robot is driven into (docs/navigation.md, session 24; the default since session 24)
   keep_unlabelled_obstacles: true
+  # With keep_unlabelled_obstacles: the turn-in-place check (the collision monitor's alternative to a vetoed command, the rotation shim, the no-path turn) ignores the occupied cells no answer has labelled that are vegetation the robot stands in, as the monitor does (8-connected through occupied cells to one under its outline), when their group within 1 m holds a labelled passable raised cell (released tall grass) and no labelled lethal one. false = every occupied cell beyond the body counts for turning, so a robot inside tall grass can stand between two directions it may not turn in until the stall timeout (docs/navigation.md, session 25)
+  turn_in_vegetation: false
   # Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed if that enters no lethal cell (else stop); m/s, 0 = stop
   command_check_reverse_mps: 0.15
+  # Collision monitor: once the robot has not moved stall_progress_m for this long and its command is vetoed, it backs off (command_check_reverse_mps, while that enters nothing lethal) for veto_backoff_s before MPPI drives again, instead of turning back and forth inside the arc the turn check allows (a robot whose corner is short of a box in a corridor can only free itself backwards; docs/navigation.md, session 25); seconds, null = off
+  veto_backoff_after_s: null
+  # Length of the back-off of veto_backoff_after_s, seconds
+  veto_backoff_s: 2.0
   # The fallback tiers' grids (relaxed, tight, uninferred, squeeze, far_label) take the collision monitor's lethal cells within this distance of the robot as lethal too: the monitor vetoes every command onto them on every tier, so a fallback plan through them (through water the hazard shadow inferred, which the uninferred tier drops) is one the robot cannot drive; metres, 0 = off (docs/navigation.md, session 21)
   fallback_monitor_cells_m: 0.0
   # Collision monitor: a vetoed robot turns in place towards its path (the point rotate_to_path_lookahead_m ahead) when that turn is safe, instead of counter-clockwise first; without a path, or with that turn unsafe, the other way; false = counter-clockwise first (docs/navigation.md, sessions 21 and 22; the default since session 22)
   veto_turn_to_path: true
+  # The recovery turn in place (the collision monitor's alternative to a vetoed command, and the turn while no path exists) keeps the previous control tick's direction while that turn stays safe, instead of choosing afresh each tick (towards the path or counter-clockwise first). The turn check looks 0.3 rad ahead while a tick turns 0.05 rad, so choosing afresh turns a robot that is short of an obstacle on one side back and forth on the spot until the stall timeout; kept, it sweeps the whole free arc (docs/navigation.md, session 25)
+  recovery_turn_keep_direction: false
   # Rotation shim (as Nav2's RotationShimController): when the path point rotate_to_path_lookahead_m ahead lies more than this far from the heading, turn in place towards it (if the swept body hits nothing) instead of driving and turning at once, so the camera sees the ground before the robot enters it; radians, 0 = off
   rotate_to_path_rad: 0.0
   # Rotation shim: arc length along the path, past its point nearest the robot, of the point to face, metres

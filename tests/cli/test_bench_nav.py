@@ -69,3 +69,10 @@ def test_bench_table_pools_seeds_and_compare_pairs_episodes(tmp_path):
     assert res.exit_code == 2 and "no 'episodes' list" in res.output
     res = CliRunner().invoke(app, ["bench", "table", str(tmp_path / "none.json")])
     assert res.exit_code == 2 and "cannot read" in res.output
+    # a quoted glob pattern takes every file it matches (the base seeds 0 and 1 in one flag)
+    res = CliRunner().invoke(app, ["bench", "compare", "--base", str(tmp_path / "a*.json"), "--new", str(b0)])
+    assert res.exit_code == 0 and "3 only in the base run" in res.output
+    res = CliRunner().invoke(app, ["bench", "table", str(tmp_path / "a*.json")])
+    assert res.exit_code == 0 and "| zest | 4/6 |" in res.output  # a0 and a1 pooled
+    res = CliRunner().invoke(app, ["bench", "compare", "--base", str(tmp_path / "z*.json"), "--new", str(b0)])
+    assert res.exit_code == 2 and "matches no file" in res.output

@@ -1374,3 +1374,105 @@ def test_keep_unlabelled_obstacles_keeps_an_unlabelled_face_in_the_cleared_ring(
     cell = nav.grid.world_to_cell([1.45, 1.05])
     assert nav._base_grid["occupancy"][cell] == 1.0
     assert bool(nav.grid["occupancy"][cell] == 1.0) is keep  # cleared (free) without the key
+
+
+def _inside_grass_navigator(turn, solid_cell=None, labelled_grass=True):
+    """A navigator at (1.5, 1.5) facing east inside tall grass: occupied, unlabelled cells within 0.45 m of
+    it (the camera never labels the ground beside the robot), and beyond them, up to 1 m, grass the
+    vegetation release freed (raw occupancy 1, occupancy 0, labelled passable; with ``labelled_grass``). The
+    grid is the monitor's base grid built at that pose. ``solid_cell``: a labelled lethal cell (a rock's top)."""
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(turn_in_vegetation=turn))
+    g = _open_grid()
+    xs = (np.arange(g.shape[1]) + 0.5) * g.resolution_m
+    ys = (np.arange(g.shape[0]) + 0.5) * g.resolution_m
+    d = np.hypot(xs[None, :] - 1.5, ys[:, None] - 1.5)
+    near, grass = d <= 0.45, d <= 1.0
+    occ = np.where(near, 1.0, 0.0)
+    count = np.where(near, 0.0, np.where(grass & labelled_grass, 1.0, 5.0))
+    cvar = np.where(grass & ~near & labelled_grass, 0.5, 0.8)
+    if solid_cell is not None:
+        cell = g.world_to_cell(solid_cell)
+        occ[cell], count[cell], cvar[cell] = 1.0, 2.0, 0.0
+    g = g.with_layers(occupancy=occ, count=count, cvar=cvar)
+    nav = _GridNavigator(cfg, g, seed=0)
+    state = np.array([1.5, 1.5, 0.0])
+    nav._base_grid, nav._base_state = g, state
+    nav._raw_occupancy = np.where(near | (grass & labelled_grass), 1.0, 0.0)
+    return nav, state
+
+
+@pytest.mark.parametrize("turn", [False, True])
+def test_turn_in_vegetation_lets_the_robot_turn_inside_tall_grass(turn):
+    # turning swings the corners over unlabelled grass cells beside the body: without the key no turn is safe
+    nav, state = _inside_grass_navigator(turn)
+    assert nav._safe_turn_direction(state) == (1.0 if turn else 0.0)
+
+
+@pytest.mark.parametrize("labelled_grass, solid_cell, expected", [
+    (False, None, 0.0),  # no labelled passable cell in the group: a box's unlabelled face, not grass
+    (True, (1.85, 1.85), -1.0),  # beside a labelled solid off the front-left corner: the left turn stays blocked
+])
+def test_turn_in_vegetation_keeps_unlabelled_cells_that_are_not_grass(labelled_grass, solid_cell, expected):
+    nav, state = _inside_grass_navigator(True, solid_cell=solid_cell, labelled_grass=labelled_grass)
+    assert nav._safe_turn_direction(state) == expected
+
+
+@pytest.mark.parametrize("keep", [False, True])
+def test_recovery_turn_keep_direction_sweeps_the_free_arc_instead_of_rocking(keep):
+    # no path (a wall across the grid cuts the goal off) and a rock cell off the front-left: turning left is
+    # safe now but not 0.05 rad further on, turning right is free; choosing afresh each tick rocks by one step
+    grid = _open_grid()
+    occ = np.zeros(grid.shape)
+    occ[grid.world_to_cell([1.25, 1.25])] = 1.0
+    occ[:, 30:33] = 1.0  # the wall at x = 3.0-3.3 m
+    grid = grid.with_layers(occupancy=occ)
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(recovery_turn_keep_direction=keep, clear_own_footprint=False))
+    nav = _GridNavigator(cfg, grid, goal_xy=[4.6, 1.6], seed=0)
+    state = np.array([1.02, 1.0, -0.35])
+    headings = []
+    for k in range(12):
+        out = nav.step(0.1 * k, state)
+        assert out.status == "no_path"
+        state = state + np.array([0.0, 0.0, 0.1 * out.command[1]])
+        headings.append(state[2])
+    spread = max(headings) - min(headings)
+    if keep:
+        assert headings[-1] < -0.6 and spread > 0.3  # it turned on to the right
+    else:
+        assert spread < 0.11  # back and forth by one step
+
+
+@pytest.mark.parametrize("after_s", [None, 1.0])
+def test_veto_backoff_backs_a_stalled_vetoed_robot_off_for_veto_backoff_s(after_s, monkeypatch):
+    # every forward command is vetoed (a box face the monitor sees just ahead), backing off is safe
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(veto_backoff_after_s=after_s, veto_backoff_s=0.5,
+                                                        clear_own_footprint=False))
+    nav = _GridNavigator(cfg, _open_grid(), goal_xy=[5.0, 1.5], seed=0)
+    monkeypatch.setattr(nav, "_command_enters_lethal", lambda state, command: bool(command[0] > 0))
+    state = np.array([1.0, 1.5, 0.0])
+    outs = [nav.step(round(0.1 * k, 1), state) for k in range(30)]  # the robot does not move
+    statuses = [o.status for o in outs]
+    if after_s is None:
+        assert "backing" not in statuses
+        return
+    backing = [k for k, st in enumerate(statuses) if st == "backing"]
+    # the first veto at 0 s; no progress for 1 s: back off for 0.5 s (5 ticks), then 1 s of vetoes again
+    assert backing[:5] == list(range(backing[0], backing[0] + 5)) and 10 <= backing[0] <= 11
+    assert backing[5] - backing[4] >= 10 and nav.stats.n_veto_backoffs == 2
+    for k in backing:
+        assert outs[k].command[0] == pytest.approx(-cfg.navigation.command_check_reverse_mps)
+        assert outs[k].command[1] == 0.0
+    assert all(statuses[k] == "vetoed" for k in range(backing[4] + 1, backing[5]))  # MPPI drives again
+
+
+def test_veto_backoff_never_backs_onto_lethal_ground(monkeypatch):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(veto_backoff_after_s=0.5, clear_own_footprint=False))
+    nav = _GridNavigator(cfg, _open_grid(), goal_xy=[5.0, 1.5], seed=0)
+    monkeypatch.setattr(nav, "_command_enters_lethal", lambda state, command: bool(command[0] != 0))  # boxed in
+    state = np.array([1.0, 1.5, 0.0])
+    statuses = {nav.step(round(0.1 * k, 1), state).status for k in range(20)}
+    assert "backing" not in statuses and "vetoed" in statuses and nav.stats.n_veto_backoffs == 0

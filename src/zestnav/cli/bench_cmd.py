@@ -17,6 +17,32 @@ def _split(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
+def _expand(paths: list[Path]) -> list[Path]:
+    """Each path, or the sorted files a glob pattern in it matches (``'runs/seed*.json'``, quoted so that the
+    shell leaves it to us: one ``--base`` then takes every seed).
+
+    Raises
+    ------
+    InputError
+        A pattern matches no file.
+    """
+    import glob
+
+    from zestnav.errors import InputError
+
+    out: list[Path] = []
+    for p in paths:
+        text = str(p)
+        if any(ch in text for ch in "*?["):
+            hits = sorted(glob.glob(text))
+            if not hits:
+                raise InputError(f"{text}: the pattern matches no file")
+            out.extend(Path(h) for h in hits)
+        else:
+            out.append(p)
+    return out
+
+
 def register(app: typer.Typer) -> None:
     """Attach the ``bench`` command group to ``app``."""
     group = typer.Typer(help="Benchmarks (closed-loop navigation).", no_args_is_help=True)
@@ -74,7 +100,8 @@ def register(app: typer.Typer) -> None:
     @group.command("table")
     def table(
         files: list[Path] = typer.Argument(..., help="JSON documents written by `zest bench nav --json` (e.g. "
-                                           "one per seed); their episodes are pooled."),
+                                           "one per seed; a quoted glob pattern takes every file it matches); "
+                                           "their episodes are pooled."),
         out: Path | None = typer.Option(None, "--out", "-o", help="Also write the Markdown here."),
     ) -> None:
         """Pool the episodes of several `zest bench nav` runs (e.g. three seeds) into one Table I, with each
@@ -84,7 +111,7 @@ def register(app: typer.Typer) -> None:
         from zestnav.navigation.bench import aggregate, load_results, table_markdown
 
         try:
-            md = table_markdown(aggregate(load_results(files)))
+            md = table_markdown(aggregate(load_results(_expand(files))))
             if out is not None:
                 atomic_write_text(out, md)
         except (ZestError, OSError) as exc:
@@ -95,9 +122,10 @@ def register(app: typer.Typer) -> None:
     @group.command("compare")
     def compare(
         base: list[Path] = typer.Option(..., "--base", "-b", help="JSON of the base run (`zest bench nav "
-                                        "--json`); repeat for several seeds."),
+                                        "--json`); repeat for several seeds, or give a quoted glob pattern "
+                                        "('old/seed*.json')."),
         new: list[Path] = typer.Option(..., "--new", "-n", help="JSON of the run to compare; repeat for "
-                                       "several seeds."),
+                                       "several seeds, or give a quoted glob pattern."),
         json_path: Path | None = typer.Option(None, "--json", help="Also write the comparison as JSON here."),
         max_changed: int = typer.Option(50, "--max-changed", min=0, help="Changed episodes listed in the "
                                         "Markdown (all of them are in --json)."),
@@ -109,7 +137,7 @@ def register(app: typer.Typer) -> None:
         from zestnav.navigation.compare import compare_runs, comparison_markdown, load_episodes
 
         try:
-            cmp = compare_runs(load_episodes(base), load_episodes(new))
+            cmp = compare_runs(load_episodes(_expand(base)), load_episodes(_expand(new)))
             if json_path is not None:
                 atomic_write_text(json_path, json.dumps(cmp, indent=2) + "\n")
         except (ZestError, OSError) as exc:

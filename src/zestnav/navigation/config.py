@@ -343,8 +343,10 @@ class NavigatorConfig(ConfigModel):
     overlap_cells: bool = field(
         True, "The collision monitor on the tiers that check the bare outline (tight, squeeze) and the turn-in-place "
         "check (no-path recovery, the monitor's alternative) count a cell when the body overlaps any part of it, not "
-        "only when its centre lies inside the body (an obstacle face can lie anywhere inside its cell); the other "
-        "tiers' monitor margin (command_check_margin_m, half a cell) already covers that with the centre rule "
+        "only when its centre lies inside the body (an obstacle face can lie anywhere inside its cell). The other "
+        "tiers' monitor keeps the centre rule with its margin (command_check_margin_m, half a cell), which takes "
+        "every cell the outline overlaps only at headings along the grid's axes: at a diagonal heading a cell the "
+        "outline's corner reaches can have its centre up to half a cell's diagonal (0.07 m) off the outline "
         "(session 19, the default since session 20: docs/navigation.md)"
     )
     skip_blind_images_m: float = field(
@@ -367,9 +369,28 @@ class NavigatorConfig(ConfigModel):
         "clearing frees every unlabelled cell in the ring, so an unlabelled box face beside the robot is driven "
         "into (docs/navigation.md, session 24; the default since session 24)"
     )
+    turn_in_vegetation: bool = field(
+        False, "With keep_unlabelled_obstacles: the turn-in-place check (the collision monitor's alternative to a "
+        "vetoed command, the rotation shim, the no-path turn) ignores the occupied cells no answer has labelled "
+        "that are vegetation the robot stands in, as the monitor does (8-connected through occupied cells to one "
+        "under its outline), when their group within 1 m holds a labelled passable raised cell (released tall "
+        "grass) and no labelled lethal one. false = every occupied cell beyond the body counts for turning, so a "
+        "robot inside tall grass can stand between two directions it may not turn in until the stall timeout "
+        "(docs/navigation.md, session 25)"
+    )
     command_check_reverse_mps: float = field(
         0.15, "Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed "
         "if that enters no lethal cell (else stop); m/s, 0 = stop", ge=0
+    )
+    veto_backoff_after_s: float | None = field(
+        None, "Collision monitor: once the robot has not moved stall_progress_m for this long and its command is "
+        "vetoed, it backs off (command_check_reverse_mps, while that enters nothing lethal) for veto_backoff_s "
+        "before MPPI drives again, instead of turning back and forth inside the arc the turn check allows (a "
+        "robot whose corner is short of a box in a corridor can only free itself backwards; docs/navigation.md, "
+        "session 25); seconds, null = off", gt=0
+    )
+    veto_backoff_s: float = field(
+        2.0, "Length of the back-off of veto_backoff_after_s, seconds", gt=0
     )
     fallback_monitor_cells_m: float = field(
         0.0, "The fallback tiers' grids (relaxed, tight, uninferred, squeeze, far_label) take the collision monitor's "
@@ -383,6 +404,14 @@ class NavigatorConfig(ConfigModel):
         "rotate_to_path_lookahead_m ahead) when that turn is safe, instead of counter-clockwise first; without a "
         "path, or with that turn unsafe, the other way; false = counter-clockwise first (docs/navigation.md, "
         "sessions 21 and 22; the default since session 22)"
+    )
+    recovery_turn_keep_direction: bool = field(
+        False, "The recovery turn in place (the collision monitor's alternative to a vetoed command, and the turn "
+        "while no path exists) keeps the previous control tick's direction while that turn stays safe, instead of "
+        "choosing afresh each tick (towards the path or counter-clockwise first). The turn check looks 0.3 rad "
+        "ahead while a tick turns 0.05 rad, so choosing afresh turns a robot that is short of an obstacle on one "
+        "side back and forth on the spot until the stall timeout; kept, it sweeps the whole free arc "
+        "(docs/navigation.md, session 25)"
     )
     rotate_to_path_rad: float = field(
         0.0, "Rotation shim (as Nav2's RotationShimController): when the path point rotate_to_path_lookahead_m "

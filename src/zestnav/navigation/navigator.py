@@ -121,6 +121,7 @@ class NavigatorStats:
     #: over the grids built
     n_monitor_cells: int = 0
     n_command_vetoes: int = 0
+    n_veto_backoffs: int = 0
     n_relaxed_shortcuts: int = 0
     n_rotations: int = 0
     #: control ticks held by the look-before-entering check (unseen_check_m), and its releases after unseen_wait_s
@@ -180,7 +181,9 @@ class NavStep:
         (CoNVOI-style: no path chosen yet), ``"goal"`` (within tolerance: stop), ``"vetoed"``
         (the collision monitor, ``navigation.command_check_s``, replaced the controller's command
         by a turn in place or a stop), ``"rotating"`` (``navigation.rotate_to_path_rad``: turning in
-        place to face the path before driving along it).
+        place to face the path before driving along it), ``"looking"`` (``navigation.unseen_check_m``: held
+        before unlabelled ground, standing or turning towards the path), ``"backing"``
+        (``navigation.veto_backoff_after_s``: a vetoed robot without progress backs off).
     """
 
     command: NDArray[np.float64]
@@ -935,6 +938,10 @@ class ZestNavigator:
         self._last_query_s: float | None = None
         self._command = np.zeros(2)
         self._monitor_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
+        self._turn_veg_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
+        self._alt_turn = 0.0  # direction of this control tick's recovery turn (_monitor_alternative), 0 = none
+        self._prev_alt_turn = 0.0  # ... and of the previous tick's (recovery_turn_keep_direction)
+        self._backoff_until_s = -np.inf  # end of the current or last back-off (veto_backoff_after_s)
         self._unseen_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
         self._unseen_hold_since_s: float | None = None  # when the current look-before-entering hold began
         self._unseen_off_until_s = -np.inf  # the check is off until then (after a release)
@@ -1787,6 +1794,10 @@ class ZestNavigator:
                                         unknown_cvar_lethal=pc.unknown_cvar_lethal)
         else:
             lethal = occ >= pc.occupancy_lethal
+        if self.nav.turn_in_vegetation and self.nav.keep_unlabelled_obstacles:
+            veg = self._turn_vegetation()
+            if veg is not None and veg.shape == g.shape:
+                lethal = lethal & ~veg[win]
         if not lethal.any():
             return directions[0]
         cell_m = r if self.nav.overlap_cells else 0.0
@@ -1909,9 +1920,16 @@ class ZestNavigator:
         if time_s + 1e-9 < self._next_control_s:
             return NavStep(self._command.copy(), self.path, self._rollout, replanned, "tracking")
         self._next_control_s = time_s + self.nav.control_period_s
+        self._prev_alt_turn, self._alt_turn = self._alt_turn, 0.0
         if self.goal_xy is not None and np.hypot(*(self.goal_xy - s[:2])) <= self.nav.goal_tolerance_m:
             self._command = np.zeros(2)
             return NavStep(self._command.copy(), self.path, None, replanned, "goal")
+        if time_s < self._backoff_until_s:  # a back-off of veto_backoff_after_s in progress
+            back = np.array([-self.nav.command_check_reverse_mps, 0.0])
+            if not self._command_enters_lethal(s, back):
+                self._command = back
+                return NavStep(self._command.copy(), self.path, None, replanned, "backing")
+            self._backoff_until_s = -np.inf
         if self.path is None or self.grid is None:
             if self.method.grid == "convoi":
                 self._command = np.zeros(2)
@@ -1938,8 +1956,12 @@ class ZestNavigator:
         if self._monitor_s() > 0 and self._command_enters_lethal(s, self._command):
             # the collision monitor: not onto a lethal cell the body is not on (turn, back off or stop; replan soon)
             self.stats.n_command_vetoes += 1
-            self._command = self._monitor_alternative(s)
             self._next_replan_s = min(self._next_replan_s, time_s + 0.5)
+            if self._starts_backoff(time_s, s):
+                self.stats.n_veto_backoffs += 1
+                self._command = np.array([-self.nav.command_check_reverse_mps, 0.0])
+                return NavStep(self._command.copy(), self.path, None, replanned, "backing")
+            self._command = self._monitor_alternative(s)
             return NavStep(self._command.copy(), self.path, self._rollout, replanned, "vetoed")
         if self._holds_for_unseen(time_s, s, self._command):
             self.stats.n_unseen_holds += 1
@@ -2078,6 +2100,49 @@ class ZestNavigator:
         stood_in = _connected_to(obstacle, seeds, np.ones(g.shape, dtype=bool))
         return unlabelled & ~stood_in
 
+    def _turn_vegetation(self) -> NDArray[np.bool_] | None:
+        """Unlabelled occupied cells the turn-in-place check ignores (``turn_in_vegetation``); cached per grid.
+
+        The cells :meth:`_unlabelled_obstacles` takes for vegetation the robot stands in, restricted to 1 m
+        round the pose the grid was built at: an occupied cell with count 0, 8-connected through occupied
+        cells (before the vegetation release) to one under the outline, in a group that also holds a labelled
+        passable cell (tall grass the vegetation release freed), and not next (3 x 3) to a labelled lethal cell
+        (a rock's or a box's unlabelled face beside its labelled top stays an obstacle). None without a grid.
+        """
+        from scipy import ndimage
+
+        g = self._base_grid if self._base_grid is not None else self.grid
+        state = self._base_state
+        if g is None or state is None or not {"occupancy", "count", "cvar"} <= set(g.layers):
+            return None
+        if self._turn_veg_cache is not None and self._turn_veg_cache[0] is g:
+            return self._turn_veg_cache[1]
+        pc = self.planner_config
+        thr = pc.occupancy_lethal
+        occ, cn, cv = np.asarray(g["occupancy"]), np.asarray(g["count"]), np.asarray(g["cvar"])
+        raw = self._raw_occupancy
+        obstacle = (occ >= thr) | (raw >= thr) if raw is not None and raw.shape == occ.shape else occ >= thr
+        out = np.zeros(g.shape, dtype=bool)
+        got = _body_window(state[None, :2], 1.0, 1.0, g.origin_xy, g.resolution_m, g.shape)
+        if got is not None:
+            (iy0, iy1, ix0, ix1), cx, cy = got
+            win = np.s_[iy0:iy1, ix0:ix1]
+            near = np.hypot(cx[None, :] - state[0], cy[:, None] - state[1]) <= 1.0
+            seeds = _rect_mask(cx[None, :] - state[0], cy[:, None] - state[1], state[2],
+                               0.5 * self.config.robot.length_m, 0.5 * self.config.robot.width_m)
+            ob, c, v = obstacle[win] & near, cn[win], cv[win]
+            labels, _ = ndimage.label(ob, structure=np.ones((3, 3), dtype=bool))
+            stood = np.unique(labels[ob & seeds])
+            stood = stood[stood > 0]
+            veg_groups = np.unique(labels[ob & (c > 0) & (v >= pc.cvar_lethal)])
+            keep = np.intersect1d(stood, veg_groups[veg_groups > 0])
+            if keep.size:
+                lethal_lab = (c > 0) & (v < pc.cvar_lethal)
+                beside = ndimage.maximum_filter(lethal_lab, size=3, mode="constant")
+                out[win] = np.isin(labels, keep) & (occ[win] >= thr) & (c <= 0) & ~beside
+        self._turn_veg_cache = (g, out)
+        return out
+
     def _monitor_s(self) -> float:
         """The collision monitor's look-ahead now: ``squeeze_command_check_s`` when set on the squeeze tier (and
         with ``squeeze_monitor_sticky`` on every tier once the squeeze tier has planned), else ``command_check_s``."""
@@ -2091,15 +2156,32 @@ class ZestNavigator:
         return (self.nav.squeeze_monitor_sticky and self.nav.squeeze_command_check_s > 0
                 and self.stats.tier_plans["squeeze"] > 0)
 
+    def _starts_backoff(self, time_s: float, state: NDArray[np.float64]) -> bool:
+        """Whether a vetoed robot starts a back-off now (``veto_backoff_after_s``): no progress
+        (``stall_progress_m``) for that long, none started within that long, and backing off is safe."""
+        after = self.nav.veto_backoff_after_s
+        if after is None or self.nav.command_check_reverse_mps <= 0 or self._progress_anchor is None:
+            return False
+        if time_s - max(self._progress_anchor[0], self._backoff_until_s) < after:
+            return False
+        if self._command_enters_lethal(state, np.array([-self.nav.command_check_reverse_mps, 0.0])):
+            return False
+        self._backoff_until_s = time_s + self.nav.veto_backoff_s
+        return True
+
     def _monitor_alternative(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
         """What the robot does instead of a vetoed command: turn in place where the swept corners hit
-        nothing (towards the path first with ``veto_turn_to_path``, else counter-clockwise first), else back off
-        slowly (``command_check_reverse_mps``) if that enters nothing lethal, else stop."""
+        nothing (with ``recovery_turn_keep_direction`` the previous tick's direction first, else towards the path first
+        with ``veto_turn_to_path``, else counter-clockwise first), else back off slowly
+        (``command_check_reverse_mps``) if that enters nothing lethal, else stop."""
         directions = (1.0, -1.0)
-        if self.nav.veto_turn_to_path and self.path is not None and len(self.path) > 0:
+        if self.nav.recovery_turn_keep_direction and self._prev_alt_turn != 0.0:
+            directions = (self._prev_alt_turn, -self._prev_alt_turn)  # the last tick's turn, while it is safe
+        elif self.nav.veto_turn_to_path and self.path is not None and len(self.path) > 0:
             if path_heading_error(self.path, state, self.nav.rotate_to_path_lookahead_m) < 0:
                 directions = (-1.0, 1.0)
         turn = self._safe_turn_direction(state, directions=directions)
+        self._alt_turn = turn
         if turn != 0.0:
             return np.array([0.0, 0.5 * turn])
         back = np.array([-self.nav.command_check_reverse_mps, 0.0])
@@ -2121,8 +2203,9 @@ class ZestNavigator:
         scale = self._tier_setup()[1].footprint_scale  # never larger than the footprint the tier plans with
         half_l = min(0.5 * self.config.robot.length_m + m, 0.5 * self.config.robot.length_m * max(scale, 1.0))
         half_w = min(0.5 * self.config.robot.width_m + m, 0.5 * self.config.robot.width_m * max(scale, 1.0))
-        # with a margin of half a cell the centre rule already takes every cell the outline overlaps (exactly at
-        # axis-aligned headings); the bare outline takes them with the overlap rule when overlap_cells is set
+        # with a margin of half a cell the centre rule takes every cell the outline overlaps only at axis-aligned
+        # headings (at a diagonal one a reached cell's centre can lie 0.07 m off); the bare outline takes them all
+        # with the overlap rule when overlap_cells is set
         cells = "overlap" if bare and self.nav.overlap_cells else "centre"
         outline = None
         if self.nav.command_check_inside_margin and not bare and m > 0:
