@@ -1476,3 +1476,21 @@ def test_veto_backoff_never_backs_onto_lethal_ground(monkeypatch):
     state = np.array([1.0, 1.5, 0.0])
     statuses = {nav.step(round(0.1 * k, 1), state).status for k in range(20)}
     assert "backing" not in statuses and "vetoed" in statuses and nav.stats.n_veto_backoffs == 0
+
+
+@pytest.mark.parametrize("filled, expected", [(False, 1.0), (True, -1.0)])
+def test_turn_check_filled_counts_the_unlabelled_rim_of_water(filled, expected):
+    # water labelled lethal at x = 1.4-1.7 m north of the axis, its rim cells at y = 1.2-1.3 m, x = 1.2-1.4 m
+    # unlabelled (the label erosion at the region boundary): hole filling makes the rim lethal on the planning
+    # grid; turning left by 0.3 rad swings the front-left corner over the rim, not over the labelled water
+    grid = _open_grid()
+    cvar, count = np.asarray(grid["cvar"]).copy(), np.asarray(grid["count"]).copy()
+    cvar[11:15, 14:17], count[11:15, 14:17] = 0.0, 2.0  # x 1.4-1.7, y 1.1-1.5
+    count[12, 12:14] = 0.0
+    grid = grid.with_layers(cvar=cvar, count=count)
+    cfg = ZestConfig()
+    nav = _GridNavigator(cfg.replace(navigation=cfg.navigation.replace(turn_check_filled=filled)), grid,
+                         method="geometric", seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    nav._base_grid = grid
+    assert nav._safe_turn_direction(np.array([1.02, 1.0, 0.0])) == expected

@@ -382,6 +382,12 @@ class NavigatorConfig(ConfigModel):
         0.15, "Collision monitor: when a command is vetoed and neither turn in place is safe, back off at this speed "
         "if that enters no lethal cell (else stop); m/s, 0 = stop", ge=0
     )
+    turn_check_filled: bool = field(
+        False, "Map-based methods: the turn-in-place check also counts the never-observed cells that hole filling "
+        "(fill_unobserved_m) makes lethal, as the planning grid does: the rim of a water or mud patch, where the "
+        "label erosion at region boundaries leaves no label, so that a robot turning on the spot at a bank does "
+        "not swing a corner into the water it has seen (docs/navigation.md, session 25)"
+    )
     veto_backoff_after_s: float | None = field(
         None, "Collision monitor: once the robot has not moved stall_progress_m for this long and its command is "
         "vetoed, it backs off (command_check_reverse_mps, while that enters nothing lethal) for veto_backoff_s "

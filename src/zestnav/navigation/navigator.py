@@ -939,6 +939,7 @@ class ZestNavigator:
         self._command = np.zeros(2)
         self._monitor_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
         self._turn_veg_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
+        self._filled_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
         self._alt_turn = 0.0  # direction of this control tick's recovery turn (_monitor_alternative), 0 = none
         self._prev_alt_turn = 0.0  # ... and of the previous tick's (recovery_turn_keep_direction)
         self._backoff_until_s = -np.inf  # end of the current or last back-off (veto_backoff_after_s)
@@ -1388,9 +1389,7 @@ class ZestNavigator:
             flat = self._flat_cells(g)
             cv, cn = np.asarray(g["cvar"]), np.asarray(g["count"])
             if self.nav.fill_unobserved_m > 0:
-                cv, cn = fill_unobserved(cv, cn, self.nav.fill_unobserved_m, g.resolution_m, sources=flat,
-                                         lethal_below=(self.planner_config.cvar_lethal
-                                                       if self.nav.fill_lethal_enclosed_only else None))
+                cv, cn = self._fill_holes(g, flat)
                 if self.nav.margins_from_filled:  # ... and the holes filling gave a value
                     observed = sources(cn > 0)
             if slope > 0:
@@ -1400,6 +1399,16 @@ class ZestNavigator:
             g = g.with_layers(cvar=_cvar_margin(np.asarray(g["cvar"]), observed, self.nav.cvar_margin_m,
                                                 g.resolution_m))
         return g
+
+    def _fill_holes(self, g: GridMap, flat: NDArray[np.bool_] | None = None
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(cvar, count)`` of ``g`` after the planning grid's hole filling: :func:`fill_unobserved` over
+        ``fill_unobserved_m`` from the flat cells (``flat``, default :meth:`_flat_cells`), with
+        ``fill_lethal_enclosed_only``."""
+        return fill_unobserved(np.asarray(g["cvar"]), np.asarray(g["count"]), self.nav.fill_unobserved_m,
+                               g.resolution_m, sources=self._flat_cells(g) if flat is None else flat,
+                               lethal_below=(self.planner_config.cvar_lethal
+                                             if self.nav.fill_lethal_enclosed_only else None))
 
     def _finish_grid(self, g: GridMap, state: NDArray[np.float64]) -> GridMap:
         """Clear the robot's own footprint (``clear_own_footprint``, ``clear_ring_connected_only``); fence the area."""
@@ -1798,6 +1807,10 @@ class ZestNavigator:
             veg = self._turn_vegetation()
             if veg is not None and veg.shape == g.shape:
                 lethal = lethal & ~veg[win]
+        if self.nav.turn_check_filled:
+            rim = self._filled_lethal()
+            if rim is not None and rim.shape == g.shape:
+                lethal = lethal | rim[win]
         if not lethal.any():
             return directions[0]
         cell_m = r if self.nav.overlap_cells else 0.0
@@ -2100,6 +2113,24 @@ class ZestNavigator:
         stood_in = _connected_to(obstacle, seeds, np.ones(g.shape, dtype=bool))
         return unlabelled & ~stood_in
 
+    def _filled_lethal(self) -> NDArray[np.bool_] | None:
+        """Never-observed cells of the monitor's grid that hole filling makes lethal (``turn_check_filled``).
+
+        :func:`fill_unobserved` with the planning grid's settings (``fill_unobserved_m``, flat sources,
+        ``fill_lethal_enclosed_only``) on the grid before margins; cached per grid. None for the baselines'
+        grids, without hole filling, or without a grid.
+        """
+        g = self._base_grid if self._base_grid is not None else self.grid
+        if (g is None or self.method.grid != "zest" or self.nav.fill_unobserved_m <= 0
+                or not {"cvar", "count"} <= set(g.layers)):
+            return None
+        if self._filled_cache is not None and self._filled_cache[0] is g:
+            return self._filled_cache[1]
+        cv, cn = self._fill_holes(g)
+        out = (np.asarray(g["count"]) <= 0) & (cn > 0) & (cv < self.planner_config.cvar_lethal)
+        self._filled_cache = (g, out)
+        return out
+
     def _turn_vegetation(self) -> NDArray[np.bool_] | None:
         """Unlabelled occupied cells the turn-in-place check ignores (``turn_in_vegetation``); cached per grid.
 
@@ -2171,8 +2202,8 @@ class ZestNavigator:
 
     def _monitor_alternative(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
         """What the robot does instead of a vetoed command: turn in place where the swept corners hit
-        nothing (with ``recovery_turn_keep_direction`` the previous tick's direction first, else towards the path first
-        with ``veto_turn_to_path``, else counter-clockwise first), else back off slowly
+        nothing (with ``recovery_turn_keep_direction`` the previous tick's direction first, else towards the
+        path first with ``veto_turn_to_path``, else counter-clockwise first), else back off slowly
         (``command_check_reverse_mps``) if that enters nothing lethal, else stop."""
         directions = (1.0, -1.0)
         if self.nav.recovery_turn_keep_direction and self._prev_alt_turn != 0.0:
