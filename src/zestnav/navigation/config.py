@@ -373,8 +373,9 @@ class NavigatorConfig(ConfigModel):
         False, "With keep_unlabelled_obstacles: the turn-in-place check (the collision monitor's alternative to a "
         "vetoed command, the rotation shim, the no-path turn) ignores the occupied cells no answer has labelled "
         "that are vegetation the robot stands in, as the monitor does (8-connected through occupied cells to one "
-        "under its outline), when their group within 1 m holds a labelled passable raised cell (released tall "
-        "grass) and no labelled lethal one. false = every occupied cell beyond the body counts for turning, so a "
+        "under its outline), when their group within 1 m holds a labelled passable cell (tall grass the vegetation "
+        "release freed) and the cell is not next to a labelled lethal one (a rock's or a box's unlabelled face "
+        "beside its labelled top). false = every occupied cell beyond the body counts for turning, so a "
         "robot inside tall grass can stand between two directions it may not turn in until the stall timeout "
         "(docs/navigation.md, session 25)"
     )
