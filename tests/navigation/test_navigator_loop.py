@@ -27,6 +27,9 @@ def test_zest_reaches_the_goal_in_an_easy_world_deterministically():
     assert r1.n_queries > 0 and r1.n_answers > 0 and r1.tokens > 0
     assert r1.path_length_m > 0.8 * np.hypot(*(rec.world.goal[:2] - rec.world.start[:2]))
     assert rec.grid is not None and float(np.max(rec.grid["count"])) > 0  # oracle values reached the map
+    # the last answer's values pair with the regions of the image it answered (one value per region)
+    assert rec.answer_values is not None and rec.answer_labels is not None
+    assert len(rec.answer_values) == int(rec.answer_labels.max())
     ticks = []
     r2, _ = run_episode("easy", "zest", seed=0, episode=0, config=cfg,
                         on_step=lambda t, s, out, nav: ticks.append((t, s, out.status, nav.stats.n_replans)))

@@ -115,7 +115,13 @@ class EpisodeResult:
 
 @dataclass
 class EpisodeRecord:
-    """What the per-episode figure needs (kept only when ``record=True``)."""
+    """What the per-episode figure needs (kept only when ``record=True``).
+
+    ``marked_image`` and ``labels`` are the last image sent to the oracle and its regions;
+    ``answer_values`` are the values of the last answer fused, one per region of ``answer_labels``, the
+    regions of the image that answer was for (with an answer in flight, an earlier image than
+    ``labels``': pair the values with ``answer_labels``, never with ``labels``).
+    """
 
     world: Any
     trajectory: NDArray[np.float64]
@@ -125,6 +131,7 @@ class EpisodeRecord:
     camera_rgb: NDArray[np.uint8] | None = None
     answer_values: NDArray[np.float64] | None = None
     labels: NDArray[np.int32] | None = None
+    answer_labels: NDArray[np.int32] | None = None
     frames: list[dict[str, Any]] = field(default_factory=list)
 
 
@@ -331,6 +338,7 @@ def run_episode(
         rec.marked_image = navigator.last_marked_image
         rec.answer_values = navigator.last_answer_values
         rec.labels = navigator.last_labels
+        rec.answer_labels = navigator.last_answer_labels
         if navigator.path is not None and (not rec.paths or rec.paths[-1][1] is not navigator.path):
             rec.paths.append((t_end, np.array(navigator.path)))
         rec.frames = rec.frames

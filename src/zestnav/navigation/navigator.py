@@ -950,8 +950,9 @@ class ZestNavigator:
         self._pending_paths: list[tuple[float, Any, ImageContext, PathChoiceRequest]] = []
         self.last_marked_image: NDArray[np.uint8] | None = None
         self.last_query_rgb: NDArray[np.uint8] | None = None
-        self.last_answer_values: NDArray[np.float64] | None = None
-        self.last_labels: NDArray[np.int32] | None = None
+        self.last_answer_values: NDArray[np.float64] | None = None  # values of the last answer fused ...
+        self.last_answer_labels: NDArray[np.int32] | None = None  # ... over the regions of the image it answered
+        self.last_labels: NDArray[np.int32] | None = None  # regions of the last image sent (last_marked_image's)
 
     # ------------------------------------------------------------------ construction helpers
     def _wrap_oracle(self, oracle: Any) -> Any:
@@ -1202,7 +1203,7 @@ class ZestNavigator:
                 ranges_m = np.linalg.norm(pts_ok - ctx.T_map_optical[:3, 3], axis=1)
                 self.voxels.insert_values(pts_ok, pv[ok], ranges_m=ranges_m)
                 self._dirty = True
-            self.last_answer_values = values
+            self.last_answer_values, self.last_answer_labels = values, ctx.labels
             self.stats.fusions.append(FusionRecord(d.request.request_id, d.capture_time_s, d.arrival_time_s,
                                                    float(time_s), n, ans.error))
 
