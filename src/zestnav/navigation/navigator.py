@@ -1805,12 +1805,12 @@ class ZestNavigator:
         else:
             lethal = occ >= pc.occupancy_lethal
         if self.nav.turn_in_vegetation and self.nav.keep_unlabelled_obstacles:
-            veg = self._turn_vegetation()
-            if veg is not None and veg.shape == g.shape:
+            veg = self._turn_vegetation()  # masks of the same grid g
+            if veg is not None:
                 lethal = lethal & ~veg[win]
         if self.nav.turn_check_filled:
             rim = self._filled_lethal()
-            if rim is not None and rim.shape == g.shape:
+            if rim is not None:
                 lethal = lethal | rim[win]
         if not lethal.any():
             return directions[0]
@@ -1939,7 +1939,7 @@ class ZestNavigator:
             self._command = np.zeros(2)
             return NavStep(self._command.copy(), self.path, None, replanned, "goal")
         if time_s < self._backoff_until_s:  # a back-off of veto_backoff_after_s in progress
-            back = np.array([-self.nav.command_check_reverse_mps, 0.0])
+            back = self._backoff_command()
             if not self._command_enters_lethal(s, back):
                 self._command = back
                 return NavStep(self._command.copy(), self.path, None, replanned, "backing")
@@ -1973,7 +1973,7 @@ class ZestNavigator:
             self._next_replan_s = min(self._next_replan_s, time_s + 0.5)
             if self._starts_backoff(time_s, s):
                 self.stats.n_veto_backoffs += 1
-                self._command = np.array([-self.nav.command_check_reverse_mps, 0.0])
+                self._command = self._backoff_command()
                 return NavStep(self._command.copy(), self.path, None, replanned, "backing")
             self._command = self._monitor_alternative(s)
             return NavStep(self._command.copy(), self.path, self._rollout, replanned, "vetoed")
@@ -2101,8 +2101,7 @@ class ZestNavigator:
         state = self._base_state
         if not unlabelled.any() or state is None:
             return unlabelled
-        raw = self._raw_occupancy
-        obstacle = occupied | (raw >= thr) if raw is not None and raw.shape == occupied.shape else occupied
+        obstacle = self._obstacles_before_release(g)
         got = _body_window(state[None, :2], 0.5 * self.config.robot.length_m, 0.5 * self.config.robot.width_m,
                            g.origin_xy, g.resolution_m, g.shape)
         if got is None:
@@ -2113,6 +2112,14 @@ class ZestNavigator:
                                              0.5 * self.config.robot.length_m, 0.5 * self.config.robot.width_m)
         stood_in = _connected_to(obstacle, seeds, np.ones(g.shape, dtype=bool))
         return unlabelled & ~stood_in
+
+    def _obstacles_before_release(self, g: GridMap) -> NDArray[np.bool_]:
+        """Cells of ``g`` occupied now or before the vegetation release (the raw occupancy of the grid it was
+        refined from): the cells through which the vegetation rules connect grass to the robot's outline."""
+        thr = self.planner_config.occupancy_lethal
+        occupied = np.asarray(g["occupancy"]) >= thr
+        raw = self._raw_occupancy
+        return occupied | (raw >= thr) if raw is not None and raw.shape == occupied.shape else occupied
 
     def _filled_lethal(self) -> NDArray[np.bool_] | None:
         """Never-observed cells of the monitor's grid that hole filling makes lethal (``turn_check_filled``).
@@ -2152,8 +2159,7 @@ class ZestNavigator:
         pc = self.planner_config
         thr = pc.occupancy_lethal
         occ, cn, cv = np.asarray(g["occupancy"]), np.asarray(g["count"]), np.asarray(g["cvar"])
-        raw = self._raw_occupancy
-        obstacle = (occ >= thr) | (raw >= thr) if raw is not None and raw.shape == occ.shape else occ >= thr
+        obstacle = self._obstacles_before_release(g)
         out = np.zeros(g.shape, dtype=bool)
         got = _body_window(state[None, :2], 1.0, 1.0, g.origin_xy, g.resolution_m, g.shape)
         if got is not None:
@@ -2188,6 +2194,10 @@ class ZestNavigator:
         return (self.nav.squeeze_monitor_sticky and self.nav.squeeze_command_check_s > 0
                 and self.stats.tier_plans["squeeze"] > 0)
 
+    def _backoff_command(self) -> NDArray[np.float64]:
+        """``(-command_check_reverse_mps, 0)``: straight backwards, slowly (the monitor's and the back-off's)."""
+        return np.array([-self.nav.command_check_reverse_mps, 0.0])
+
     def _starts_backoff(self, time_s: float, state: NDArray[np.float64]) -> bool:
         """Whether a vetoed robot starts a back-off now (``veto_backoff_after_s``): no progress
         (``stall_progress_m``) for that long, none started within that long, and backing off is safe."""
@@ -2196,7 +2206,7 @@ class ZestNavigator:
             return False
         if time_s - max(self._progress_anchor[0], self._backoff_until_s) < after:
             return False
-        if self._command_enters_lethal(state, np.array([-self.nav.command_check_reverse_mps, 0.0])):
+        if self._command_enters_lethal(state, self._backoff_command()):
             return False
         self._backoff_until_s = time_s + self.nav.veto_backoff_s
         return True
@@ -2216,7 +2226,7 @@ class ZestNavigator:
         self._alt_turn = turn
         if turn != 0.0:
             return np.array([0.0, 0.5 * turn])
-        back = np.array([-self.nav.command_check_reverse_mps, 0.0])
+        back = self._backoff_command()
         if back[0] < 0 and not self._command_enters_lethal(state, back):
             return back
         return np.zeros(2)
