@@ -603,6 +603,16 @@ navigation:
   unseen_wait_s: 4.0
   # Look before entering: after such a release, the check stays off for this long; seconds
   unseen_pass_s: 2.0
+  # Look along the bank (map-based methods with labels): when the map first holds flat ground labelled lethal (water, mud) within this distance of the robot, and no scan was made within bank_scan_spacing_m of where it stands, the robot stops and turns in place bank_scan_angle_rad to each side (the side of its path first), waiting at each for an answer to an image taken there, before it drives on: the hazard is learned along its edge from one place instead of one stretch per approach (docs/navigation.md, session 26); metres, 0 = off
+  bank_scan_m: 0.0
+  # Look along the bank: how far to each side of the heading the scan turns, radians
+  bank_scan_angle_rad: 0.8
+  # Look along the bank: no new scan starts within this distance of an earlier scan's place, metres
+  bank_scan_spacing_m: 3.0
+  # Look along the bank: at each side, the longest wait for an answer to an image taken there (and the longest turn towards it); seconds
+  bank_scan_wait_s: 3.0
+  # Look along the bank: yaw rate of the scan's turns, rad/s
+  bank_scan_radps: 1.0
   # Episode runner: a timeout also ends an episode whose robot moved less than 0.5 m in this long (the episode's overall limit is sim.episode_timeout_s)
   stuck_timeout_s: 40.0
   # Episode runner: the depth image is back-projected every this many pixels (points captured with the image, inserted as a scan from the camera and given the answer's values)

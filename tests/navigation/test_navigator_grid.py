@@ -11,6 +11,7 @@ from zestnav.errors import InputError
 from zestnav.mapping.grid import GridMap
 from zestnav.navigation.methods import get_method
 from zestnav.navigation.navigator import (
+    FusionRecord,
     ZestNavigator,
     command_enters_lethal,
     denoise_lethal_islands,
@@ -1494,3 +1495,74 @@ def test_turn_check_filled_counts_the_unlabelled_rim_of_water(filled, expected):
     nav.method = dataclasses.replace(nav.method, grid="zest")
     nav._base_grid = grid
     assert nav._safe_turn_direction(np.array([1.02, 1.0, 0.0])) == expected
+
+
+def _bank_navigator(method="zest", blocked=(), **navigation):
+    """A ZeST-grid navigator at (1.02, 1.0) facing east with its path; labelled water from x = 2.4 m (1.1 m off
+    the bumper), and obstacle cells at ``blocked``."""
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(clear_own_footprint=False, **navigation))
+    g = _open_grid()
+    xs = (np.arange(g.shape[1]) + 0.5) * g.resolution_m
+    cvar = np.where(xs[None, :] >= 2.4, -0.3, np.asarray(g["cvar"]))
+    occ = np.zeros(g.shape)
+    for x, y in blocked:
+        occ[g.world_to_cell([x, y])] = 1.0
+    g = g.with_layers(cvar=cvar, occupancy=occ)
+    nav = _GridNavigator(cfg, g, method="geometric", goal_xy=[5.0, 1.0], seed=0)
+    base = get_method(method)
+    nav.method = dataclasses.replace(nav.method, grid=base.grid, speed_conditioning=base.speed_conditioning)
+    state = np.array([1.02, 1.0, 0.0])
+    nav.update(0.0, state)
+    nav.path = np.array([[1.02, 1.0, 0.0], [2.0, 1.0, 0.0], [5.0, 1.0, 0.0]])
+    nav.tier = "strict"  # (the water walls the goal off: the first plan failed)
+    nav._next_replan_s = 1e9
+    nav.mppi = _StraightOn()
+    return nav, state
+
+
+@pytest.mark.parametrize("reach_m", [0.0, 1.0, 2.0])
+def test_bank_scan_looks_to_both_sides_when_labelled_water_is_near(reach_m):
+    nav, state = _bank_navigator(bank_scan_m=reach_m, bank_scan_wait_s=1.0, command_check_s=0.0)
+    out = nav.step(0.0, state)
+    if reach_m < 1.5:  # off, or the water (1.43 m from the robot's centre) out of reach
+        assert out.status == "tracking" and out.command[0] == pytest.approx(0.6) and nav.stats.n_bank_scans == 0
+        return
+    rate = nav.nav.bank_scan_radps
+    assert out.status == "scanning" and nav.stats.n_bank_scans == 1
+    np.testing.assert_allclose(out.command, [0.0, rate])  # the path is straight ahead: left first
+    left = np.array([1.02, 1.0, 0.8])
+    out = nav.step(0.1, left)  # faced the left side: wait for an answer to an image taken from here
+    assert out.status == "scanning" and np.all(out.command == 0.0)
+    assert nav.step(0.5, left).status == "scanning"
+    nav.stats.fusions.append(FusionRecord("q", capture_time_s=0.05, arrival_time_s=0.6, fused_time_s=0.6, n_points=9))
+    assert np.all(nav.step(0.6, left).command == 0.0)  # that image was taken before the robot faced the side
+    nav.stats.fusions.append(FusionRecord("q", capture_time_s=0.5, arrival_time_s=0.7, fused_time_s=0.7, n_points=9))
+    out = nav.step(0.7, left)  # answered: on to the right side
+    assert out.status == "scanning"
+    np.testing.assert_allclose(out.command, [0.0, -rate])
+    right = np.array([1.02, 1.0, -0.8])
+    assert np.all(nav.step(0.8, right).command == 0.0)
+    assert nav.step(1.7, right).status == "scanning"
+    out = nav.step(1.8, right)  # no answer within bank_scan_wait_s: drive on
+    assert out.status == "tracking" and out.command[0] == pytest.approx(0.6)
+    assert nav.stats.n_scan_ticks == 7
+    # no second look from the same place (bank_scan_spacing_m), nor 2.9 m on
+    assert nav.step(1.9, state).status == "tracking"
+    assert nav.step(2.0, np.array([3.92, 1.0, 0.0])).status == "tracking"
+    assert nav.stats.n_bank_scans == 1
+
+
+def test_bank_scan_skips_a_side_it_cannot_turn_to_and_needs_labels():
+    # a cell the front-left corner swings into when turning left (test_recovery_turn_goes_the_way_...)
+    nav, state = _bank_navigator(bank_scan_m=2.0, blocked=((1.25, 1.25),), command_check_s=0.0)
+    out = nav.step(0.0, state)
+    assert out.status == "scanning"
+    np.testing.assert_allclose(out.command, [0.0, -nav.nav.bank_scan_radps])
+    # the path to the right: right first
+    nav, state = _bank_navigator(bank_scan_m=2.0, command_check_s=0.0)
+    nav.path = np.array([[1.02, 1.0, 0.0], [1.02, 0.2, -np.pi / 2], [5.0, 0.2, 0.0]])
+    assert nav.step(0.0, state).command[1] == pytest.approx(-nav.nav.bank_scan_radps)
+    for method in ("geometric", "ground_truth"):  # grids without labels: nothing to look for
+        nav, state = _bank_navigator(method=method, bank_scan_m=2.0, command_check_s=0.0)
+        assert nav.step(0.0, state).status == "tracking" and nav.stats.n_bank_scans == 0

@@ -127,6 +127,9 @@ class NavigatorStats:
     #: control ticks held by the look-before-entering check (unseen_check_m), and its releases after unseen_wait_s
     n_unseen_holds: int = 0
     n_unseen_releases: int = 0
+    #: looks along a bank (bank_scan_m) started, and the control ticks spent in them
+    n_bank_scans: int = 0
+    n_scan_ticks: int = 0
     plan_statuses: dict[str, int] = field(default_factory=dict)
     fusions: list[FusionRecord] = field(default_factory=list)
     uncertain_fractions: list[float] = field(default_factory=list)
@@ -183,7 +186,8 @@ class NavStep:
         by a turn in place or a stop), ``"rotating"`` (``navigation.rotate_to_path_rad``: turning in
         place to face the path before driving along it), ``"looking"`` (``navigation.unseen_check_m``: held
         before unlabelled ground, standing or turning towards the path), ``"backing"``
-        (``navigation.veto_backoff_after_s``: a vetoed robot without progress backs off).
+        (``navigation.veto_backoff_after_s``: a vetoed robot without progress backs off), ``"scanning"``
+        (``navigation.bank_scan_m``: turning in place to look along a hazard's edge, or waiting for the answer).
     """
 
     command: NDArray[np.float64]
@@ -946,6 +950,12 @@ class ZestNavigator:
         self._unseen_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
         self._unseen_hold_since_s: float | None = None  # when the current look-before-entering hold began
         self._unseen_off_until_s = -np.inf  # the check is off until then (after a release)
+        self._scan_sites: list[NDArray[np.float64]] = []  # where the looks along a bank (bank_scan_m) started
+        self._scan_targets: list[float] = []  # headings the current look still has to face
+        self._scan_side_since_s = 0.0  # when the current side's turn began
+        self._scan_reached_s: float | None = None  # when the current side's heading was reached
+        self._scan_fusions_seen = 0  # fusion records already checked for an answer from the current side
+        self._scan_due_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
         self._rollout: NDArray[np.float64] | None = None
         self._pending_paths: list[tuple[float, Any, ImageContext, PathChoiceRequest]] = []
         self.last_marked_image: NDArray[np.uint8] | None = None
@@ -1944,6 +1954,11 @@ class ZestNavigator:
                 self._command = back
                 return NavStep(self._command.copy(), self.path, None, replanned, "backing")
             self._backoff_until_s = -np.inf
+        scan = self._bank_scan_command(float(time_s), s)
+        if scan is not None:
+            self.stats.n_scan_ticks += 1
+            self._command = scan
+            return NavStep(self._command.copy(), self.path, None, replanned, "scanning")
         if self.path is None or self.grid is None:
             if self.method.grid == "convoi":
                 self._command = np.zeros(2)
@@ -2038,6 +2053,92 @@ class ZestNavigator:
             self._unseen_off_until_s = float(time_s) + self.nav.unseen_pass_s
             return False
         return True
+
+    def _flat_hazard_cells(self) -> tuple[GridMap, NDArray[np.bool_]] | None:
+        """The monitor's grid and its flat cells that answers label lethal (``count > 0``, CVaR below
+        ``cvar_lethal``, no obstacle): water and mud the camera has seen. Cached per grid; None without labels."""
+        g = self._base_grid
+        if g is None or "cvar" not in g or "count" not in g or "occupancy" not in g:
+            return None
+        if self._scan_due_cache is not None and self._scan_due_cache[0] is g:
+            return self._scan_due_cache
+        pc = self.planner_config
+        with np.errstate(invalid="ignore"):
+            hazard = ((np.asarray(g["count"]) > 0) & (np.asarray(g["cvar"]) < pc.cvar_lethal)
+                      & (np.asarray(g["occupancy"]) < pc.occupancy_lethal) & self._flat_cells(g))
+        self._scan_due_cache = (g, hazard)
+        return self._scan_due_cache
+
+    def _bank_scan_due(self, state: NDArray[np.float64]) -> bool:
+        """Whether a look along the bank (``bank_scan_m``) starts here: labelled flat hazard cells lie within
+        ``bank_scan_m`` of the robot and no earlier look started within ``bank_scan_spacing_m``."""
+        reach = self.nav.bank_scan_m
+        if reach <= 0 or self.method.grid != "zest" or self.goal_xy is None:
+            return False
+        if any(np.hypot(*(state[:2] - p)) < self.nav.bank_scan_spacing_m for p in self._scan_sites):
+            return False
+        got = self._flat_hazard_cells()
+        if got is None:
+            return False
+        g, hazard = got
+        r = g.resolution_m
+        ix = np.floor((state[0] - g.origin_xy[0]) / r).astype(int)
+        iy = np.floor((state[1] - g.origin_xy[1]) / r).astype(int)
+        k = int(np.ceil(reach / r))
+        y0, y1, x0, x1 = max(iy - k, 0), min(iy + k + 1, g.shape[0]), max(ix - k, 0), min(ix + k + 1, g.shape[1])
+        if y0 >= y1 or x0 >= x1:
+            return False
+        win = hazard[y0:y1, x0:x1]
+        if not win.any():
+            return False
+        jy, jx = np.nonzero(win)
+        cx = g.origin_xy[0] + (x0 + jx + 0.5) * r
+        cy = g.origin_xy[1] + (y0 + jy + 0.5) * r
+        return bool((np.hypot(cx - state[0], cy - state[1]) <= reach).any())
+
+    def _bank_scan_command(self, time_s: float, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """The command of the look along the bank (``bank_scan_m``) in progress or starting now, else None.
+
+        A look faces ``bank_scan_angle_rad`` to one side of the heading it started at (the side of the path
+        first), then as far to the other, turning in place at ``bank_scan_radps`` while the turn is safe
+        (:meth:`_safe_turn_direction`; a side whose turn is not is skipped) and standing still at each side
+        until an answer to an image captured there has been fused, at most ``bank_scan_wait_s`` (the turn
+        towards a side is given as long).
+        """
+        if not self._scan_targets:
+            if not self._bank_scan_due(state):
+                return None
+            self.stats.n_bank_scans += 1
+            self._scan_sites.append(state[:2].copy())
+            err = 0.0 if self.path is None else path_heading_error(self.path, state, self.nav.rotate_to_path_lookahead_m)
+            first = -1.0 if err < 0 else 1.0
+            a = self.nav.bank_scan_angle_rad
+            self._scan_targets = [float(state[2] + first * a), float(state[2] - first * a)]
+            self._scan_side_since_s, self._scan_reached_s = time_s, None
+        while self._scan_targets:
+            err = float(np.arctan2(np.sin(self._scan_targets[0] - state[2]), np.cos(self._scan_targets[0] - state[2])))
+            if self._scan_reached_s is None:
+                if abs(err) > 0.05 and time_s - self._scan_side_since_s < self.nav.bank_scan_wait_s:
+                    d = float(np.sign(err))
+                    if self._safe_turn_direction(state, directions=(d,)) == d:
+                        rate = min(self.nav.bank_scan_radps, abs(err) / self.nav.control_period_s)
+                        return np.array([0.0, d * rate])
+                    self._next_scan_side(time_s)  # that side cannot be faced from here
+                    continue
+                self._scan_reached_s = time_s
+                self._scan_fusions_seen = len(self.stats.fusions)
+            answered = any(f.capture_time_s >= self._scan_reached_s - 1e-9 and f.n_points > 0
+                           for f in self.stats.fusions[self._scan_fusions_seen:])
+            self._scan_fusions_seen = len(self.stats.fusions)
+            if answered or time_s - self._scan_reached_s >= self.nav.bank_scan_wait_s:
+                self._next_scan_side(time_s)
+                continue
+            return np.zeros(2)
+        return None
+
+    def _next_scan_side(self, time_s: float) -> None:
+        self._scan_targets.pop(0)
+        self._scan_side_since_s, self._scan_reached_s = time_s, None
 
     def _turn_to_path(self, state: NDArray[np.float64], min_error_rad: float) -> NDArray[np.float64] | None:
         """A turn in place towards the path (``rotate_to_path_radps``) when the path point
