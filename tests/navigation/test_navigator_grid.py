@@ -1304,6 +1304,16 @@ def test_look_before_entering_holds_a_forward_command_onto_unlabelled_ground(rea
     assert out3.status == "tracking" and out3.command[0] == pytest.approx(0.6)
 
 
+@pytest.mark.parametrize("fill_m, held", [(None, False), (0.3, False), (0.15, True), (0.0, True)])
+def test_unseen_fill_m_decides_how_far_lent_labels_count_for_the_look(fill_m, held):
+    # the robot's outline front at 1.17 m, 0.3 m on reaches 1.47 m; the labels end at 1.2 m. The planning grid's
+    # hole filling (0.3 m) lends them up to 1.5 m: nothing to hold; over 0.15 m up to 1.35 m, over 0: none
+    nav, _ = _unseen_ahead_navigator(unseen_check_m=0.3, unseen_fill_m=fill_m)
+    out = nav.step(0.0, np.array([0.9, 1.05, 0.0]))
+    assert out.status == ("looking" if held else "tracking")
+    assert nav.stats.n_unseen_holds == int(held)
+
+
 def test_look_before_entering_releases_after_the_wait_and_rearms_after_the_pass():
     nav, state = _unseen_ahead_navigator(unseen_check_m=0.3, unseen_wait_s=1.0, unseen_pass_s=0.5)
     assert nav.step(0.0, state).status == "looking"

@@ -445,6 +445,14 @@ class NavigatorConfig(ConfigModel):
     unseen_pass_s: float = field(
         2.0, "Look before entering: after such a release, the check stays off for this long; seconds", gt=0,
     )
+    unseen_fill_m: float | None = field(
+        None, "Look before entering: the count the check reads is the grid's before hole filling, refilled over "
+        "this radius (the gaps between one image's rows of labelled points close, a band of unlabelled ground "
+        "wider than twice this stays unlabelled: the rim of a mud patch or a stream that the label erosion at "
+        "region boundaries leaves, to which the planning grid's hole filling lends the labels of the grass "
+        "beside it; docs/navigation.md, session 26); metres, 0 = no filling, null = the planning grid's count "
+        "(its hole filling, fill_unobserved_m)", ge=0,
+    )
     bank_scan_m: float = field(
         0.0, "Look along the bank (map-based methods with labels): when the map first holds flat ground labelled "
         "lethal (water, mud) within this distance of the robot, and no scan was made within bank_scan_spacing_m "

@@ -2003,7 +2003,8 @@ class ZestNavigator:
 
         Count 0 on the planning grid: hole filling (``fill_unobserved_m``) has lent the labels around to
         the small gaps between one image's labelled points (on the grid before it, those gaps would hold
-        the robot at every step; session 24). Cached per grid. None when the look-before-entering check
+        the robot at every step; session 24). With ``unseen_fill_m``, the count of the grid before hole filling,
+        refilled over that radius instead. Cached per grid. None when the look-before-entering check
         does not apply to the method (it needs labels and speed conditioning) or there is no grid yet.
         """
         g = self.grid
@@ -2015,7 +2016,15 @@ class ZestNavigator:
         # ground the range sensors have seen (a finite elevation, flat) that no answer labels; ground nothing has
         # seen (inside tall grass, occluded) stays the planner's business: waiting would not show it to the camera
         seen = np.isfinite(np.asarray(g["elevation"])) if "elevation" in g else np.ones(g.shape, dtype=bool)
-        unseen = ((np.asarray(g["count"]) <= 0) & seen & self._flat_cells(g)
+        count = np.asarray(g["count"])
+        b, fill_m = self._base_grid, self.nav.unseen_fill_m
+        if fill_m is not None and b is not None and b.shape == g.shape and "cvar" in b:
+            # unseen_fill_m: the grid before hole filling, refilled over a smaller radius than the planning grid's
+            count = np.asarray(b["count"])
+            if fill_m > 0:
+                count = fill_unobserved(np.asarray(b["cvar"]), count, fill_m, b.resolution_m,
+                                        sources=self._flat_cells(b))[1]
+        unseen = ((count <= 0) & seen & self._flat_cells(g)
                   & (np.asarray(g["occupancy"]) < self.planner_config.occupancy_lethal))
         self._unseen_cache = (g, unseen)
         return self._unseen_cache
