@@ -955,7 +955,7 @@ class ZestNavigator:
         self._scan_side_since_s = 0.0  # when the current side's turn began
         self._scan_reached_s: float | None = None  # when the current side's heading was reached
         self._scan_fusions_seen = 0  # fusion records already checked for an answer from the current side
-        self._scan_due_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
+        self._flat_hazard_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
         self._rollout: NDArray[np.float64] | None = None
         self._pending_paths: list[tuple[float, Any, ImageContext, PathChoiceRequest]] = []
         self.last_marked_image: NDArray[np.uint8] | None = None
@@ -2069,14 +2069,14 @@ class ZestNavigator:
         g = self._base_grid
         if g is None or "cvar" not in g or "count" not in g or "occupancy" not in g:
             return None
-        if self._scan_due_cache is not None and self._scan_due_cache[0] is g:
-            return self._scan_due_cache
+        if self._flat_hazard_cache is not None and self._flat_hazard_cache[0] is g:
+            return self._flat_hazard_cache
         pc = self.planner_config
         with np.errstate(invalid="ignore"):
             hazard = ((np.asarray(g["count"]) > 0) & (np.asarray(g["cvar"]) < pc.cvar_lethal)
                       & (np.asarray(g["occupancy"]) < pc.occupancy_lethal) & self._flat_cells(g))
-        self._scan_due_cache = (g, hazard)
-        return self._scan_due_cache
+        self._flat_hazard_cache = (g, hazard)
+        return self._flat_hazard_cache
 
     def _bank_scan_due(self, state: NDArray[np.float64]) -> bool:
         """Whether a look along the bank (``bank_scan_m``) starts here: labelled flat hazard cells lie within
@@ -2111,8 +2111,8 @@ class ZestNavigator:
         A look faces ``bank_scan_angle_rad`` to one side of the heading it started at (the side of the path
         first), then as far to the other, turning in place at ``bank_scan_radps`` while the turn is safe
         (:meth:`_safe_turn_direction`; a side whose turn is not is skipped) and standing still at each side
-        until an answer to an image captured there has been fused, at most ``bank_scan_wait_s`` (the turn
-        towards a side is given as long).
+        until an answer to an image captured there has been fused, at most ``bank_scan_wait_s``. A turn that
+        has not reached its side within ``bank_scan_wait_s`` stops where it is and waits there as if it had.
         """
         if not self._scan_targets:
             if not self._bank_scan_due(state):
