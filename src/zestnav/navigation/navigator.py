@@ -954,8 +954,7 @@ class ZestNavigator:
         self._scan_targets: list[float] = []  # headings the current look still has to face
         self._scan_side_since_s = 0.0  # when the current side's turn began
         self._scan_reached_s: float | None = None  # when the current side's heading was reached
-        self._scan_fusions_seen = 0  # fusion records already checked for an answer from the current side
-        self._flat_hazard_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
+        self._flat_hazard_cache: tuple[GridMap, NDArray[np.float64]] | None = None
         self._rollout: NDArray[np.float64] | None = None
         self._pending_paths: list[tuple[float, Any, ImageContext, PathChoiceRequest]] = []
         self.last_marked_image: NDArray[np.uint8] | None = None
@@ -1411,12 +1410,13 @@ class ZestNavigator:
                                                 g.resolution_m))
         return g
 
-    def _fill_holes(self, g: GridMap, flat: NDArray[np.bool_] | None = None
+    def _fill_holes(self, g: GridMap, flat: NDArray[np.bool_] | None = None, radius_m: float | None = None
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(cvar, count)`` of ``g`` after the planning grid's hole filling: :func:`fill_unobserved` over
-        ``fill_unobserved_m`` from the flat cells (``flat``, default :meth:`_flat_cells`), with
-        ``fill_lethal_enclosed_only``."""
-        return fill_unobserved(np.asarray(g["cvar"]), np.asarray(g["count"]), self.nav.fill_unobserved_m,
+        ``radius_m`` (default ``fill_unobserved_m``) from the flat cells (``flat``, default :meth:`_flat_cells`),
+        with ``fill_lethal_enclosed_only``."""
+        radius_m = self.nav.fill_unobserved_m if radius_m is None else radius_m
+        return fill_unobserved(np.asarray(g["cvar"]), np.asarray(g["count"]), radius_m,
                                g.resolution_m, sources=self._flat_cells(g) if flat is None else flat,
                                lethal_below=(self.planner_config.cvar_lethal
                                              if self.nav.fill_lethal_enclosed_only else None))
@@ -2018,12 +2018,9 @@ class ZestNavigator:
         seen = np.isfinite(np.asarray(g["elevation"])) if "elevation" in g else np.ones(g.shape, dtype=bool)
         count = np.asarray(g["count"])
         b, fill_m = self._base_grid, self.nav.unseen_fill_m
-        if fill_m is not None and b is not None and b.shape == g.shape and "cvar" in b:
+        if fill_m is not None and b is not None:
             # unseen_fill_m: the grid before hole filling, refilled over a smaller radius than the planning grid's
-            count = np.asarray(b["count"])
-            if fill_m > 0:
-                count = fill_unobserved(np.asarray(b["cvar"]), count, fill_m, b.resolution_m,
-                                        sources=self._flat_cells(b))[1]
+            count = self._fill_holes(b, radius_m=fill_m)[1] if fill_m > 0 else np.asarray(b["count"])
         unseen = ((count <= 0) & seen & self._flat_cells(g)
                   & (np.asarray(g["occupancy"]) < self.planner_config.occupancy_lethal))
         self._unseen_cache = (g, unseen)
@@ -2063,20 +2060,24 @@ class ZestNavigator:
             return False
         return True
 
-    def _flat_hazard_cells(self) -> tuple[GridMap, NDArray[np.bool_]] | None:
-        """The monitor's grid and its flat cells that answers label lethal (``count > 0``, CVaR below
-        ``cvar_lethal``, no obstacle): water and mud the camera has seen. Cached per grid; None without labels."""
+    def _flat_hazard_xy(self) -> NDArray[np.float64] | None:
+        """``(N, 2)`` centres of the monitor's grid's flat cells that answers label lethal (``count > 0``, CVaR
+        below ``cvar_lethal``, no obstacle): water and mud the camera has seen. Cached per grid; None without
+        labels."""
         g = self._base_grid
         if g is None or "cvar" not in g or "count" not in g or "occupancy" not in g:
             return None
         if self._flat_hazard_cache is not None and self._flat_hazard_cache[0] is g:
-            return self._flat_hazard_cache
+            return self._flat_hazard_cache[1]
         pc = self.planner_config
         with np.errstate(invalid="ignore"):
             hazard = ((np.asarray(g["count"]) > 0) & (np.asarray(g["cvar"]) < pc.cvar_lethal)
                       & (np.asarray(g["occupancy"]) < pc.occupancy_lethal) & self._flat_cells(g))
-        self._flat_hazard_cache = (g, hazard)
-        return self._flat_hazard_cache
+        iy, ix = np.nonzero(hazard)
+        r = g.resolution_m
+        xy = np.column_stack([g.origin_xy[0] + (ix + 0.5) * r, g.origin_xy[1] + (iy + 0.5) * r])
+        self._flat_hazard_cache = (g, xy)
+        return xy
 
     def _bank_scan_due(self, state: NDArray[np.float64]) -> bool:
         """Whether a look along the bank (``bank_scan_m``) starts here: labelled flat hazard cells lie within
@@ -2086,24 +2087,8 @@ class ZestNavigator:
             return False
         if any(np.hypot(*(state[:2] - p)) < self.nav.bank_scan_spacing_m for p in self._scan_sites):
             return False
-        got = self._flat_hazard_cells()
-        if got is None:
-            return False
-        g, hazard = got
-        r = g.resolution_m
-        ix = np.floor((state[0] - g.origin_xy[0]) / r).astype(int)
-        iy = np.floor((state[1] - g.origin_xy[1]) / r).astype(int)
-        k = int(np.ceil(reach / r))
-        y0, y1, x0, x1 = max(iy - k, 0), min(iy + k + 1, g.shape[0]), max(ix - k, 0), min(ix + k + 1, g.shape[1])
-        if y0 >= y1 or x0 >= x1:
-            return False
-        win = hazard[y0:y1, x0:x1]
-        if not win.any():
-            return False
-        jy, jx = np.nonzero(win)
-        cx = g.origin_xy[0] + (x0 + jx + 0.5) * r
-        cy = g.origin_xy[1] + (y0 + jy + 0.5) * r
-        return bool((np.hypot(cx - state[0], cy - state[1]) <= reach).any())
+        xy = self._flat_hazard_xy()
+        return xy is not None and bool((np.hypot(xy[:, 0] - state[0], xy[:, 1] - state[1]) <= reach).any())
 
     def _bank_scan_command(self, time_s: float, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """The command of the look along the bank (``bank_scan_m``) in progress or starting now, else None.
@@ -2119,7 +2104,8 @@ class ZestNavigator:
                 return None
             self.stats.n_bank_scans += 1
             self._scan_sites.append(state[:2].copy())
-            err = 0.0 if self.path is None else path_heading_error(self.path, state, self.nav.rotate_to_path_lookahead_m)
+            err = (0.0 if self.path is None
+                   else path_heading_error(self.path, state, self.nav.rotate_to_path_lookahead_m))
             first = -1.0 if err < 0 else 1.0
             a = self.nav.bank_scan_angle_rad
             self._scan_targets = [float(state[2] + first * a), float(state[2] - first * a)]
@@ -2135,15 +2121,22 @@ class ZestNavigator:
                     self._next_scan_side(time_s)  # that side cannot be faced from here
                     continue
                 self._scan_reached_s = time_s
-                self._scan_fusions_seen = len(self.stats.fusions)
-            answered = any(f.capture_time_s >= self._scan_reached_s - 1e-9 and f.n_points > 0
-                           for f in self.stats.fusions[self._scan_fusions_seen:])
-            self._scan_fusions_seen = len(self.stats.fusions)
-            if answered or time_s - self._scan_reached_s >= self.nav.bank_scan_wait_s:
+            waited_s = time_s - self._scan_reached_s
+            if self._answered_since(self._scan_reached_s) or waited_s >= self.nav.bank_scan_wait_s:
                 self._next_scan_side(time_s)
                 continue
             return np.zeros(2)
         return None
+
+    def _answered_since(self, t_s: float) -> bool:
+        """Whether an answer to an image captured at or after ``t_s`` has been fused with values (the fusion
+        records are in the order they were fused, and an answer is fused after its image's capture)."""
+        for f in reversed(self.stats.fusions):
+            if f.fused_time_s < t_s - 1e-9:
+                return False
+            if f.capture_time_s >= t_s - 1e-9 and f.n_points > 0:
+                return True
+        return False
 
     def _next_scan_side(self, time_s: float) -> None:
         self._scan_targets.pop(0)
