@@ -501,6 +501,10 @@ navigation:
   obstacle_shadow_m: 0.3
   # Map-based methods: never-seen cells within 0.6 m of labelled vegetation take the CVaR and count of observed flat hazards (mud, water) within this distance: the stream goes on behind the tall grass the camera cannot see over, metres; 0 = off
   hazard_shadow_m: 1.0
+  # Map-based methods: never-seen cells (no ray, no label) within this distance of flat ground labelled lethal (mud, water; after the hazard shadow) take the CVaR hazard_prior_cvar, keeping count 0: they stay valid for the planner (no wall), but a path through them costs more than one over ground the sensors have seen, so that a stream is crossed where a crossing was seen rather than through the unseen ground in tall grass beside it (docs/navigation.md, session 27); metres, 0 = off. The uninferred tier plans without it
+  hazard_prior_m: 0.0
+  # hazard_prior_m: the CVaR of those cells (below the prior's; the planner's density there is exp(-w1 CVaR) + w2 exp(kappa_b): 7.9 per metre at -1.0 against 2.1 for the prior's -0.23)
+  hazard_prior_cvar: -1.0
   # Map-based methods: a group of at most this many 8-connected observed flat cells with a lethal CVaR, with no other lethal cell and no obstacle within denoise_isolation_m and at least denoise_min_observed_fraction of the cells there observed (a mixed-region answer on passable ground, away from any hazard), takes the worst CVaR observed there, before the hazard shadow, hole filling and margins (as Nav2's denoise layer; navigator.denoise_lethal_islands); 0 = off
   denoise_max_cells: 0
   # denoise_max_cells: radius round a group that must hold no other lethal cell and no obstacle, metres (at least one cell)

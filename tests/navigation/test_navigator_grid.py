@@ -16,6 +16,7 @@ from zestnav.navigation.navigator import (
     command_enters_lethal,
     denoise_lethal_islands,
     fill_unobserved,
+    hazard_prior,
     inferred_cells,
     obstacle_shadow,
     path_heading_error,
@@ -23,6 +24,7 @@ from zestnav.navigation.navigator import (
     soft_cvar_margin,
 )
 from zestnav.planning.cost import CostField
+from zestnav.planning.grid_search import grid_search
 
 
 def test_fill_unobserved_takes_the_worst_observed_neighbour_only_nearby():
@@ -1576,3 +1578,67 @@ def test_bank_scan_skips_a_side_it_cannot_turn_to_and_needs_labels():
     for method in ("geometric", "ground_truth"):  # grids without labels: nothing to look for
         nav, state = _bank_navigator(method=method, bank_scan_m=2.0, command_check_s=0.0)
         assert nav.step(0.0, state).status == "tracking" and nav.stats.n_bank_scans == 0
+
+
+def _stream_with_seen_ford_and_unseen_gap():
+    """A 9 m x 8 m grid of seen, poor ground (CVaR 0.15, count 0.5: 1.04 per metre) crossed by a stream (x 4.0-4.5
+    m): a seen ford at y 0.3-1.5 m, and ground no ray or label reached (2.1 per metre) over x 3.5-5.0 m, y 4.0-6.0
+    m, where the stream's course is unknown. Returns the grid and the observed water."""
+    h, w, r = 80, 90, 0.1
+    y, x = (np.mgrid[0:h, 0:w] + 0.5) * r
+    cvar, count, known = np.full((h, w), 0.15), np.full((h, w), 0.5), np.ones((h, w))
+    stream = (x >= 4.0) & (x <= 4.5)
+    cvar[stream], count[stream] = -0.4, 2.0
+    ford = stream & (y >= 0.3) & (y <= 1.5)
+    cvar[ford], count[ford] = 0.15, 0.5
+    gap = (x >= 3.5) & (x <= 5.0) & (y >= 4.0) & (y <= 6.0)
+    cvar[gap], count[gap], known[gap] = -0.23, 0.0, 0.0
+    layers = {"cvar": cvar, "count": count, "known": known, "occupancy": np.zeros((h, w))}
+    return GridMap(layers=layers, resolution_m=r, origin_xy=np.zeros(2)), stream & ~gap & ~ford
+
+
+def test_hazard_prior_lowers_only_unseen_unobserved_cells_near_a_hazard():
+    g, water = _stream_with_seen_ford_and_unseen_gap()
+    cvar, count, known = (np.asarray(g[k]) for k in ("cvar", "count", "known"))
+    before = cvar.copy()
+    out = hazard_prior(cvar, count, known <= 0, water, radius_m=1.0, prior_cvar=-1.0, resolution_m=0.1)
+    np.testing.assert_array_equal(cvar, before)  # the input is untouched
+    changed = out != cvar
+    assert changed.any() and np.all(out[changed] == -1.0)
+    assert not changed[count > 0].any()  # observed cells keep their values
+    assert changed[41, 42] and changed[45, 36]  # unseen, 0.2 m and 0.7 m from the water's end
+    assert not changed[50, 35]  # unseen, but 1.1 m from any water
+    assert hazard_prior(cvar, count, known <= 0, water, 0.05, -1.0, 0.1) is cvar  # below one cell: off
+    with pytest.raises(InputError, match="shapes differ"):
+        hazard_prior(cvar, count[:-1], known <= 0, water, 1.0, -1.0, 0.1)
+
+
+@pytest.mark.parametrize("radius_m", [0.0, 1.5])
+def test_hazard_prior_makes_the_planner_cross_where_a_crossing_was_seen(radius_m):
+    # without the prior the cheapest way crosses the stream through the unseen ground (its course unknown); with it,
+    # at the seen ford, a longer way
+    g, water = _stream_with_seen_ford_and_unseen_gap()
+    cvar = hazard_prior(np.asarray(g["cvar"]), np.asarray(g["count"]), np.asarray(g["known"]) <= 0, water,
+                        radius_m, -1.0, g.resolution_m)
+    res = grid_search(g.with_layers(cvar=cvar), [1.0, 5.0, 0.0], [8.0, 5.0])
+    assert res.status == "ok"
+    crossing = res.path[np.argmin(np.abs(res.path[:, 0] - 4.25)), 1]
+    if radius_m == 0:
+        assert 4.0 <= crossing <= 6.0
+    else:
+        assert 0.3 <= crossing <= 1.5
+
+
+def test_hazard_prior_is_left_out_of_the_uninferred_tier():
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(
+        occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=0.0,
+        hazard_prior_m=1.0))
+    nav = ZestNavigator(cfg, method="geometric", seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    g, _ = _stream_with_seen_ford_and_unseen_gap()
+    g = g.with_layers(mean=np.asarray(g["cvar"]) + 0.1)
+    refined, uninferred = nav._refine_geometry_pair(g)
+    assert np.asarray(refined["cvar"])[41, 42] == -1.0
+    np.testing.assert_array_equal(np.asarray(uninferred["cvar"]), np.asarray(g["cvar"]))
+    np.testing.assert_array_equal(np.asarray(refined["count"]), np.asarray(g["count"]))  # a cost, not a label

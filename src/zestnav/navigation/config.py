@@ -281,6 +281,18 @@ class NavigatorConfig(ConfigModel):
         "observed flat hazards (mud, water) within this distance: the stream goes on behind the tall grass the "
         "camera cannot see over, metres; 0 = off", ge=0,
     )
+    hazard_prior_m: float = field(
+        0.0, "Map-based methods: never-seen cells (no ray, no label) within this distance of flat ground labelled "
+        "lethal (mud, water; after the hazard shadow) take the CVaR hazard_prior_cvar, keeping count 0: they stay "
+        "valid for the planner (no wall), but a path through them costs more than one over ground the sensors have "
+        "seen, so that a stream is crossed where a crossing was seen rather than through the unseen ground in tall "
+        "grass beside it (docs/navigation.md, session 27); metres, 0 = off. The uninferred tier plans without it",
+        ge=0,
+    )
+    hazard_prior_cvar: float = field(
+        -1.0, "hazard_prior_m: the CVaR of those cells (below the prior's; the planner's density there is "
+        "exp(-w1 CVaR) + w2 exp(kappa_b): 7.9 per metre at -1.0 against 2.1 for the prior's -0.23)",
+    )
     denoise_max_cells: int = field(
         0, "Map-based methods: a group of at most this many 8-connected observed flat cells with a lethal CVaR, with "
         "no other lethal cell and no obstacle within denoise_isolation_m and at least denoise_min_observed_fraction "

@@ -649,6 +649,54 @@ def obstacle_shadow(occupancy: NDArray[np.float64], never_seen: NDArray[np.bool_
     return np.where(shadow, np.maximum(occupancy, 1.0), occupancy) if shadow.any() else occupancy
 
 
+def hazard_prior(cvar: NDArray[np.float64], count: NDArray[np.float64], unseen: NDArray[np.bool_],
+                 hazard: NDArray[np.bool_], radius_m: float, prior_cvar: float,
+                 resolution_m: float) -> NDArray[np.float64]:
+    """Lower the CVaR of never-observed cells near a hazard to ``prior_cvar``: a cost, not a wall.
+
+    A stream seen in stretches goes on where no sensor has looked (inside tall grass, higher than
+    the camera). Never-observed cells keep ``count == 0``, so the planner never treats them as
+    lethal through their CVaR (``PlannerConfig.unknown_cvar_lethal``), but its density
+    ``exp(-w1 CVaR) + w2 exp(kappa_b - count)`` (DESIGN §5) grows as their CVaR falls: a path
+    through the unseen ground beside a known hazard then costs more than one across ground the
+    sensors have seen, and a seen crossing wins over a guessed one without walling the robot in
+    when there is none.
+
+    Parameters
+    ----------
+    cvar, count : (H, W) float
+        Grid layers (not modified).
+    unseen : (H, W) bool
+        Cells no ray has reached (only those with ``count <= 0`` among them change).
+    hazard : (H, W) bool
+        Observed hazard cells (flat, labelled lethal).
+    radius_m, prior_cvar, resolution_m : float
+
+    Returns
+    -------
+    (H, W) float
+        The CVaR layer, ``min(cvar, prior_cvar)`` on the unseen unobserved cells within ``radius_m``
+        of a hazard cell; the input itself when none is.
+
+    Raises
+    ------
+    InputError
+        The layers differ in shape.
+    """
+    from scipy import ndimage
+
+    cv = np.asarray(cvar)
+    if not (cv.shape == np.shape(count) == np.shape(unseen) == np.shape(hazard)):
+        raise InputError(f"cvar, count, unseen, hazard: shapes differ ({cv.shape}, {np.shape(count)}, "
+                         f"{np.shape(unseen)}, {np.shape(hazard)})")
+    if radius_m < resolution_m or not np.any(hazard):
+        return cvar
+    # a distance transform: the disc of a stream's reach (metres) would make a dilation slow
+    near = (ndimage.distance_transform_edt(~np.asarray(hazard, dtype=bool)) * resolution_m <= radius_m) \
+        & unseen & (np.asarray(count) <= 0)
+    return np.where(near, np.minimum(cv, prior_cvar), cv) if near.any() else cvar
+
+
 def denoise_lethal_islands(cvar: NDArray[np.float64], count: NDArray[np.float64], candidates: NDArray[np.bool_],
                            blocked: NDArray[np.bool_], cvar_lethal: float, max_cells: int, isolation_cells: int = 1,
                            min_observed_fraction: float = 1.0) -> NDArray[np.float64]:
@@ -1320,7 +1368,7 @@ class ZestNavigator:
         if self.method.grid != "zest" or not {"occupancy", "cvar", "count", "known"} <= set(g.layers):
             return g, g
         nav = self.nav
-        if not nav.release_vegetation_veto and max(nav.obstacle_shadow_m, nav.hazard_shadow_m,
+        if not nav.release_vegetation_veto and max(nav.obstacle_shadow_m, nav.hazard_shadow_m, nav.hazard_prior_m,
                                                    nav.occluded_solid_height_m, nav.denoise_max_cells) <= 0:
             return g, g
         raised = ~self._flat_cells(g)
@@ -1372,6 +1420,10 @@ class ZestNavigator:
                 hazard = ~raised & (cn > 0) & (cv < pc.cvar_lethal)
                 cv, cn = fill_unobserved(cv, cn, nav.hazard_shadow_m, g.resolution_m, sources=hazard,
                                          targets=behind_veg)
+        if nav.hazard_prior_m > 0:
+            # the rest of the never-seen ground near labelled (or lent) hazards: costly, not lethal
+            cv = hazard_prior(cv, cn, ~known, ~raised & (cn > 0) & (cv < pc.cvar_lethal), nav.hazard_prior_m,
+                              nav.hazard_prior_cvar, g.resolution_m)
         refined = g.with_layers(occupancy=occ, cvar=cv, count=cn)
         if cv is cv_seen:
             return refined, refined
