@@ -961,8 +961,9 @@ def test_fallback_monitor_cells_makes_the_monitors_lethal_cells_near_the_robot_l
     assert np.asarray(g["cvar"]).min() == pytest.approx(0.8)  # the input grid is not changed
 
 
-@pytest.mark.parametrize("ratio", [0.0, 1.5])
-def test_relaxed_shortcut_takes_the_gap_only_the_margins_close_instead_of_a_long_detour(ratio):
+@pytest.mark.parametrize("ratio, method", [(0.0, "zest"), (1.5, "zest"), (1.5, "ground_truth")])
+def test_relaxed_shortcut_takes_the_gap_only_the_margins_close_instead_of_a_long_detour(ratio, method):
+    # map-based methods only (the others' grids carry no margins): the ground-truth method keeps its detour
     h, w, r = 80, 80, 0.1  # 8 m x 8 m
     cvar = np.full((h, w), 0.8)
     cvar[:45, 39:42] = -0.3  # labelled water across x = 3.9-4.2 m from y = 0 to 4.5 m ...
@@ -974,16 +975,45 @@ def test_relaxed_shortcut_takes_the_gap_only_the_margins_close_instead_of_a_long
     # the normal footprint (3 x 0.35 m wide) does not fit the gap, the relaxed one (1.3 x) does
     cfg = cfg.replace(navigation=cfg.navigation.replace(footprint_scale=3.0, relaxed_footprint_scale=1.3,
                                                         clear_own_footprint=False, relaxed_shortcut_ratio=ratio))
-    nav = _GridNavigator(cfg, g, goal_xy=[7.0, 1.45], seed=0)
+    nav = _GridNavigator(cfg, g, method="geometric" if method == "zest" else method, goal_xy=[7.0, 1.45], seed=0)
+    if method == "zest":  # the map-based grid (margins, shadows) on the fixed grid, without a camera
+        nav.method = dataclasses.replace(nav.method, grid="zest")
     nav.update(0.0, np.array([1.0, 1.45, 0.0]))
     assert nav.path is not None
-    if ratio:
+    if ratio and method == "zest":
         assert nav.tier == "relaxed" and nav.stats.n_relaxed_shortcuts == 1
         assert nav.plan_status.endswith("_relaxed")
         assert np.all((nav.path[:, 1] > 0.9) & (nav.path[:, 1] < 2.0))  # straight through the gap
     else:
         assert nav.tier == "strict" and nav.stats.n_relaxed_shortcuts == 0
         assert np.max(nav.path[:, 1]) > 4.5  # round the open end of the water
+
+
+def test_relaxed_shortcut_probe_not_taken_leaves_every_later_plan_as_it_was():
+    # labelled water across x = 3.9-4.2 m from y = 0 to 4.5 m, no gap: the normal and the relaxed plan both go
+    # round its open end, so the shortcut's test plan is made and not taken
+    h, w, r = 80, 80, 0.1
+    cvar = np.full((h, w), 0.8)
+    cvar[:45, 39:42] = -0.3
+    layers = {"cvar": cvar, "count": np.full((h, w), 5.0), "occupancy": np.zeros((h, w)),
+              "mean": np.full((h, w), 0.8), "variance": np.full((h, w), 0.01), "elevation": np.full((h, w), np.nan)}
+    g = GridMap(layers=layers, resolution_m=r, origin_xy=np.zeros(2))
+    paths, stats = [], []
+    for ratio in (0.0, 1.3):
+        cfg = ZestConfig()
+        cfg = cfg.replace(navigation=cfg.navigation.replace(clear_own_footprint=False, relaxed_shortcut_ratio=ratio))
+        nav = _GridNavigator(cfg, g, method="geometric", goal_xy=[7.0, 1.45], seed=3)
+        nav.method = dataclasses.replace(nav.method, grid="zest")
+        state = np.array([1.0, 1.45, 0.0])
+        nav.update(0.0, state)
+        first = nav.path.copy()
+        nav._replan(1.0, state)  # the next plan draws the next seed
+        paths.append((first, nav.path.copy()))
+        stats.append(nav.stats)
+    assert stats[1].n_relaxed_probes == 2 and stats[1].n_relaxed_shortcuts == 0 and stats[0].n_relaxed_probes == 0
+    assert stats[0].n_replans == stats[1].n_replans
+    for a, b in zip(*paths):
+        np.testing.assert_array_equal(a, b)
 
 
 @pytest.mark.parametrize("tier, sticky, squeezed, monitored", [

@@ -123,6 +123,8 @@ class NavigatorStats:
     n_command_vetoes: int = 0
     n_veto_backoffs: int = 0
     n_relaxed_shortcuts: int = 0
+    #: relaxed plans made to test the shortcut (relaxed_shortcut_ratio), taken or not; not counted in n_replans
+    n_relaxed_probes: int = 0
     n_rotations: int = 0
     #: control ticks held by the look-before-entering check (unseen_check_m), and its releases after unseen_wait_s
     n_unseen_holds: int = 0
@@ -1719,11 +1721,14 @@ class ZestNavigator:
             return None
         return poses[ok][int(np.argmin(dd[ok]))]
 
-    def _plan_on(self, grid: GridMap, pc: Any, state: NDArray[np.float64]) -> tuple[Any, NDArray[np.float64] | None]:
+    def _plan_on(self, grid: GridMap, pc: Any, state: NDArray[np.float64],
+                 probe: bool = False) -> tuple[Any, NDArray[np.float64] | None]:
         """RRT* (from the nearest valid pose when the start is invalid), then the grid search fallback.
 
         Returns the last planner result and the full path (prefixed with ``state`` after an escape)
-        or None.
+        or None. RRT* is seeded from the count of plans made (``stats.n_replans``), which each plan
+        advances; a ``probe`` (the relaxed shortcut's test plan) draws its own seed and advances
+        nothing, so that a probe whose path is not taken leaves every later plan as it was.
         """
         from zestnav.planning import grid_search, plan
         from zestnav.planning.cost import CostField
@@ -1731,10 +1736,15 @@ class ZestNavigator:
         # one cost field (the loop's robot) for the goal choice and every search on this grid
         field = CostField.from_grid(grid, pc, self.config.robot)
         goal = self._reachable_goal(grid, self.goal_xy, pc, field=field)
-        seed = self.seed * 100003 + self.stats.n_replans
+        if probe:
+            seed = self.seed * 100003 + 50021 * (1 + self.stats.n_relaxed_probes)
+            self.stats.n_relaxed_probes += 1
+        else:
+            seed = self.seed * 100003 + self.stats.n_replans
         res = plan(grid, state, goal, pc, seed=seed, field=field)
-        self.stats.n_replans += 1
-        self.stats.plan_statuses[res.status] = self.stats.plan_statuses.get(res.status, 0) + 1
+        if not probe:
+            self.stats.n_replans += 1
+            self.stats.plan_statuses[res.status] = self.stats.plan_statuses.get(res.status, 0) + 1
         start = state
         if res.status == "start_invalid":
             # the robot stands too close to something lethal at the planner's footprint: plan from the
@@ -1758,11 +1768,12 @@ class ZestNavigator:
         res, path = self._plan_on(self.grid, self.planner_config, state)
         tier = "strict"
         ratio = self.nav.relaxed_shortcut_ratio
-        if path is not None and ratio > 0 and self.relaxed_grid is not None:
+        # map-based methods only: the other methods' grids carry no margins, the relaxed one differs only in noise
+        if path is not None and ratio > 0 and self.method.grid == "zest" and self.relaxed_grid is not None:
             length = _path_length_m(path)
             if length > ratio * float(np.hypot(*(self.goal_xy - state[:2]))):
                 # a long detour: is it only the margins that close a short way?
-                res_r, path_r = self._plan_on(self.relaxed_grid, self.relaxed_planner_config, state)
+                res_r, path_r = self._plan_on(self.relaxed_grid, self.relaxed_planner_config, state, probe=True)
                 if path_r is not None and ratio * _path_length_m(path_r) < length:
                     res, path, tier = res_r, path_r, "relaxed"
                     self.stats.tier_plans["relaxed"] += 1
