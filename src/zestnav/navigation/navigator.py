@@ -1727,8 +1727,9 @@ class ZestNavigator:
 
         Returns the last planner result and the full path (prefixed with ``state`` after an escape)
         or None. RRT* is seeded from the count of plans made (``stats.n_replans``), which each plan
-        advances; a ``probe`` (the relaxed shortcut's test plan) draws its own seed and advances
-        nothing, so that a probe whose path is not taken leaves every later plan as it was.
+        advances; a ``probe`` (the relaxed shortcut's test plan) draws its own seed from
+        ``stats.n_relaxed_probes`` and leaves ``n_replans`` and ``plan_statuses`` alone, so that a probe
+        whose path is not taken leaves every later plan as it was.
         """
         from zestnav.planning import grid_search, plan
         from zestnav.planning.cost import CostField
