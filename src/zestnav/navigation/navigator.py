@@ -1403,6 +1403,11 @@ class ZestNavigator:
                                         nav.denoise_max_cells, iso, nav.denoise_min_observed_fraction)
         mean = np.asarray(g["mean"]) if "mean" in g else cv
         labelled = raised & (cn > 0)
+
+        def flat_hazard(cv: NDArray[np.float64], cn: NDArray[np.float64]) -> NDArray[np.bool_]:
+            # observed flat ground with a lethal value (mud, water): the hazard shadow's and the prior's sources
+            return ~raised & (cn > 0) & (cv < pc.cvar_lethal)
+
         veg = labelled & (mean >= SHADOW_MAX_MEAN)
         cv_seen, cn_seen = cv, cn
         if (nav.obstacle_shadow_m > 0 or nav.hazard_shadow_m > 0) and veg.any():
@@ -1419,13 +1424,12 @@ class ZestNavigator:
             if nav.hazard_shadow_m > 0:
                 # a stream or a mud patch seen on one side of the grass goes on behind it, where the camera
                 # (lower than the grass) never looks
-                hazard = ~raised & (cn > 0) & (cv < pc.cvar_lethal)
-                cv, cn = fill_unobserved(cv, cn, nav.hazard_shadow_m, g.resolution_m, sources=hazard,
+                cv, cn = fill_unobserved(cv, cn, nav.hazard_shadow_m, g.resolution_m, sources=flat_hazard(cv, cn),
                                          targets=behind_veg)
         if nav.hazard_prior_m > 0:
             # the rest of the never-seen ground near labelled (or lent) hazards: costly, not lethal
-            cv = hazard_prior(cv, cn, ~known, ~raised & (cn > 0) & (cv < pc.cvar_lethal), nav.hazard_prior_m,
-                              nav.hazard_prior_cvar, g.resolution_m)
+            cv = hazard_prior(cv, cn, ~known, flat_hazard(cv, cn), nav.hazard_prior_m, nav.hazard_prior_cvar,
+                              g.resolution_m)
         refined = g.with_layers(occupancy=occ, cvar=cv, count=cn)
         if cv is cv_seen:
             return refined, refined
