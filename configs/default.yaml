@@ -609,6 +609,8 @@ navigation:
   unseen_pass_s: 2.0
   # Look before entering: the count the check reads is the grid's before hole filling, refilled over this radius (the gaps between one image's rows of labelled points close, a band of unlabelled ground wider than twice this stays unlabelled: the rim of a mud patch or a stream that the label erosion at region boundaries leaves, to which the planning grid's hole filling lends the labels of the grass beside it; docs/navigation.md, session 26); metres, 0 = no filling, null = the planning grid's count (its hole filling, fill_unobserved_m)
   unseen_fill_m: null
+  # Look before entering: flat ground no answer has labelled (count 0 on the grid before hole filling) within this distance of flat ground answers label lethal (water, mud) is held for as unlabelled ground even where the planning grid's hole filling lent it the labels beside it: the unlabelled rim that the label erosion at region boundaries leaves between grass and a stream, whose true edge may lie anywhere across it (docs/navigation.md, session 28); metres, 0 = off
+  unseen_rim_m: 0.0
   # Look along the bank (map-based methods with labels): when the map first holds flat ground labelled lethal (water, mud) within this distance of the robot, and no scan was made within bank_scan_spacing_m of where it stands, the robot stops and turns in place bank_scan_angle_rad to each side (the side of its path first), waiting at each for an answer to an image taken there, before it drives on: the hazard is learned along its edge from one place instead of one stretch per approach (docs/navigation.md, session 26); metres, 0 = off
   bank_scan_m: 0.0
   # Look along the bank: how far to each side of the heading the scan turns, radians

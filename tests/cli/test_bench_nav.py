@@ -76,3 +76,13 @@ def test_bench_table_pools_seeds_and_compare_pairs_episodes(tmp_path):
     assert res.exit_code == 0 and "| zest | 4/6 |" in res.output  # a0 and a1 pooled
     res = CliRunner().invoke(app, ["bench", "compare", "--base", str(tmp_path / "z*.json"), "--new", str(b0)])
     assert res.exit_code == 2 and "matches no file" in res.output
+    # --pair-methods: the new run's method against another of the base run, on the same worlds
+    c0 = tmp_path / "c0.json"
+    c0.write_text(_doc(["success", "success", "collision"], seed=0).replace('"zest"', '"zest_gt_masks"'))
+    res = CliRunner().invoke(app, ["bench", "compare", "--base", str(a0), "--new", str(c0)])
+    assert res.exit_code == 2 and "no episode of the base run" in res.output
+    res = CliRunner().invoke(app, ["bench", "compare", "--base", str(a0), "--new", str(c0),
+                                   "--pair-methods", "zest_gt_masks=zest"])
+    assert res.exit_code == 0 and "| easy | zest → zest_gt_masks | 3 |" in res.output, res.output
+    res = CliRunner().invoke(app, ["bench", "compare", "--base", str(a0), "--new", str(c0), "--pair-methods", "zest"])
+    assert res.exit_code == 2 and "expected NEW=BASE" in res.output

@@ -104,3 +104,29 @@ def test_load_episodes_names_what_is_wrong(tmp_path):
             load_episodes([tmp_path / name])
     with pytest.raises(InputError, match="cannot read"):
         load_episodes([tmp_path / "missing.json"])
+
+
+def test_compare_runs_pairs_two_methods_on_the_same_worlds():
+    base = [_ep("outdoor", "zest", 0, 0, "success"), _ep("outdoor", "zest", 0, 1, "timeout"),
+            _ep("outdoor", "geometric", 0, 0, "hazard")]
+    new = [_ep("outdoor", "zest_gt_masks", 0, 0, "hazard"), _ep("outdoor", "zest_gt_masks", 0, 1, "success")]
+    with pytest.raises(InputError, match="no episode of the base run"):
+        compare_runs(base, new)  # different methods never pair by themselves
+    cmp = compare_runs(base, new, methods={"zest_gt_masks": "zest"})
+    (row,) = cmp["rows"]
+    assert (row["method"], row["new_method"], row["pairs"], row["gained"], row["lost"]) == (
+        "zest", "zest_gt_masks", 2, 1, 1)
+    assert cmp["only_base"] == 1  # the geometric episode
+    assert [c["new_method"] for c in cmp["changed"]] == ["zest_gt_masks", "zest_gt_masks"]
+    md = comparison_markdown(cmp)
+    assert "| outdoor | zest → zest_gt_masks | 2 |" in md
+    assert "outdoor/zest → zest_gt_masks seed 0 #0: success → hazard" in md
+    # without a mapping the rows name one method, as before
+    assert "→ zest" not in comparison_markdown(compare_runs(base, base))
+    # a mapping onto a method the new run also holds would pair two episodes with one
+    with pytest.raises(InputError, match="holds as well"):
+        compare_runs(base, [*new, _ep("outdoor", "zest", 0, 0, "success")], methods={"zest_gt_masks": "zest"})
+    # methods swapped both ways are fine
+    swapped = compare_runs(base, [_ep("outdoor", "geometric", 0, 0, "success"), _ep("outdoor", "zest", 0, 0, "hazard")],
+                           methods={"geometric": "zest", "zest": "geometric"})
+    assert {(r["method"], r["new_method"]) for r in swapped["rows"]} == {("zest", "geometric"), ("geometric", "zest")}

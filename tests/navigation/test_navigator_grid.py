@@ -1346,6 +1346,29 @@ def test_unseen_fill_m_decides_how_far_lent_labels_count_for_the_look(fill_m, he
     assert nav.stats.n_unseen_holds == int(held)
 
 
+@pytest.mark.parametrize("rim_m, water, held", [(0.0, True, False), (0.5, True, False), (1.0, True, True),
+                                                (1.0, False, False)])
+def test_unseen_rim_m_holds_at_the_unlabelled_rim_beside_labelled_water(rim_m, water, held):
+    # labels end at 1.2 m; with ``water`` answers label x >= 2.0 m lethal, so 1.2-2.0 m is an unlabelled rim.
+    # The planning grid's hole filling lends the grass labels up to 1.5 m, where the look (front 1.17 m, on
+    # to 1.47 m) ends: only a rim rule reaching 1.47 m from the water holds the robot there
+    nav, _ = _unseen_ahead_navigator(unseen_check_m=0.3, unseen_rim_m=rim_m)
+    g = nav._fixed_grid
+    if water:
+        xs = (np.arange(g.shape[1]) + 0.5) * g.resolution_m
+        wet = np.broadcast_to(xs[None, :] >= 2.0, g.shape)
+        g = g.with_layers(count=np.where(wet, 2.0, np.asarray(g["count"])),
+                          cvar=np.where(wet, -0.4, np.asarray(g["cvar"])))
+        nav._fixed_grid = g
+    nav._dirty, t_s = True, 1.0  # a new grid (as after a scan)
+    nav.update(t_s, np.array([0.9, 1.05, 0.0]))
+    nav.path = np.array([[0.9, 1.05, 0.0], [1.6, 1.05, 0.0], [1.6, 2.9, np.pi / 2]])  # turns off before the water
+    assert nav.grid["count"][nav.grid.world_to_cell([1.45, 1.05])] > 0  # lent by hole filling either way
+    out = nav.step(t_s, np.array([0.9, 1.05, 0.0]))
+    assert out.status == ("looking" if held else "tracking")
+    assert nav.stats.n_unseen_holds == int(held)
+
+
 def test_look_before_entering_releases_after_the_wait_and_rearms_after_the_pass():
     nav, state = _unseen_ahead_navigator(unseen_check_m=0.3, unseen_wait_s=1.0, unseen_pass_s=0.5)
     assert nav.step(0.0, state).status == "looking"

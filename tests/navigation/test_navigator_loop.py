@@ -51,8 +51,8 @@ def _fixed_latency_config(latency_s):
     return cfg.replace(oracle=cfg.oracle.replace(sim=sim))
 
 
-def _standing_robot(cfg):
-    """A navigator with the simulated oracle at the easy world's start, and the camera frame it sees there.
+def _standing_robot(cfg, method="zest"):
+    """A navigator (``method``) with the simulated oracle at the easy world's start, and the camera frame it sees there.
 
     Returns ``(nav, state, T_map_base, T_base_optical, frame, points_map)``.
     """
@@ -63,7 +63,7 @@ def _standing_robot(cfg):
     cam = camera_from_config(cfg.sim.camera)
     T_bo = T_base_optical_from_config(cfg.sim.camera)
     oracle = SimulatedOracle(world.class_traversability(), cfg.oracle, seed=3)
-    nav = ZestNavigator(cfg, oracle, cam, T_bo, None, goal_xy=world.goal[:2], seed=1)
+    nav = ZestNavigator(cfg, oracle, cam, T_bo, None, goal_xy=world.goal[:2], method=method, seed=1)
     state = np.array(world.start)
     T_mb = pose_to_T(state)
     T_mo = T_mb @ T_bo
@@ -157,6 +157,29 @@ def test_split_regions_height_cuts_a_region_at_the_height_the_depth_image_shows(
     g_id = ids[np.argmax(n)]
     assert (lab[raised] == g_id).mean() < 0.1
     nav.close()
+
+
+def test_gt_masks_method_sends_the_class_images_regions_and_needs_the_class_image():
+    from zestnav.perception.segmentation import class_image_regions
+
+    cfg = _fixed_latency_config(1.0)
+    nav, state, T_mb, T_bo, frame, pts = _standing_robot(cfg, method="zest_gt_masks")
+    with pytest.raises(InputError, match="class_image: method 'zest_gt_masks'"):
+        nav.on_image(0.0, frame.rgb, T_mb, pts)
+    with pytest.raises(InputError, match="class_image: expected shape"):
+        nav.on_image(0.0, frame.rgb, T_mb, pts, frame.class_ids[:-1])
+    assert nav.on_image(0.0, frame.rgb, T_mb, pts, frame.class_ids)
+    lab = nav.last_labels
+    np.testing.assert_array_equal(lab, class_image_regions(frame.class_ids, cfg.segmentation))
+    # the regions follow the classes: nearly every pixel lies in a region of its own class
+    majority = sum(np.bincount(frame.class_ids[lab == r] + 1).max() for r in range(1, lab.max() + 1))
+    assert majority > 0.99 * lab.size and lab.max() >= 2
+    # the configured segmenter is not what labelled it (its regions differ on the same image)
+    plain = _standing_robot(cfg)[0]
+    assert plain.on_image(0.0, frame.rgb, T_mb, pts, frame.class_ids)
+    assert not np.array_equal(plain.last_labels, lab)
+    nav.close()
+    plain.close()
 
 
 @pytest.mark.parametrize("scenario, episode", [("mud_trap", 0), ("grass_passage", 6)])

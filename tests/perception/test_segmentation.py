@@ -287,3 +287,37 @@ def test_opencv_backend_small_images_and_extreme_counts(shape, n_segments) -> No
     cfg = SegmentationConfig(max_regions=50, slic=SlicConfig(backend="opencv", n_segments=n_segments))
     img = _natural_image(64, 64)[: shape[0], : shape[1]]
     assert_contract(make_segmenter(cfg).segment(img), shape, 50)
+
+
+def test_class_image_regions_are_the_class_images_components() -> None:
+    from zestnav.perception.config import SegmentationConfig
+    from zestnav.perception.segmentation import class_image_regions
+
+    cls = np.zeros((40, 60), dtype=np.int32)
+    cls[:, 20:40] = 3  # stripes 0 | 3 | 0: the two class-0 stripes are separate components
+    cls[:5, :] = -1  # "sky" across the top touches all three
+    cls[20:22, 8:10] = 7  # a 4-pixel speck
+    before = cls.copy()
+    cfg = SegmentationConfig(min_region_fraction=0.003, max_regions=40)  # min size ceil(7.2) = 8 pixels
+    lab = class_image_regions(cls, cfg)
+    np.testing.assert_array_equal(cls, before)  # input not modified
+    assert lab.dtype == np.int32 and lab.shape == cls.shape
+    assert lab.max() == 4 and set(np.unique(lab)) == {1, 2, 3, 4}
+    assert lab[0, 0] == 1  # raster order: the sky first
+    # every region holds one class (the speck went to the stripe round it), and the stripes are apart
+    for r in range(1, 5):
+        assert len(np.unique(np.where(cls == 7, 0, cls)[lab == r])) == 1
+    assert lab[30, 5] != lab[30, 50] and lab[21, 9] == lab[30, 5]
+    # the region budget merges the smallest regions away
+    two = class_image_regions(cls, SegmentationConfig(min_region_fraction=0.003, max_regions=2))
+    assert two.max() == 2
+
+
+@pytest.mark.parametrize("bad, match", [(np.zeros((4, 4, 3), np.int32), "class image"),
+                                        (np.zeros((0, 5), np.int32), "class image"),
+                                        (np.zeros((4, 4)), "integer class ids")])
+def test_class_image_regions_rejects_what_is_no_class_image(bad, match) -> None:
+    from zestnav.perception.segmentation import class_image_regions
+
+    with pytest.raises(InputError, match=match):
+        class_image_regions(bad)

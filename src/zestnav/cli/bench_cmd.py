@@ -52,7 +52,7 @@ def register(app: typer.Typer) -> None:
         scenarios: str = typer.Option(_DEFAULT_SCENARIOS, "--scenarios", help="Comma-separated world kinds: "
                                       "outdoor, indoor, mud_trap, grass_passage, easy."),
         methods: str = typer.Option(_DEFAULT_METHODS, "--methods", help="Comma-separated methods: zest, geometric, "
-                                    "convoi, ground_truth, zest_last_value, zest_no_count, zest_no_speed."),
+                                    "convoi, ground_truth, zest_last_value, zest_no_count, zest_no_speed, zest_gt_masks."),
         episodes: int = typer.Option(20, "--episodes", "-n", min=1, help="Episodes per scenario and method."),
         seed: int = typer.Option(0, "--seed", help="Picks the worlds and every random stream (same seed, "
                                  "same results)."),
@@ -129,15 +129,24 @@ def register(app: typer.Typer) -> None:
         json_path: Path | None = typer.Option(None, "--json", help="Also write the comparison as JSON here."),
         max_changed: int = typer.Option(50, "--max-changed", min=0, help="Changed episodes listed in the "
                                         "Markdown (all of them are in --json)."),
+        pair_methods: list[str] = typer.Option([], "--pair-methods", help="NEW=BASE: pair the new run's method "
+                                               "NEW with the base run's BASE on the same worlds (e.g. "
+                                               "zest_gt_masks=zest); repeatable."),
     ) -> None:
         """Compare two runs episode by episode: the same (scenario, method, seed, episode) plays the same world
         in both, so each row counts the episodes a change gained and lost, with the exact McNemar p-value."""
-        from zestnav.errors import ZestError
+        from zestnav.errors import InputError, ZestError
         from zestnav.io import atomic_write_text
         from zestnav.navigation.compare import compare_runs, comparison_markdown, load_episodes
 
         try:
-            cmp = compare_runs(load_episodes(_expand(base)), load_episodes(_expand(new)))
+            methods = {}
+            for item in pair_methods:
+                k, sep, v = item.partition("=")
+                if not sep or not k.strip() or not v.strip():
+                    raise InputError(f"--pair-methods: expected NEW=BASE (e.g. zest_gt_masks=zest), got {item!r}")
+                methods[k.strip()] = v.strip()
+            cmp = compare_runs(load_episodes(_expand(base)), load_episodes(_expand(new)), methods=methods)
             if json_path is not None:
                 atomic_write_text(json_path, json.dumps(cmp, indent=2) + "\n")
         except (ZestError, OSError) as exc:

@@ -107,7 +107,7 @@ def register(app: typer.Typer) -> None:
         scenario: str = typer.Option("outdoor", "--scenario", help="nav demo: world kind (outdoor, indoor, "
                                      "mud_trap, grass_passage, easy)."),
         method: str = typer.Option("zest", "--method", help="nav demo: zest, geometric, convoi, ground_truth, "
-                                   "zest_last_value, zest_no_count, zest_no_speed."),
+                                   "zest_last_value, zest_no_count, zest_no_speed, zest_gt_masks."),
         backend: str | None = typer.Option(None, "--backend", help="nav demo: oracle backend (sim, openai, replay); "
                                            "default from the config (sim)."),
         config: Path | None = typer.Option(None, "--config", "-c", help="nav demo: YAML config over the defaults."),

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -171,13 +171,29 @@ def pair_episodes(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]]
     return pairs, only_base, len(by_new) - len(matched)
 
 
-def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def _renamed(new: Sequence[dict[str, Any]], methods: Mapping[str, str]) -> list[dict[str, Any]]:
+    """``new`` with each method ``k`` of ``methods`` named ``methods[k]`` (its own name kept as ``new_method``)."""
+    for k, v in methods.items():
+        if not isinstance(k, str) or not isinstance(v, str) or not k or not v:
+            raise InputError(f"methods: expected method names, got {k!r} -> {v!r}")
+        if v in {d["method"] for d in new} and v not in methods:
+            raise InputError(f"methods: the new run's {k!r} is paired with {v!r}, which the new run holds "
+                             "as well (compare one of the two)")
+    return [{**d, "method": methods.get(d["method"], d["method"]), "new_method": d["method"]} for d in new]
+
+
+def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]],
+                 methods: Mapping[str, str] | None = None) -> dict[str, Any]:
     """Paired comparison of two runs, per (scenario, method) and over all pairs.
 
     Parameters
     ----------
     base, new : sequence of dict
         Episode records (:func:`load_episodes`).
+    methods : mapping of str to str, optional
+        Pair the new run's method ``k`` with the base run's method ``methods[k]`` (e.g.
+        ``{"zest_gt_masks": "zest"}``: the same worlds under two methods); the rows keep the base
+        run's name, with the new run's as ``new_method``. Default: each method with itself.
 
     Returns
     -------
@@ -189,13 +205,16 @@ def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]]) 
         ``base_successes``, ``new_successes``, their Wilson 95 % intervals, ``gained`` (failure to
         success), ``lost`` (success to failure), ``mcnemar_p``, and ``base_<outcome>`` /
         ``new_<outcome>`` counts of every outcome. ``changed`` lists every pair whose outcome
-        differs (``scenario``, ``method``, ``seed``, ``episode``, ``base``, ``new``).
+        differs (``scenario``, ``method``, ``new_method``, ``seed``, ``episode``, ``base``, ``new``).
 
     Raises
     ------
     InputError
-        No episode of ``base`` has a partner in ``new``, or the same episode twice in one run.
+        No episode of ``base`` has a partner in ``new``, the same episode twice in one run, or
+        ``methods`` pairs a method with one the new run also holds.
     """
+    if methods:
+        new = _renamed(new, methods)
     pairs, only_base, only_new = pair_episodes(base, new)
     if not pairs:
         raise InputError("no episode of the base run is in the new run (compare runs of the same seeds, "
@@ -209,7 +228,9 @@ def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]]) 
         ns = sum(n["outcome"] == "success" for _, n in ps)
         gained = sum(b["outcome"] != "success" and n["outcome"] == "success" for b, n in ps)
         lost = sum(b["outcome"] == "success" and n["outcome"] != "success" for b, n in ps)
-        row: dict[str, Any] = {"scenario": scenario, "method": method, "pairs": len(ps),
+        row: dict[str, Any] = {"scenario": scenario, "method": method,
+                               "new_method": "/".join(sorted({n.get("new_method", n["method"]) for _, n in ps})),
+                               "pairs": len(ps),
                                "base_successes": bs, "new_successes": ns,
                                "base_success_ci95": [round(x, 4) for x in wilson_interval(bs, len(ps))],
                                "new_success_ci95": [round(x, 4) for x in wilson_interval(ns, len(ps))],
@@ -224,8 +245,9 @@ def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]]) 
     for b, n in pairs:
         by_method.setdefault(b["method"], []).append((b, n))
     method_totals = [summary("all", m, ps) for m, ps in by_method.items()]
-    changed = [{"scenario": b["scenario"], "method": b["method"], "seed": b["seed"], "episode": b["episode"],
-                "base": b["outcome"], "new": n["outcome"]} for b, n in pairs if b["outcome"] != n["outcome"]]
+    changed = [{"scenario": b["scenario"], "method": b["method"], "new_method": n.get("new_method", n["method"]),
+                "seed": b["seed"], "episode": b["episode"], "base": b["outcome"], "new": n["outcome"]}
+               for b, n in pairs if b["outcome"] != n["outcome"]]
     return {"rows": rows, "method_totals": method_totals, "total": summary("all", "all", pairs),
             "changed": changed, "only_base": only_base, "only_new": only_new}
 
@@ -242,8 +264,9 @@ def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
     lines = [head, "|---|---|---|---|---|---|---|---|---|---|---|"]
     totals = [*cmp["method_totals"], *([cmp["total"]] if len(cmp["method_totals"]) > 1 else [])]
     for r in [*cmp["rows"], *totals]:
-        name = (f"**{r['scenario']}**", "**every method**" if r["method"] == "all" else f"**{r['method']}**") \
-            if r["scenario"] == "all" else (r["scenario"], r["method"])
+        m = r["method"] if r.get("new_method", r["method"]) == r["method"] else f"{r['method']} → {r['new_method']}"
+        name = (f"**{r['scenario']}**", "**every method**" if r["method"] == "all" else f"**{m}**") \
+            if r["scenario"] == "all" else (r["scenario"], m)
         lines.append(
             f"| {name[0]} | {name[1]} | {r['pairs']} | {r['base_successes']} ({interval_text(r['base_success_ci95'])}) | "
             f"{r['new_successes']} ({interval_text(r['new_success_ci95'])}) | {r['gained']} | {r['lost']} | "
@@ -260,7 +283,8 @@ def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
         lines.append("")
         lines.append(f"Changed outcomes ({len(ch)}):")
         for c in ch[:max_changed]:
-            lines.append(f"- {c['scenario']}/{c['method']} seed {c['seed']} #{c['episode']}: {c['base']} → {c['new']}")
+            m = c["method"] if c.get("new_method", c["method"]) == c["method"] else f"{c['method']} → {c['new_method']}"
+            lines.append(f"- {c['scenario']}/{m} seed {c['seed']} #{c['episode']}: {c['base']} → {c['new']}")
         if len(ch) > max_changed:
             lines.append(f"- ... and {len(ch) - max_changed} more (see --json)")
     return "\n".join(lines) + "\n"

@@ -467,6 +467,13 @@ class NavigatorConfig(ConfigModel):
         "beside it; docs/navigation.md, session 26); metres, 0 = no filling, null = the planning grid's count "
         "(its hole filling, fill_unobserved_m)", ge=0,
     )
+    unseen_rim_m: float = field(
+        0.0, "Look before entering: flat ground no answer has labelled (count 0 on the grid before hole filling) "
+        "within this distance of flat ground answers label lethal (water, mud) is held for as unlabelled ground "
+        "even where the planning grid's hole filling lent it the labels beside it: the unlabelled rim that the label "
+        "erosion at region boundaries leaves between grass and a stream, whose true edge may lie anywhere across it "
+        "(docs/navigation.md, session 28); metres, 0 = off", ge=0,
+    )
     bank_scan_m: float = field(
         0.0, "Look along the bank (map-based methods with labels): when the map first holds flat ground labelled "
         "lethal (water, mud) within this distance of the robot, and no scan was made within bank_scan_spacing_m "

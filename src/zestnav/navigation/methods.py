@@ -37,6 +37,10 @@ class MethodSpec:
         ``False`` sets the planner's count weight w2 to 0 (ablation).
     speed_conditioning : bool
         ``False`` removes the controller's count-conditioned slow-down (ablation).
+    masks : {"segmenter", "ground_truth"}
+        Where the numbered regions sent to the oracle come from: the configured segmenter, or
+        the connected components of the true class image given to ``on_image`` (a
+        perception upper bound, simulation only: every region holds one class).
     description : str
         One line for tables and docs.
     """
@@ -46,6 +50,7 @@ class MethodSpec:
     fusion: Literal["nig", "last_value", "none"]
     count_cost: bool = True
     speed_conditioning: bool = True
+    masks: Literal["segmenter", "ground_truth"] = "segmenter"
     description: str = ""
 
     @property
@@ -69,6 +74,8 @@ METHODS: dict[str, MethodSpec] = {
                    description="Ablation: planner count cost off (w2 = 0)"),
         MethodSpec("zest_no_speed", "zest", "nig", speed_conditioning=False,
                    description="Ablation: no speed conditioning in MPPI"),
+        MethodSpec("zest_gt_masks", "zest", "nig", masks="ground_truth",
+                   description="Perception upper bound: ZeST with the true class image's regions as masks"),
     )
 }
 

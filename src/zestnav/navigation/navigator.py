@@ -873,7 +873,7 @@ class ZestNavigator:
         Range sensor frame in base_link (origin of the scans' rays).
     method : str or MethodSpec
         ``zest`` (default), ``geometric``, ``convoi``, ``ground_truth``, ``zest_last_value``,
-        ``zest_no_count``, ``zest_no_speed`` (see :mod:`zestnav.navigation.methods`).
+        ``zest_no_count``, ``zest_no_speed``, ``zest_gt_masks`` (see :mod:`zestnav.navigation.methods`).
     goal_xy : (2,) array_like, optional
         Goal position in the map frame (or call :meth:`set_goal`).
     segmenter : Segmenter, optional
@@ -1105,7 +1105,8 @@ class ZestNavigator:
             Map-frame points captured with the image (LiDAR scan and/or back-projected depth) that
             receive the answer's region values.
         class_image : (H, W) int32, optional
-            Ground-truth classes (only the simulated oracles use them).
+            Ground-truth classes (only the simulated oracles use them, and ``zest_gt_masks``, whose
+            regions they are).
         depth : (H, W) float, optional
             Depth image (optical z, metres; NaN/inf = no return) captured with the image. With it,
             a point hidden behind the surface the camera saw (e.g. a LiDAR return behind tall
@@ -1116,8 +1117,8 @@ class ZestNavigator:
         Raises
         ------
         InputError
-            ``depth`` is not ``(H, W)`` like ``rgb`` (or missing with ``split_regions_height_m``), or a
-            transform is not rigid.
+            ``depth`` is not ``(H, W)`` like ``rgb`` (or missing with ``split_regions_height_m``),
+            ``class_image`` is missing or not ``(H, W)`` for ``zest_gt_masks``, or a transform is not rigid.
 
         Returns
         -------
@@ -1159,7 +1160,18 @@ class ZestNavigator:
         from zestnav.oracle import OracleRequest
         from zestnav.perception.marks import draw_marks
 
-        labels = np.asarray(self.segmenter.segment(image), dtype=np.int32)
+        if m.masks == "ground_truth":
+            if class_image is None:
+                raise InputError(f"class_image: method {m.name!r} takes its regions from the true class image; "
+                                 "on_image(..., class_image=...) is required")
+            class_image = np.asarray(class_image)
+            if class_image.shape != image.shape[:2]:
+                raise InputError(f"class_image: expected shape {image.shape[:2]} like rgb, got {class_image.shape}")
+            from zestnav.perception.segmentation import class_image_regions
+
+            labels = class_image_regions(class_image, self.config.segmentation)
+        else:
+            labels = np.asarray(self.segmenter.segment(image), dtype=np.int32)
         if self.nav.split_regions_height_m is not None:
             labels = self._split_by_height(labels, image, depth, T_mb, T_mo)
         marked = draw_marks(image, labels)
@@ -2072,7 +2084,8 @@ class ZestNavigator:
         Count 0 on the planning grid: hole filling (``fill_unobserved_m``) has lent the labels around to
         the small gaps between one image's labelled points (on the grid before it, those gaps would hold
         the robot at every step; session 24). With ``unseen_fill_m``, the count of the grid before hole filling,
-        refilled over that radius instead. Cached per grid. None when the look-before-entering check
+        refilled over that radius instead. With ``unseen_rim_m``, also the cells :meth:`_hazard_rim` finds on the
+        grid before hole filling. Cached per grid. None when the look-before-entering check
         does not apply to the method (it needs labels and speed conditioning) or there is no grid yet.
         """
         g = self.grid
@@ -2089,10 +2102,29 @@ class ZestNavigator:
         if fill_m is not None and b is not None:
             # unseen_fill_m: the grid before hole filling, refilled over a smaller radius than the planning grid's
             count = self._fill_holes(b, radius_m=fill_m)[1] if fill_m > 0 else np.asarray(b["count"])
-        unseen = ((count <= 0) & seen & self._flat_cells(g)
+        unlabelled = count <= 0
+        if self.nav.unseen_rim_m > 0 and b is not None and "cvar" in b and b.shape == g.shape:
+            # unseen_rim_m: the unlabelled rim beside a labelled hazard counts, whatever hole filling lent it
+            unlabelled = unlabelled | self._hazard_rim(b, self.nav.unseen_rim_m)
+        unseen = (unlabelled & seen & self._flat_cells(g)
                   & (np.asarray(g["occupancy"]) < self.planner_config.occupancy_lethal))
         self._unseen_cache = (g, unseen)
         return self._unseen_cache
+
+    def _hazard_rim(self, b: GridMap, radius_m: float) -> NDArray[np.bool_]:
+        """``(H, W)`` cells of ``b`` (the grid before hole filling) no answer labels (count 0) within ``radius_m``
+        of flat cells answers label lethal (count > 0, CVaR below ``cvar_lethal``, no obstacle)."""
+        from scipy import ndimage
+
+        pc = self.planner_config
+        cn = np.asarray(b["count"])
+        with np.errstate(invalid="ignore"):
+            hazard = ((cn > 0) & (np.asarray(b["cvar"]) < pc.cvar_lethal) & self._flat_cells(b)
+                      & (np.asarray(b["occupancy"]) < pc.occupancy_lethal if "occupancy" in b else True))
+        if not hazard.any():
+            return np.zeros(b.shape, dtype=bool)
+        near = ndimage.distance_transform_edt(~hazard) * b.resolution_m <= radius_m
+        return near & (cn <= 0)
 
     def _holds_for_unseen(self, time_s: float, state: NDArray[np.float64], command: NDArray[np.float64]) -> bool:
         """Look before entering (``unseen_check_m``): whether ``command`` drives the outline onto unlabelled flat ground.

@@ -3,7 +3,9 @@
 One interface, :class:`Segmenter` (``segment(image) -> labels``), three implementations:
 :class:`SlicSegmenter` (superpixels, the paper's real-time choice), :class:`FelzenszwalbSegmenter`
 (graph-based) and :class:`SamSegmenter` (Segment Anything, optional extra). Build one from the
-configuration with :func:`make_segmenter`.
+configuration with :func:`make_segmenter`. In simulation, :func:`class_image_regions` turns a
+true class image into a label image under the same contract (the perception upper bound of
+the ``zest_gt_masks`` navigation method).
 
 The label image contract: ``(H, W)`` int32, ids ``1..N`` contiguous, every pixel labelled,
 each region 4-connected, regions smaller than ``min_region_fraction`` of the image merged into
@@ -21,7 +23,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from zestnav.errors import ConfigError
+from zestnav.errors import ConfigError, InputError
 from zestnav.perception.config import SegmentationConfig
 from zestnav.perception.segmentation._image import as_rgb_image
 from zestnav.perception.segmentation._regions import (
@@ -45,6 +47,7 @@ __all__ = [
     "SamSegmenter",
     "SamUnavailableError",
     "make_segmenter",
+    "class_image_regions",
     "as_rgb_image",
     "finalize_labels",
     "connected_components",
@@ -208,3 +211,39 @@ def make_segmenter(config: SegmentationConfig | None = None) -> Segmenter:
     if config.method == "sam":
         return SamSegmenter(config)
     raise ConfigError(f"segmentation.method: unknown segmenter {config.method!r}")  # pragma: no cover
+
+
+def class_image_regions(class_ids: ArrayLike, config: SegmentationConfig | None = None) -> NDArray[np.int32]:
+    """Regions of a true class image: its 4-connected components of one class each.
+
+    The label image contract of this module holds: components smaller than
+    ``config.min_region_fraction`` of the image are merged into a neighbour, and while there are
+    more than ``config.max_regions`` the smallest is merged into the neighbour it shares the
+    longest boundary with (those merged regions hold more than one class). Resolution is the
+    class image's own (``max_working_pixels`` is not applied).
+
+    Parameters
+    ----------
+    class_ids : array_like, shape (H, W), integer
+        Class id per pixel (any integers, e.g. ``-1`` for sky); not modified.
+    config : SegmentationConfig, optional
+        Reads ``max_regions`` and ``min_region_fraction``.
+
+    Returns
+    -------
+    ndarray, shape (H, W), int32
+        Ids ``1..N``, ``N <= max_regions``.
+
+    Raises
+    ------
+    InputError
+        ``class_ids`` is not a non-empty 2-D integer array.
+    """
+    config = config if config is not None else SegmentationConfig()
+    cls = np.asarray(class_ids)
+    if cls.ndim != 2 or cls.size == 0:
+        raise InputError(f"class_ids: expected a non-empty (H, W) class image, got shape {cls.shape}")
+    if not np.issubdtype(cls.dtype, np.integer):
+        raise InputError(f"class_ids: expected integer class ids, got dtype {cls.dtype}")
+    min_size = int(math.ceil(config.min_region_fraction * cls.shape[0] * cls.shape[1]))
+    return finalize_labels(cls.astype(np.int64), min_size=max(1, min_size), max_regions=config.max_regions)
