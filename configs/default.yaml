@@ -447,6 +447,10 @@ navigation:
   fill_lethal_enclosed_only: false
   # Map-based methods: the soft and hard margins (cvar_slope_per_m, cvar_margin_m) also spread from the cells hole filling (fill_unobserved_m) gave a value; false = only from cells the map itself holds values for (labelled, or lent by hazard_shadow_m), so the filled cells close the gaps between stripes of labels without growing the lethal zone by the margins once more
   margins_from_filled: true
+  # Map-based methods: a lethal observed cell spreads the soft and hard margins (cvar_slope_per_m, cvar_margin_m) only when at least this share of the observed cells within margin_source_radius_m is lethal too; a lethal speck among passable labels (a mixed region's answer on a ford) stays lethal itself but closes no more ground round it (docs/navigation.md, session 28); 0 = every lethal cell spreads them
+  margin_source_support: 0.0
+  # Map-based methods: radius of the neighbourhood margin_source_support counts, metres
+  margin_source_radius_m: 0.2
   # Map-based methods: the soft and hard margins also spread from the cells only the hazard shadow (hazard_shadow_m) gave a value (water or mud guessed behind tall grass); false (default since session 11) = not from those cells, which keep the lent value themselves (a ford next to a grass patch stays open beside them)
   margins_from_inferred: false
   # Hysteresis of periodic replanning: the current (valid) path is kept unless a new plan to the same place costs less than (1 - this) times the current path's remainder; 0 = always take the new plan

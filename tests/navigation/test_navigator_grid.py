@@ -207,6 +207,60 @@ def test_margins_from_filled_decides_whether_filled_holes_spread_the_margins(fro
         assert not lethal[16:, col].any()
 
 
+def test_supported_lethal_keeps_a_patch_and_drops_a_speck():
+    from zestnav.navigation.navigator import supported_lethal
+
+    h, w = 20, 24
+    cvar = np.full((h, w), 0.8)
+    cvar[9:11, 5:7] = -0.3  # a 2 x 2 speck among passable labels
+    cvar[:, 16:] = -0.3  # a stream
+    observed = np.ones((h, w), dtype=bool)
+    before = cvar.copy()
+    kept = supported_lethal(cvar, observed, 0.1, 0.2, 0.1, 0.5)
+    np.testing.assert_array_equal(cvar, before)
+    assert not kept[9:11, 5:7].any()  # 4 of the 13 cells in its 0.2 m disc
+    assert kept[:, 16:].all()  # the stream's edge column: 9 of 13 lethal
+    assert not kept[:, :16].any()  # the speck was the only lethal ground west of the stream
+    np.testing.assert_array_equal(supported_lethal(cvar, observed, 0.1, 0.2, 0.1, 0.0), cvar < 0.1)
+    # unobserved cells round the speck do not count against it
+    lonely = observed.copy()
+    lonely[7:13, 3:9] = False
+    lonely[9:11, 5:7] = True
+    assert supported_lethal(cvar, lonely, 0.1, 0.2, 0.1, 0.5)[9:11, 5:7].all()
+    # NaN is not observed
+    assert not supported_lethal(np.where(cvar < 0.1, np.nan, cvar), observed, 0.1, 0.2, 0.1, 0.5).any()
+    with pytest.raises(InputError, match="observed: expected shape"):
+        supported_lethal(cvar, observed[:-1], 0.1, 0.2, 0.1, 0.5)
+    with pytest.raises(InputError, match="min_share"):
+        supported_lethal(cvar, observed, 0.1, 0.2, 0.1, 1.5)
+
+
+@pytest.mark.parametrize("support", [0.0, 0.5])
+def test_margin_source_support_stops_a_speck_from_spreading_the_margins(support):
+    """A 2 x 2 speck of lethal labels on a ford of passable labels, a stream beyond: with support the speck
+    stays lethal but closes nothing round it, and the stream's margins are as before."""
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(fill_unobserved_m=0.3, cvar_slope_per_m=1.5,
+                                                        cvar_margin_m=0.15, margin_source_support=support))
+    nav = ZestNavigator(cfg, method="geometric", seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    h, w = 20, 30
+    cvar = np.full((h, w), 0.8)
+    count = np.full((h, w), 2.0)
+    cvar[9:11, 5:7] = -0.3
+    cvar[:, 22:] = -0.45
+    out = np.asarray(nav._with_margins(_flat_grid(cvar, count))["cvar"])
+    lethal = out < cfg.planning.cvar_lethal
+    assert lethal[9:11, 5:7].all()  # the speck itself either way
+    ring = lethal[9:11, 7:10]  # 0.1-0.3 m east of it
+    assert ring.any() == (support == 0.0)
+    plain = ZestNavigator(cfg.replace(navigation=cfg.navigation.replace(margin_source_support=0.0)),
+                          method="geometric", seed=0)
+    plain.method = nav.method
+    ref = np.asarray(plain._with_margins(_flat_grid(cvar, count))["cvar"])
+    np.testing.assert_allclose(out[:, 14:], ref[:, 14:])  # the stream's margins do not change
+
+
 @pytest.mark.parametrize("from_inferred", [True, False])
 def test_margins_from_inferred_decides_whether_the_hazard_shadow_spreads_the_margins(from_inferred):
     """Observed water (rows 0-4), water the hazard shadow lent behind grass (rows 5-9, count 1 there and

@@ -145,6 +145,16 @@ class NavigatorConfig(ConfigModel):
         "(labelled, or lent by hazard_shadow_m), so the filled cells close the gaps between stripes of labels without "
         "growing the lethal zone by the margins once more"
     )
+    margin_source_support: float = field(
+        0.0, "Map-based methods: a lethal observed cell spreads the soft and hard margins (cvar_slope_per_m, "
+        "cvar_margin_m) only when at least this share of the observed cells within margin_source_radius_m is "
+        "lethal too; a lethal speck among passable labels (a mixed region's answer on a ford) stays lethal itself "
+        "but closes no more ground round it (docs/navigation.md, session 28); 0 = every lethal cell spreads them",
+        ge=0, le=1,
+    )
+    margin_source_radius_m: float = field(
+        0.2, "Map-based methods: radius of the neighbourhood margin_source_support counts, metres", gt=0,
+    )
     margins_from_inferred: bool = field(
         False, "Map-based methods: the soft and hard margins also spread from the cells only the hazard shadow "
         "(hazard_shadow_m) gave a value (water or mud guessed behind tall grass); false (default since session 11) "

@@ -39,7 +39,7 @@ from zestnav.navigation.policy import make_query_policy
 from zestnav.validation import as_float_array, as_pose2d, as_transform
 
 __all__ = ["ZestNavigator", "NavStep", "NavigatorStats", "ImageContext", "FusionRecord", "crop_grid", "fill_unobserved",
-           "soft_cvar_margin", "command_enters_lethal", "inferred_cells", "denoise_lethal_islands"]
+           "soft_cvar_margin", "supported_lethal", "command_enters_lethal", "inferred_cells", "denoise_lethal_islands"]
 
 #: Count claimed by grids that carry no epistemic uncertainty (geometric / CoNVOI baselines).
 SATURATED_COUNT = 1000.0
@@ -804,6 +804,61 @@ def _cvar_margin(cvar: NDArray[np.float64], observed: NDArray[np.bool_], radius_
     return np.where(use, np.minimum(cvar, out), cvar)
 
 
+def supported_lethal(cvar: NDArray[np.float64], observed: NDArray[np.bool_], lethal_below: float,
+                     radius_m: float, resolution_m: float, min_share: float) -> NDArray[np.bool_]:
+    """Observed lethal cells whose neighbourhood agrees: at least ``min_share`` of the observed cells
+    within ``radius_m`` (the cell itself included) are lethal too.
+
+    A margin (:func:`soft_cvar_margin`, the hard min filter) grows every lethal source by its
+    radius. A speck of lethal labels among passable ones (one mixed region's answer, a few cells
+    on a ford) would then close a disc of ground twice that wide; a lethal cell with little
+    support keeps its own value but can be left out of the margins' sources.
+
+    Parameters
+    ----------
+    cvar : (H, W) float
+        NaN cells count as not observed.
+    observed : (H, W) bool
+        Cells whose CVaR is a measurement.
+    lethal_below : float
+        CVaR below this is lethal.
+    radius_m, resolution_m : float
+        Neighbourhood disc radius and cell size, metres; a radius below one cell counts the cell alone.
+    min_share : float
+        In [0, 1]; 0 supports every lethal cell.
+
+    Returns
+    -------
+    (H, W) bool
+        Lethal observed cells with support (a subset of ``observed & (cvar < lethal_below)``).
+
+    Raises
+    ------
+    InputError
+        ``cvar`` and ``observed`` differ in shape, or ``min_share`` lies outside [0, 1].
+    """
+    from scipy import ndimage
+
+    cv = np.asarray(cvar, dtype=np.float64)
+    obs = np.asarray(observed, dtype=bool)
+    if cv.shape != obs.shape:
+        raise InputError(f"observed: expected shape {cv.shape} like cvar, got {obs.shape}")
+    if not (0.0 <= min_share <= 1.0):
+        raise InputError(f"min_share: expected a share in [0, 1], got {min_share!r}")
+    use = obs & np.isfinite(cv)
+    with np.errstate(invalid="ignore"):
+        lethal = use & (cv < lethal_below)
+    if min_share <= 0.0 or not lethal.any():
+        return lethal
+    disc = _disc(radius_m, resolution_m)
+    if disc is None:
+        return lethal
+    k = disc.astype(np.float64)
+    n_lethal = ndimage.convolve(lethal.astype(np.float64), k, mode="constant")
+    n_obs = ndimage.convolve(use.astype(np.float64), k, mode="constant")
+    return lethal & (n_lethal >= min_share * n_obs - 1e-9)
+
+
 def soft_cvar_margin(cvar: NDArray[np.float64], observed: NDArray[np.bool_], slope_per_m: float,
                      resolution_m: float, levels: ArrayLike = np.arange(-0.3, 0.61, 0.1)) -> NDArray[np.float64]:
     """Lower each cell's CVaR to the worst observed CVaR nearby plus ``slope_per_m`` per metre of distance.
@@ -1462,6 +1517,7 @@ class ZestNavigator:
 
         # the margins' sources: the cells the map holds values for (before hole filling) ...
         observed = sources(np.asarray(g["count"]) > 0 if "count" in g else np.ones(g.shape, bool))
+        support = self.nav.margin_source_support if self.method.grid == "zest" and "cvar" in g else 0.0
         if (self.nav.fill_unobserved_m > 0 or slope > 0) and self.method.grid == "zest" \
                 and "cvar" in g and "count" in g:
             # label-only extents (flat ground: mud, water) are where a region value's position is uncertain;
@@ -1472,13 +1528,27 @@ class ZestNavigator:
                 cv, cn = self._fill_holes(g, flat)
                 if self.nav.margins_from_filled:  # ... and the holes filling gave a value
                     observed = sources(cn > 0)
+            if support > 0:  # ... but no lethal speck among passable labels (margin_source_support)
+                observed = self._supported_sources(cv, observed, g.resolution_m)
             if slope > 0:
                 cv = soft_cvar_margin(cv, observed & flat, slope, g.resolution_m)
             g = g.with_layers(cvar=cv, count=cn)
+        elif support > 0:
+            observed = self._supported_sources(np.asarray(g["cvar"]), observed, g.resolution_m)
         if margins and self.nav.cvar_margin_m > 0 and "cvar" in g and self.method.grid == "zest":
             g = g.with_layers(cvar=_cvar_margin(np.asarray(g["cvar"]), observed, self.nav.cvar_margin_m,
                                                 g.resolution_m))
         return g
+
+    def _supported_sources(self, cvar: NDArray[np.float64], observed: NDArray[np.bool_],
+                           resolution_m: float) -> NDArray[np.bool_]:
+        """``observed`` without its lethal cells that lack ``margin_source_support`` (:func:`supported_lethal`)."""
+        pc = self.planner_config
+        with np.errstate(invalid="ignore"):
+            lethal = observed & (cvar < pc.cvar_lethal)
+        keep = supported_lethal(cvar, observed, pc.cvar_lethal, self.nav.margin_source_radius_m,
+                                resolution_m, self.nav.margin_source_support)
+        return observed & ~(lethal & ~keep)
 
     def _fill_holes(self, g: GridMap, flat: NDArray[np.bool_] | None = None, radius_m: float | None = None
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -2113,18 +2183,14 @@ class ZestNavigator:
 
     def _hazard_rim(self, b: GridMap, radius_m: float) -> NDArray[np.bool_]:
         """``(H, W)`` cells of ``b`` (the grid before hole filling) no answer labels (count 0) within ``radius_m``
-        of flat cells answers label lethal (count > 0, CVaR below ``cvar_lethal``, no obstacle)."""
+        of :meth:`_flat_hazard_mask`'s cells."""
         from scipy import ndimage
 
-        pc = self.planner_config
-        cn = np.asarray(b["count"])
-        with np.errstate(invalid="ignore"):
-            hazard = ((cn > 0) & (np.asarray(b["cvar"]) < pc.cvar_lethal) & self._flat_cells(b)
-                      & (np.asarray(b["occupancy"]) < pc.occupancy_lethal if "occupancy" in b else True))
+        hazard = self._flat_hazard_mask(b)
         if not hazard.any():
             return np.zeros(b.shape, dtype=bool)
         near = ndimage.distance_transform_edt(~hazard) * b.resolution_m <= radius_m
-        return near & (cn <= 0)
+        return near & (np.asarray(b["count"]) <= 0)
 
     def _holds_for_unseen(self, time_s: float, state: NDArray[np.float64], command: NDArray[np.float64]) -> bool:
         """Look before entering (``unseen_check_m``): whether ``command`` drives the outline onto unlabelled flat ground.
@@ -2160,6 +2226,15 @@ class ZestNavigator:
             return False
         return True
 
+    def _flat_hazard_mask(self, g: GridMap) -> NDArray[np.bool_]:
+        """``(H, W)`` flat cells of ``g`` that answers label lethal (``count > 0``, CVaR below ``cvar_lethal``, no
+        obstacle): water and mud the camera has seen. ``g`` holds ``count`` and ``cvar``."""
+        pc = self.planner_config
+        occ = np.asarray(g["occupancy"]) if "occupancy" in g else np.zeros(g.shape)
+        with np.errstate(invalid="ignore"):
+            return ((np.asarray(g["count"]) > 0) & (np.asarray(g["cvar"]) < pc.cvar_lethal)
+                    & (occ < pc.occupancy_lethal) & self._flat_cells(g))
+
     def _flat_hazard_xy(self) -> NDArray[np.float64] | None:
         """``(N, 2)`` centres of the monitor's grid's flat cells that answers label lethal (``count > 0``, CVaR
         below ``cvar_lethal``, no obstacle): water and mud the camera has seen. Cached per grid; None without
@@ -2169,11 +2244,7 @@ class ZestNavigator:
             return None
         if self._flat_hazard_cache is not None and self._flat_hazard_cache[0] is g:
             return self._flat_hazard_cache[1]
-        pc = self.planner_config
-        with np.errstate(invalid="ignore"):
-            hazard = ((np.asarray(g["count"]) > 0) & (np.asarray(g["cvar"]) < pc.cvar_lethal)
-                      & (np.asarray(g["occupancy"]) < pc.occupancy_lethal) & self._flat_cells(g))
-        iy, ix = np.nonzero(hazard)
+        iy, ix = np.nonzero(self._flat_hazard_mask(g))
         r = g.resolution_m
         xy = np.column_stack([g.origin_xy[0] + (ix + 0.5) * r, g.origin_xy[1] + (iy + 0.5) * r])
         self._flat_hazard_cache = (g, xy)
