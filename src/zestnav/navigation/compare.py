@@ -201,7 +201,7 @@ def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]],
         ``{"rows": [...], "method_totals": [...], "total": {...}, "changed": [...], "only_base": int,
         "only_new": int}``. ``rows``: one per (scenario, method); ``method_totals``: one per method over
         its scenarios (``scenario`` = ``"all"``); ``total``: every pair (both ``"all"``). Each holds
-        ``scenario``, ``method``, ``pairs``,
+        ``scenario``, ``method`` (the base run's), ``new_method`` (the new run's), ``pairs``,
         ``base_successes``, ``new_successes``, their Wilson 95 % intervals, ``gained`` (failure to
         success), ``lost`` (success to failure), ``mcnemar_p``, and ``base_<outcome>`` /
         ``new_<outcome>`` counts of every outcome. ``changed`` lists every pair whose outcome

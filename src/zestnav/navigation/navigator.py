@@ -1507,7 +1507,8 @@ class ZestNavigator:
         """Hole filling, then (``margins``) soft and hard CVaR margins of the map-based methods (see NavigatorConfig).
 
         ``inferred`` (H, W) bool: cells that are no source of the margins (``margins_from_inferred``).
-        ``soft`` overrides whether the soft margin is applied (default: ``margins``); the hard margin
+        With ``margin_source_support``, lethal cells without that support (:func:`supported_lethal`)
+        are no source either. ``soft`` overrides whether the soft margin is applied (default: ``margins``); the hard margin
         follows ``margins`` alone.
         """
         slope = self.nav.cvar_slope_per_m if (margins if soft is None else soft) else 0.0
