@@ -168,6 +168,15 @@ def _flat_grid(cvar, count, occupancy=None):
     return GridMap(layers=layers, resolution_m=0.1, origin_xy=np.zeros(2))
 
 
+def _margins_navigator(**navigation):
+    """A navigator whose ``_with_margins`` acts as the map-based methods' (any navigator will do: it is method-gated)."""
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(**navigation))
+    nav = ZestNavigator(cfg, method="geometric", seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    return nav
+
+
 @pytest.mark.parametrize("from_filled", [True, False])
 def test_margins_from_filled_decides_whether_filled_holes_spread_the_margins(from_filled):
     """Water seen as stripes (rows 0-10 and 12) with an unlabelled row 11 between; unlabelled ground in
@@ -177,11 +186,9 @@ def test_margins_from_filled_decides_whether_filled_holes_spread_the_margins(fro
     value, row 16 with the grass's. With ``margins_from_filled`` the margins then spread from the filled
     cells too (row 15 is 0.1-0.2 m from rows 16-17); without, only from the water the map holds values
     for (row 12, 0.4-0.5 m away)."""
-    cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(fill_unobserved_m=0.3, cvar_slope_per_m=1.5,
-                                                        cvar_margin_m=0.15, margins_from_filled=from_filled))
-    nav = ZestNavigator(cfg, method="geometric", seed=0)
-    nav.method = dataclasses.replace(nav.method, grid="zest")
+    nav = _margins_navigator(fill_unobserved_m=0.3, cvar_slope_per_m=1.5, cvar_margin_m=0.15,
+                             margins_from_filled=from_filled)
+    cfg = nav.config
     h, w = 30, 20
     cvar = np.full((h, w), 0.8)
     count = np.full((h, w), 2.0)
@@ -239,11 +246,9 @@ def test_supported_lethal_keeps_a_patch_and_drops_a_speck():
 def test_margin_source_support_stops_a_speck_from_spreading_the_margins(support):
     """A 2 x 2 speck of lethal labels on a ford of passable labels, a stream beyond: with support the speck
     stays lethal but closes nothing round it, and the stream's margins are as before."""
-    cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(fill_unobserved_m=0.3, cvar_slope_per_m=1.5,
-                                                        cvar_margin_m=0.15, margin_source_support=support))
-    nav = ZestNavigator(cfg, method="geometric", seed=0)
-    nav.method = dataclasses.replace(nav.method, grid="zest")
+    nav = _margins_navigator(fill_unobserved_m=0.3, cvar_slope_per_m=1.5, cvar_margin_m=0.15,
+                             margin_source_support=support)
+    cfg = nav.config
     h, w = 20, 30
     cvar = np.full((h, w), 0.8)
     count = np.full((h, w), 2.0)
@@ -254,9 +259,7 @@ def test_margin_source_support_stops_a_speck_from_spreading_the_margins(support)
     assert lethal[9:11, 5:7].all()  # the speck itself either way
     ring = lethal[9:11, 7:10]  # 0.1-0.3 m east of it
     assert ring.any() == (support == 0.0)
-    plain = ZestNavigator(cfg.replace(navigation=cfg.navigation.replace(margin_source_support=0.0)),
-                          method="geometric", seed=0)
-    plain.method = nav.method
+    plain = _margins_navigator(fill_unobserved_m=0.3, cvar_slope_per_m=1.5, cvar_margin_m=0.15)
     ref = np.asarray(plain._with_margins(_flat_grid(cvar, count))["cvar"])
     np.testing.assert_allclose(out[:, 14:], ref[:, 14:])  # the stream's margins do not change
 
@@ -265,11 +268,8 @@ def test_margin_source_support_stops_a_speck_from_spreading_the_margins(support)
 def test_margins_from_inferred_decides_whether_the_hazard_shadow_spreads_the_margins(from_inferred):
     """Observed water (rows 0-4), water the hazard shadow lent behind grass (rows 5-9, count 1 there and
     0 before the shadow), observed gravel from row 10 on (a ford beside the grass)."""
-    cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(fill_unobserved_m=0.0, cvar_slope_per_m=1.5,
-                                                        cvar_margin_m=0.15))
-    nav = ZestNavigator(cfg, method="geometric", seed=0)
-    nav.method = dataclasses.replace(nav.method, grid="zest")
+    nav = _margins_navigator(fill_unobserved_m=0.0, cvar_slope_per_m=1.5, cvar_margin_m=0.15)
+    cfg = nav.config
     h, w = 24, 10
     cvar = np.full((h, w), 0.8)
     count = np.full((h, w), 2.0)
