@@ -8,7 +8,7 @@ from zestnav.cli.main import app
 from zestnav.navigation.bench import RESULT_KEYS, run_benchmark
 
 
-def test_bench_nav_tiny_run_writes_documented_json(tmp_path):
+def test_bench_nav_tiny_run_writes_documented_json(tmp_path, capsys):
     out = tmp_path / "out"
     jp = tmp_path / "nav.json"
     res = CliRunner().invoke(app, ["bench", "nav", "--scenarios", "easy", "--methods", "geometric,ground_truth",
@@ -28,8 +28,13 @@ def test_bench_nav_tiny_run_writes_documented_json(tmp_path):
     for name in ("table.md", "results.csv", "episodes.csv", "results.json"):
         assert (out / name).is_file()
     # the pool gives the same results as one process: nothing depends on scheduling or the machine
-    local = run_benchmark(["easy"], ["geometric", "ground_truth"], 1, 3, workers=1, progress=False)
+    capsys.readouterr()
+    local = run_benchmark(["easy"], ["geometric", "ground_truth"], 1, 3, workers=1, progress=True)
     assert [r.to_dict() for r in local] == doc["episodes"]
+    # stdout is no terminal here (a log file, CI): progress comes as one plain line per finished episode
+    lines = [x for x in capsys.readouterr().out.splitlines() if x.startswith("bench nav ")]
+    assert [x.split()[2] for x in lines] == ["1/2", "2/2"]
+    assert "easy/geometric#0: " in lines[0] and lines[1].endswith("ok)")
 
 
 def test_bench_nav_rejects_unknown_method(tmp_path):

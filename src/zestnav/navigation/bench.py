@@ -15,6 +15,7 @@ import json
 import math
 import multiprocessing
 import platform
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -76,7 +77,8 @@ def run_benchmark(
 ) -> list[EpisodeResult]:
     """Run ``episodes`` episodes of each scenario x method; returns results sorted by (scenario, method, episode).
 
-    Tasks are submitted episode-major. With ``journal``, each finished episode is appended to that
+    Tasks are submitted episode-major. With ``progress``, a live bar on a terminal, or one plain line per
+    finished episode when stdout is not one (a log file). With ``journal``, each finished episode is appended to that
     JSON-lines file as it completes (``load_journal`` reads it back), so a run that is stopped
     early still leaves its finished episodes.
 
@@ -103,14 +105,21 @@ def run_benchmark(
     out: list[EpisodeResult] = []
 
     bar = None
+    lines = False  # progress as one plain line per episode (stdout is a log file, not a terminal)
     if progress:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
-            TimeRemainingColumn
+        from rich.console import Console
 
-        bar = Progress(TextColumn("[bold]bench nav[/]"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                       TimeRemainingColumn(), TextColumn("{task.description}"), transient=False)
-        bar.start()
-        tid = bar.add_task("", total=len(tasks))
+        if Console().is_terminal:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
+                TimeRemainingColumn
+
+            bar = Progress(TextColumn("[bold]bench nav[/]"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                           TimeRemainingColumn(), TextColumn("{task.description}"), transient=False)
+            bar.start()
+            tid = bar.add_task("", total=len(tasks))
+        else:
+            lines = True
+    t0 = time.monotonic()
 
     jf = None
     if journal is not None:
@@ -125,10 +134,13 @@ def run_benchmark(
             jf.flush()
         if on_result is not None:
             on_result(r)
+        ok = sum(x.success for x in out)
         if bar is not None:
-            ok = sum(x.success for x in out)
             bar.update(tid, advance=1, description=f"{r.scenario}/{r.method}#{r.episode}: {r.outcome}  "
                                                     f"({ok}/{len(out)} ok)")
+        elif lines:
+            print(f"bench nav {len(out)}/{len(tasks)} [{time.monotonic() - t0:.0f} s] {r.scenario}/{r.method}"
+                  f"#{r.episode}: {r.outcome} at {r.time_s:.1f} s ({ok}/{len(out)} ok)", flush=True)
 
     try:
         if workers == 1:
