@@ -651,6 +651,16 @@ def obstacle_shadow(occupancy: NDArray[np.float64], never_seen: NDArray[np.bool_
     return np.where(shadow, np.maximum(occupancy, 1.0), occupancy) if shadow.any() else occupancy
 
 
+def _within_m(mask: NDArray[np.bool_], radius_m: float, resolution_m: float) -> NDArray[np.bool_]:
+    """``(H, W)`` cells whose centre lies within ``radius_m`` of a cell of ``mask`` (``mask`` itself included).
+
+    A Euclidean distance transform: a dilation by a disc of a stream's reach (metres) would be slow.
+    """
+    from scipy import ndimage
+
+    return ndimage.distance_transform_edt(~mask) * resolution_m <= radius_m
+
+
 def hazard_prior(cvar: NDArray[np.float64], count: NDArray[np.float64], unseen: NDArray[np.bool_],
                  hazard: NDArray[np.bool_], radius_m: float, prior_cvar: float,
                  resolution_m: float) -> NDArray[np.float64]:
@@ -685,17 +695,13 @@ def hazard_prior(cvar: NDArray[np.float64], count: NDArray[np.float64], unseen: 
     InputError
         The layers differ in shape.
     """
-    from scipy import ndimage
-
     cv = np.asarray(cvar)
     if not (cv.shape == np.shape(count) == np.shape(unseen) == np.shape(hazard)):
         raise InputError(f"cvar, count, unseen, hazard: shapes differ ({cv.shape}, {np.shape(count)}, "
                          f"{np.shape(unseen)}, {np.shape(hazard)})")
     if radius_m < resolution_m or not np.any(hazard):
         return cvar
-    # a distance transform: the disc of a stream's reach (metres) would make a dilation slow
-    near = (ndimage.distance_transform_edt(~np.asarray(hazard, dtype=bool)) * resolution_m <= radius_m) \
-        & unseen & (np.asarray(count) <= 0)
+    near = _within_m(np.asarray(hazard, dtype=bool), radius_m, resolution_m) & unseen & (np.asarray(count) <= 0)
     return np.where(near, np.minimum(cv, prior_cvar), cv) if near.any() else cvar
 
 
@@ -2174,7 +2180,7 @@ class ZestNavigator:
             # unseen_fill_m: the grid before hole filling, refilled over a smaller radius than the planning grid's
             count = self._fill_holes(b, radius_m=fill_m)[1] if fill_m > 0 else np.asarray(b["count"])
         unlabelled = count <= 0
-        if self.nav.unseen_rim_m > 0 and b is not None and "cvar" in b and b.shape == g.shape:
+        if self.nav.unseen_rim_m > 0 and b is not None and "cvar" in b:
             # unseen_rim_m: the unlabelled rim beside a labelled hazard counts, whatever hole filling lent it
             unlabelled = unlabelled | self._hazard_rim(b, self.nav.unseen_rim_m)
         unseen = (unlabelled & seen & self._flat_cells(g)
@@ -2185,13 +2191,10 @@ class ZestNavigator:
     def _hazard_rim(self, b: GridMap, radius_m: float) -> NDArray[np.bool_]:
         """``(H, W)`` cells of ``b`` (the grid before hole filling) no answer labels (count 0) within ``radius_m``
         of :meth:`_flat_hazard_mask`'s cells."""
-        from scipy import ndimage
-
         hazard = self._flat_hazard_mask(b)
         if not hazard.any():
             return np.zeros(b.shape, dtype=bool)
-        near = ndimage.distance_transform_edt(~hazard) * b.resolution_m <= radius_m
-        return near & (np.asarray(b["count"]) <= 0)
+        return _within_m(hazard, radius_m, b.resolution_m) & (np.asarray(b["count"]) <= 0)
 
     def _holds_for_unseen(self, time_s: float, state: NDArray[np.float64], command: NDArray[np.float64]) -> bool:
         """Look before entering (``unseen_check_m``): whether ``command`` drives the outline onto unlabelled flat ground.
