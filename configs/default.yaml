@@ -449,6 +449,8 @@ navigation:
   margins_from_filled: true
   # Map-based methods: a lethal observed cell spreads the soft and hard margins (cvar_slope_per_m, cvar_margin_m) only when at least this share of the observed cells within margin_source_radius_m is lethal too; a lethal speck among passable labels (a mixed region's answer on a ford) stays lethal itself but closes no more ground round it (docs/navigation.md, session 28); 0 = every lethal cell spreads them
   margin_source_support: 0.0
+  # Map-based methods: margin_source_support judges only flat lethal cells (mud, water, a ford's specks); a raised one (a box or rock face, a few of whose cells the camera labelled) always spreads the margins (docs/navigation.md, session 29)
+  margin_source_support_flat_only: false
   # Map-based methods: radius of the neighbourhood margin_source_support counts, metres
   margin_source_radius_m: 0.2
   # Map-based methods: the soft and hard margins also spread from the cells only the hazard shadow (hazard_shadow_m) gave a value (water or mud guessed behind tall grass); false (default since session 11) = not from those cells, which keep the lent value themselves (a ford next to a grass patch stays open beside them)
@@ -509,6 +511,8 @@ navigation:
   hazard_prior_m: 0.0
   # hazard_prior_m: the CVaR of those cells (below the prior's; the planner's density there is exp(-w1 CVaR) + w2 exp(kappa_b): 7.9 per metre at -1.0 against 2.1 for the prior's -0.23)
   hazard_prior_cvar: -1.0
+  # hazard_prior_m: only the never-seen cells in a hazard's continuation take the prior: those whose direction from the nearest hazard cell makes an angle with the hazard's local axis (the major axis of its cells within a 6 m square; navigator.hazard_axis) whose cosine is at least this. A stream goes on along its course, so the unseen ground beyond a seen stretch is taxed and the unseen far bank of a seen ford is not (docs/navigation.md, session 29). A hazard that is not elongated there (a round mud patch) is taxed all round; null = every direction (session 27's rule)
+  hazard_prior_along_cos: null
   # Map-based methods: a group of at most this many 8-connected observed flat cells with a lethal CVaR, with no other lethal cell and no obstacle within denoise_isolation_m and at least denoise_min_observed_fraction of the cells there observed (a mixed-region answer on passable ground, away from any hazard), takes the worst CVaR observed there, before the hazard shadow, hole filling and margins (as Nav2's denoise layer; navigator.denoise_lethal_islands); 0 = off
   denoise_max_cells: 0
   # denoise_max_cells: radius round a group that must hold no other lethal cell and no obstacle, metres (at least one cell)

@@ -16,6 +16,7 @@ from zestnav.navigation.navigator import (
     command_enters_lethal,
     denoise_lethal_islands,
     fill_unobserved,
+    hazard_axis,
     hazard_prior,
     inferred_cells,
     obstacle_shadow,
@@ -262,6 +263,26 @@ def test_margin_source_support_stops_a_speck_from_spreading_the_margins(support)
     plain = _margins_navigator(fill_unobserved_m=0.3, cvar_slope_per_m=1.5, cvar_margin_m=0.15)
     ref = np.asarray(plain._with_margins(_flat_grid(cvar, count))["cvar"])
     np.testing.assert_allclose(out[:, 14:], ref[:, 14:])  # the stream's margins do not change
+
+
+@pytest.mark.parametrize("flat_only", [False, True])
+def test_margin_source_support_flat_only_keeps_the_margin_of_a_raised_speck(flat_only):
+    """Two 2 x 2 lethal specks among passable labels: one flat (a ford's speck), one raised (the few labelled
+    cells of a box face). With flat_only the raised one keeps its hard margin; the flat one loses it either way."""
+    nav = _margins_navigator(fill_unobserved_m=0.0, cvar_slope_per_m=0.0, cvar_margin_m=0.15,
+                             margin_source_support=0.5, margin_source_support_flat_only=flat_only)
+    h, w = 20, 30
+    cvar, count = np.full((h, w), 0.8), np.full((h, w), 2.0)
+    cvar[9:11, 5:7] = -0.3  # flat speck
+    cvar[9:11, 20:22] = -0.3  # raised speck
+    g = _flat_grid(cvar, count)
+    elev = np.full((h, w), np.nan)
+    elev[9:11, 20:22] = 0.6
+    g = g.with_layers(elevation=elev)
+    lethal = np.asarray(nav._with_margins(g)["cvar"]) < nav.config.planning.cvar_lethal
+    assert lethal[9:11, 5:7].all() and lethal[9:11, 20:22].all()  # the specks themselves either way
+    assert not lethal[9:11, 7].any()  # the flat speck spreads no margin
+    assert lethal[9:11, 22].all() == flat_only  # the raised one does only with flat_only
 
 
 @pytest.mark.parametrize("from_inferred", [True, False])
@@ -1718,6 +1739,54 @@ def test_hazard_prior_lowers_only_unseen_unobserved_cells_near_a_hazard():
     assert hazard_prior(cvar, count, known <= 0, water, 0.05, -1.0, 0.1) is cvar  # below one cell: off
     with pytest.raises(InputError, match="shapes differ"):
         hazard_prior(cvar, count[:-1], known <= 0, water, 1.0, -1.0, 0.1)
+
+
+def test_hazard_axis_follows_a_band_and_finds_none_in_a_disc():
+    h, w = 60, 60
+    band = np.zeros((h, w), bool)
+    band[5:55, 28:33] = True  # 5 cells wide, 50 long, along the rows
+    axis, elong = hazard_axis(band, window_m=2.0, resolution_m=0.1)
+    assert axis.shape == (h, w, 2) and elong.shape == (h, w)
+    assert abs(axis[30, 30, 0]) == pytest.approx(1.0, abs=1e-6) and elong[30, 30] > 0.9
+    assert abs(axis[52, 30, 0]) > 0.99  # at the band's end the window still sees its course
+    yy, xx = np.mgrid[0:h, 0:w]
+    disc = np.hypot(yy - 30, xx - 30) <= 6
+    _, e = hazard_axis(disc, window_m=2.0, resolution_m=0.1)
+    assert e[30, 30] < 0.05
+    a0, e0 = hazard_axis(np.zeros((h, w), bool), 2.0, 0.1)
+    assert not a0.any() and not e0.any()
+    assert band.sum() == 250  # not modified
+    with pytest.raises(InputError, match="2-D"):
+        hazard_axis(band[0], 2.0, 0.1)
+    with pytest.raises(InputError, match="window_m"):
+        hazard_axis(band, 0.0, 0.1)
+
+
+@pytest.mark.parametrize("along_cos", [None, 0.8])
+def test_hazard_prior_along_cos_taxes_the_streams_continuation_not_its_far_bank(along_cos):
+    """A stream along the rows (columns 40-47) seen for rows 0-39, unseen beyond; everything else unseen."""
+    h, w = 80, 90
+    water = np.zeros((h, w), bool)
+    water[0:40, 40:48] = True
+    count = np.where(water, 2.0, 0.0)
+    cvar = np.where(water, -0.4, -0.23)
+    out = hazard_prior(cvar, count, count <= 0, water, radius_m=2.0, prior_cvar=-1.0, resolution_m=0.1,
+                       along_cos=along_cos)
+    assert out[50, 44] == -1.0  # 1.1 m beyond the seen stretch's end, on its course: taxed either way
+    assert out[47, 48] == -1.0  # 0.8 m on, slightly to the side (within the cone)
+    # 0.6 m beside the seen stretch (its bank), level with it: taxed only by the all-round rule
+    assert out[20, 54] == (-1.0 if along_cos is None else -0.23)
+    assert out[20, 30] == (-1.0 if along_cos is None else -0.23)
+    np.testing.assert_array_equal(out[water], cvar[water])  # observed cells keep their values
+    assert out[20, 70] == -0.23  # beyond the radius
+    # a round patch has no course: taxed all round
+    yy, xx = np.mgrid[0:h, 0:w]
+    blob = np.hypot(yy - 40, xx - 45) <= 5
+    cb, nb = np.where(blob, -0.4, -0.23), np.where(blob, 2.0, 0.0)
+    ob = hazard_prior(cb, nb, nb <= 0, blob, 1.0, -1.0, 0.1, along_cos=along_cos)
+    assert ob[40, 53] == -1.0 and ob[48, 45] == -1.0
+    with pytest.raises(InputError, match="along_cos"):
+        hazard_prior(cvar, count, count <= 0, water, 2.0, -1.0, 0.1, along_cos=1.5)
 
 
 @pytest.mark.parametrize("radius_m", [0.0, 1.5])

@@ -152,6 +152,11 @@ class NavigatorConfig(ConfigModel):
         "but closes no more ground round it (docs/navigation.md, session 28); 0 = every lethal cell spreads them",
         ge=0, le=1,
     )
+    margin_source_support_flat_only: bool = field(
+        False, "Map-based methods: margin_source_support judges only flat lethal cells (mud, water, a ford's "
+        "specks); a raised one (a box or rock face, a few of whose cells the camera labelled) always spreads the "
+        "margins (docs/navigation.md, session 29)"
+    )
     margin_source_radius_m: float = field(
         0.2, "Map-based methods: radius of the neighbourhood margin_source_support counts, metres", gt=0,
     )
@@ -304,6 +309,14 @@ class NavigatorConfig(ConfigModel):
     hazard_prior_cvar: float = field(
         -1.0, "hazard_prior_m: the CVaR of those cells (below the prior's; the planner's density there is "
         "exp(-w1 CVaR) + w2 exp(kappa_b): 7.9 per metre at -1.0 against 2.1 for the prior's -0.23)",
+    )
+    hazard_prior_along_cos: float | None = field(
+        None, "hazard_prior_m: only the never-seen cells in a hazard's continuation take the prior: those whose "
+        "direction from the nearest hazard cell makes an angle with the hazard's local axis (the major axis of its "
+        "cells within a 6 m square; navigator.hazard_axis) whose cosine is at least this. A stream goes on along its "
+        "course, so the unseen ground beyond a seen stretch is taxed and the unseen far bank of a seen ford is not "
+        "(docs/navigation.md, session 29). A hazard that is not elongated there (a round mud patch) is taxed all "
+        "round; null = every direction (session 27's rule)", ge=0, le=1,
     )
     denoise_max_cells: int = field(
         0, "Map-based methods: a group of at most this many 8-connected observed flat cells with a lethal CVaR, with "

@@ -661,9 +661,74 @@ def _within_m(mask: NDArray[np.bool_], radius_m: float, resolution_m: float) -> 
     return ndimage.distance_transform_edt(~mask) * resolution_m <= radius_m
 
 
+def hazard_axis(hazard: NDArray[np.bool_], window_m: float, resolution_m: float
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The local direction of a hazard's extent: the major axis of its cells' scatter in a window.
+
+    For every cell, the second moments of the ``hazard`` cells in the square window of side
+    ``window_m`` centred on it (box filters of ``1, x, y, x^2, xy, y^2``) give a 2 x 2 covariance
+    ``C``; its major eigenvector is the axis along which the hazard runs there (a stream's course,
+    a mud patch's long side), and ``1 - lambda_min / lambda_max`` how elongated it is (0: a disc
+    or a square, 1: a line).
+
+    Parameters
+    ----------
+    hazard : (H, W) bool
+        Not modified.
+    window_m, resolution_m : float
+        Window side and cell size, metres.
+
+    Returns
+    -------
+    axis : (H, W, 2) float
+        Unit major axis ``(d_row, d_col)`` per cell (sign arbitrary); zero where the window holds
+        fewer than 3 hazard cells.
+    elongation : (H, W) float
+        ``1 - lambda_min / lambda_max`` in [0, 1]; 0 where ``axis`` is zero.
+
+    Raises
+    ------
+    InputError
+        ``hazard`` is not 2-D, or ``window_m`` is not positive.
+    """
+    from scipy import ndimage
+
+    m = np.asarray(hazard, dtype=np.float64)
+    if m.ndim != 2:
+        raise InputError(f"hazard: expected a 2-D mask, got shape {m.shape}")
+    if not window_m > 0:
+        raise InputError(f"window_m must be positive, got {window_m}")
+    size = max(3, int(round(window_m / resolution_m)) | 1)
+    rows, cols = np.indices(m.shape, dtype=np.float64)
+
+    def box(a: NDArray[np.float64]) -> NDArray[np.float64]:
+        return ndimage.uniform_filter(a, size=size, mode="constant")
+
+    n = box(m)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mr, mc = box(m * rows) / n, box(m * cols) / n
+        crr = box(m * rows * rows) / n - mr * mr
+        ccc = box(m * cols * cols) / n - mc * mc
+        crc = box(m * rows * cols) / n - mr * mc
+    enough = n * size * size >= 3 - 1e-9
+    crr, ccc, crc = (np.where(enough, a, 0.0) for a in (crr, ccc, crc))
+    # eigen-decomposition of [[crr, crc], [crc, ccc]]
+    half_tr, det = 0.5 * (crr + ccc), crr * ccc - crc * crc
+    disc = np.sqrt(np.maximum(half_tr * half_tr - det, 0.0))
+    lmax, lmin = half_tr + disc, half_tr - disc
+    theta = 0.5 * np.arctan2(2.0 * crc, crr - ccc)  # angle of the major axis from the row axis
+    axis = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    ok = enough & (lmax > 1e-12)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        elongation = np.where(ok, 1.0 - np.maximum(lmin, 0.0) / lmax, 0.0)
+    axis[~ok] = 0.0
+    return axis, np.clip(elongation, 0.0, 1.0)
+
+
 def hazard_prior(cvar: NDArray[np.float64], count: NDArray[np.float64], unseen: NDArray[np.bool_],
                  hazard: NDArray[np.bool_], radius_m: float, prior_cvar: float,
-                 resolution_m: float) -> NDArray[np.float64]:
+                 resolution_m: float, along_cos: float | None = None, axis_window_m: float = 6.0,
+                 min_elongation: float = 0.5) -> NDArray[np.float64]:
     """Lower the CVaR of never-observed cells near a hazard to ``prior_cvar``: a cost, not a wall.
 
     A stream seen in stretches goes on where no sensor has looked (inside tall grass, higher than
@@ -683,25 +748,52 @@ def hazard_prior(cvar: NDArray[np.float64], count: NDArray[np.float64], unseen: 
     hazard : (H, W) bool
         Observed hazard cells (flat, labelled lethal).
     radius_m, prior_cvar, resolution_m : float
+    along_cos : float or None
+        When given, only cells in the hazard's continuation change: a cell whose offset from its
+        nearest hazard cell ``q`` makes an angle with the hazard's local axis at ``q``
+        (:func:`hazard_axis`) whose cosine is at least ``along_cos``. A stream seen in stretches goes
+        on along its course, not across it: the unseen ground beyond a stretch's end is taxed, the
+        unseen far bank beside a seen ford is not. Where the hazard is not elongated there
+        (``elongation < min_elongation``: a round mud patch) every direction counts. None = every
+        cell within ``radius_m`` (session 27's rule).
+    axis_window_m, min_elongation : float
+        :func:`hazard_axis`'s window, and the elongation below which a hazard has no axis.
 
     Returns
     -------
     (H, W) float
         The CVaR layer, ``min(cvar, prior_cvar)`` on the unseen unobserved cells within ``radius_m``
-        of a hazard cell; the input itself when none is.
+        of a hazard cell (and, with ``along_cos``, in its continuation); the input itself when none is.
 
     Raises
     ------
     InputError
-        The layers differ in shape.
+        The layers differ in shape, or ``along_cos`` is outside [0, 1].
     """
+    from scipy import ndimage
+
     cv = np.asarray(cvar)
     if not (cv.shape == np.shape(count) == np.shape(unseen) == np.shape(hazard)):
         raise InputError(f"cvar, count, unseen, hazard: shapes differ ({cv.shape}, {np.shape(count)}, "
                          f"{np.shape(unseen)}, {np.shape(hazard)})")
+    if along_cos is not None and not 0.0 <= along_cos <= 1.0:
+        raise InputError(f"along_cos must lie in [0, 1], got {along_cos}")
     if radius_m < resolution_m or not np.any(hazard):
         return cvar
-    near = _within_m(np.asarray(hazard, dtype=bool), radius_m, resolution_m) & unseen & (np.asarray(count) <= 0)
+    hz = np.asarray(hazard, dtype=bool)
+    if along_cos is None:
+        near = _within_m(hz, radius_m, resolution_m)
+    else:
+        dist, (qr, qc) = ndimage.distance_transform_edt(~hz, return_indices=True)
+        near = dist * resolution_m <= radius_m
+        axis, elongation = hazard_axis(hz, axis_window_m, resolution_m)
+        rows, cols = np.indices(hz.shape)
+        dr, dc = rows - qr, cols - qc
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos = np.abs(dr * axis[qr, qc, 0] + dc * axis[qr, qc, 1]) / np.hypot(dr, dc)
+        along = (cos >= along_cos - 1e-9) | (elongation[qr, qc] < min_elongation)
+        near &= along | (dist == 0)
+    near &= np.asarray(unseen, dtype=bool) & (np.asarray(count) <= 0)
     return np.where(near, np.minimum(cv, prior_cvar), cv) if near.any() else cvar
 
 
@@ -1502,7 +1594,7 @@ class ZestNavigator:
         if nav.hazard_prior_m > 0:
             # the rest of the never-seen ground near labelled (or lent) hazards: costly, not lethal
             cv = hazard_prior(cv, cn, ~known, flat_hazard(cv, cn), nav.hazard_prior_m, nav.hazard_prior_cvar,
-                              g.resolution_m)
+                              g.resolution_m, along_cos=nav.hazard_prior_along_cos)
         refined = g.with_layers(occupancy=occ, cvar=cv, count=cn)
         if cv is cv_seen:
             return refined, refined
@@ -1536,23 +1628,30 @@ class ZestNavigator:
                 if self.nav.margins_from_filled:  # ... and the holes filling gave a value
                     observed = sources(cn > 0)
             if support > 0:  # ... but no lethal speck among passable labels (margin_source_support)
-                observed = self._supported_sources(cv, observed, g.resolution_m)
+                observed = self._supported_sources(cv, observed, g)
             if slope > 0:
                 cv = soft_cvar_margin(cv, observed & flat, slope, g.resolution_m)
             g = g.with_layers(cvar=cv, count=cn)
         elif support > 0:
-            observed = self._supported_sources(np.asarray(g["cvar"]), observed, g.resolution_m)
+            observed = self._supported_sources(np.asarray(g["cvar"]), observed, g)
         if margins and self.nav.cvar_margin_m > 0 and "cvar" in g and self.method.grid == "zest":
             g = g.with_layers(cvar=_cvar_margin(np.asarray(g["cvar"]), observed, self.nav.cvar_margin_m,
                                                 g.resolution_m))
         return g
 
     def _supported_sources(self, cvar: NDArray[np.float64], observed: NDArray[np.bool_],
-                           resolution_m: float) -> NDArray[np.bool_]:
-        """``observed`` without its lethal cells that lack ``margin_source_support`` (:func:`supported_lethal`)."""
+                           g: GridMap) -> NDArray[np.bool_]:
+        """``observed`` without its lethal cells that lack ``margin_source_support`` (:func:`supported_lethal`).
+
+        With ``margin_source_support_flat_only`` only flat lethal cells (:meth:`_flat_cells`) can lose their
+        margins: a solid's face keeps them however few of its cells the camera labelled.
+        """
         pc = self.planner_config
+        resolution_m = g.resolution_m
         with np.errstate(invalid="ignore"):
             lethal = observed & (cvar < pc.cvar_lethal)
+        if self.nav.margin_source_support_flat_only:
+            lethal = lethal & self._flat_cells(g)
         keep = supported_lethal(cvar, observed, pc.cvar_lethal, self.nav.margin_source_radius_m,
                                 resolution_m, self.nav.margin_source_support)
         return observed & ~(lethal & ~keep)
