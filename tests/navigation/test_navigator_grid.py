@@ -1774,7 +1774,7 @@ def test_hazard_prior_along_cos_taxes_the_streams_continuation_not_its_far_bank(
                        along_cos=along_cos)
     assert out[50, 44] == -1.0  # 1.1 m beyond the seen stretch's end, on its course: taxed either way
     assert out[47, 48] == -1.0  # 0.8 m on, slightly to the side (within the cone)
-    # 0.6 m beside the seen stretch (its bank), level with it: taxed only by the all-round rule
+    # 0.7 m and 1.0 m beside the seen stretch (its banks), level with it: taxed only by the all-round rule
     assert out[20, 54] == (-1.0 if along_cos is None else -0.23)
     assert out[20, 30] == (-1.0 if along_cos is None else -0.23)
     np.testing.assert_array_equal(out[water], cvar[water])  # observed cells keep their values
