@@ -257,6 +257,12 @@ def interval_text(ci: Sequence[float]) -> str:
     return f"{100 * ci[0]:.0f}-{100 * ci[1]:.0f} %"
 
 
+def _method_label(row: dict[str, Any]) -> str:
+    """A row's method as printed: ``base`` alone, or ``base → new`` when ``--pair-methods`` paired two."""
+    new = row.get("new_method", row["method"])
+    return row["method"] if new == row["method"] else f"{row['method']} → {new}"
+
+
 def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
     """Markdown of :func:`compare_runs`: the per-row table, the total, and the changed episodes."""
     head = ("| scenario | method | pairs | base | new | gained | lost | McNemar p | collisions | hazards | "
@@ -264,7 +270,7 @@ def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
     lines = [head, "|---|---|---|---|---|---|---|---|---|---|---|"]
     totals = [*cmp["method_totals"], *([cmp["total"]] if len(cmp["method_totals"]) > 1 else [])]
     for r in [*cmp["rows"], *totals]:
-        m = r["method"] if r.get("new_method", r["method"]) == r["method"] else f"{r['method']} → {r['new_method']}"
+        m = _method_label(r)
         name = (f"**{r['scenario']}**", "**every method**" if r["method"] == "all" else f"**{m}**") \
             if r["scenario"] == "all" else (r["scenario"], m)
         lines.append(
@@ -283,7 +289,7 @@ def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
         lines.append("")
         lines.append(f"Changed outcomes ({len(ch)}):")
         for c in ch[:max_changed]:
-            m = c["method"] if c.get("new_method", c["method"]) == c["method"] else f"{c['method']} → {c['new_method']}"
+            m = _method_label(c)
             lines.append(f"- {c['scenario']}/{m} seed {c['seed']} #{c['episode']}: {c['base']} → {c['new']}")
         if len(ch) > max_changed:
             lines.append(f"- ... and {len(ch) - max_changed} more (see --json)")

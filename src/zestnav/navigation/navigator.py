@@ -792,7 +792,7 @@ def hazard_prior(cvar: NDArray[np.float64], count: NDArray[np.float64], unseen: 
         with np.errstate(invalid="ignore", divide="ignore"):
             cos = np.abs(dr * axis[qr, qc, 0] + dc * axis[qr, qc, 1]) / np.hypot(dr, dc)
         along = (cos >= along_cos - 1e-9) | (elongation[qr, qc] < min_elongation)
-        near &= along | (dist == 0)
+        near &= along | (dist == 0)  # a hazard cell itself has no offset, hence no direction: near, as without the gate
     near &= np.asarray(unseen, dtype=bool) & (np.asarray(count) <= 0)
     return np.where(near, np.minimum(cv, prior_cvar), cv) if near.any() else cvar
 
@@ -1647,13 +1647,12 @@ class ZestNavigator:
         margins: a solid's face keeps them however few of its cells the camera labelled.
         """
         pc = self.planner_config
-        resolution_m = g.resolution_m
         with np.errstate(invalid="ignore"):
             lethal = observed & (cvar < pc.cvar_lethal)
         if self.nav.margin_source_support_flat_only:
             lethal = lethal & self._flat_cells(g)
         keep = supported_lethal(cvar, observed, pc.cvar_lethal, self.nav.margin_source_radius_m,
-                                resolution_m, self.nav.margin_source_support)
+                                g.resolution_m, self.nav.margin_source_support)
         return observed & ~(lethal & ~keep)
 
     def _fill_holes(self, g: GridMap, flat: NDArray[np.bool_] | None = None, radius_m: float | None = None
