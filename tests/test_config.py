@@ -31,6 +31,14 @@ def test_shipped_profiles_load_and_change_only_their_keys():
     assert cfg.navigation.margins_from_inferred  # and margins from the hazard shadow's cells
     default = ZestConfig()
     assert cfg.replace(sim=default.sim, navigation=default.navigation) == default
+    high = load_config(REPO / "configs" / "high-mast-camera.yaml")  # a camera twice the grass's height
+    assert high.sim.camera.mount_xyz_m == pytest.approx((0.2, 0.0, 1.2))
+    assert high.sim.camera.mount_rpy_rad == pytest.approx((0.0, 0.5, 0.0))
+    assert high.navigation.occluded_solid_use_labels and high.navigation.occluded_solid_min_top_m == 0.65
+    assert high.replace(sim=default.sim, navigation=default.navigation) == default
+    assert high.sim.replace(camera=default.sim.camera) == default.sim
+    assert high.navigation.replace(occluded_solid_use_labels=default.navigation.occluded_solid_use_labels,
+                                   occluded_solid_min_top_m=default.navigation.occluded_solid_min_top_m) == default.navigation
     slic = load_config(REPO / "configs" / "slic-segmentation.yaml")  # the paper's segmenter
     assert slic.segmentation.method == "slic" != default.segmentation.method
     assert slic.replace(segmentation=default.segmentation) == default
