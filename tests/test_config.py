@@ -37,8 +37,10 @@ def test_shipped_profiles_load_and_change_only_their_keys():
     assert high.navigation.occluded_solid_use_labels and high.navigation.occluded_solid_min_top_m == 0.65
     assert high.replace(sim=default.sim, navigation=default.navigation) == default
     assert high.sim.replace(camera=default.sim.camera) == default.sim
-    assert high.navigation.replace(occluded_solid_use_labels=default.navigation.occluded_solid_use_labels,
-                                   occluded_solid_min_top_m=default.navigation.occluded_solid_min_top_m) == default.navigation
+    cam, nav = default.sim.camera, default.navigation
+    assert high.sim.camera.replace(mount_xyz_m=cam.mount_xyz_m, mount_rpy_rad=cam.mount_rpy_rad) == cam
+    assert high.navigation.replace(occluded_solid_use_labels=nav.occluded_solid_use_labels,
+                                   occluded_solid_min_top_m=nav.occluded_solid_min_top_m) == nav
     slic = load_config(REPO / "configs" / "slic-segmentation.yaml")  # the paper's segmenter
     assert slic.segmentation.method == "slic" != default.segmentation.method
     assert slic.replace(segmentation=default.segmentation) == default
