@@ -4,7 +4,8 @@
 # (configs/mast-camera.yaml), d here, and the default camera, below the grass, sees nothing behind it.
 # Grass tops that the camera labels passable are not taken for occluded solids. Every other key keeps
 # its default. Measured in docs/navigation.md ("Session 30"): outdoors 37/60 with no hazard entry (the
-# default camera: 37/60 with 12), the failures all timeouts; use with --config configs/high-mast-camera.yaml.
+# default camera: 37/60 with 12), the failures all timeouts; ZeST's whole Table I 205/240 (the default
+# camera: 214/240); use with --config configs/high-mast-camera.yaml.
 sim:
   camera:
     mount_xyz_m: [0.2, 0.0, 1.2]
