@@ -1755,7 +1755,12 @@ def test_hazard_axis_follows_a_band_and_finds_none_in_a_disc():
     assert e[30, 30] < 0.05
     a0, e0 = hazard_axis(np.zeros((h, w), bool), 2.0, 0.1)
     assert not a0.any() and not e0.any()
-    assert band.sum() == 250  # not modified
+    # not modified: a float64 0/1 mask is the array np.asarray hands back, so writing into it would show
+    band_f = band.astype(np.float64)
+    a_f, e_f = hazard_axis(band_f, 2.0, 0.1)
+    np.testing.assert_array_equal(band_f, band)
+    np.testing.assert_allclose(a_f, axis)
+    np.testing.assert_allclose(e_f, elong)
     with pytest.raises(InputError, match="2-D"):
         hazard_axis(band[0], 2.0, 0.1)
     with pytest.raises(InputError, match="window_m"):
