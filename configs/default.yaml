@@ -597,6 +597,8 @@ navigation:
   veto_backoff_after_s: null
   # Length of the back-off of veto_backoff_after_s, seconds
   veto_backoff_s: 2.0
+  # Collision monitor: once the robot has not moved stall_progress_m for this long (and not since its last escape) and its command is vetoed, it searches for the cheapest sequence of small moves (0.1 m forwards or backwards, 0.25 rad turns in place) on the monitor's lethal cells after which it faces its path (rotate_to_path_lookahead_m ahead) with 0.4 m of free ground in front, and drives it and those 0.4 m before MPPI drives again (navigation.escape.plan_escape; status 'escaping'; a pocket that a turn and a move backwards free; docs/navigation.md, session 31); seconds, null = off
+  escape_after_s: null
   # The fallback tiers' grids (relaxed, tight, uninferred, squeeze, far_label) take the collision monitor's lethal cells within this distance of the robot as lethal too: the monitor vetoes every command onto them on every tier, so a fallback plan through them (through water the hazard shadow inferred, which the uninferred tier drops) is one the robot cannot drive; metres, 0 = off (docs/navigation.md, session 21)
   fallback_monitor_cells_m: 0.0
   # Collision monitor: a vetoed robot turns in place towards its path (the point rotate_to_path_lookahead_m ahead) when that turn is safe, instead of counter-clockwise first; without a path, or with that turn unsafe, the other way; false = counter-clockwise first (docs/navigation.md, sessions 21 and 22; the default since session 22)

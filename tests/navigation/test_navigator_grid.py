@@ -1823,3 +1823,77 @@ def test_hazard_prior_is_left_out_of_the_uninferred_tier():
     assert np.asarray(refined["cvar"])[41, 42] == -1.0
     np.testing.assert_array_equal(np.asarray(uninferred["cvar"]), np.asarray(g["cvar"]))
     np.testing.assert_array_equal(np.asarray(refined["count"]), np.asarray(g["count"]))  # a cost, not a label
+
+
+@pytest.mark.parametrize("after_s, speed_factor", [(None, 1.0), (1.0, 1.0), (1.0, 0.5)])
+def test_escape_drives_a_stalled_vetoed_robot_out_of_its_pocket(after_s, speed_factor, monkeypatch):
+    # labelled water ahead of the bumper and beside both front corners: forward and both turns in place are
+    # vetoed (the controller drives straight on, into the veto); the path leaves north-west, behind the robot.
+    # On terrain that halves the robot's motion the escape follows the pose, not the clock: the same moves
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(escape_after_s=after_s, clear_own_footprint=False))
+    g = _open_grid()
+    cvar = np.array(g["cvar"])
+    xs = (np.arange(g.shape[1]) + 0.5) * g.resolution_m
+    ys = (np.arange(g.shape[0]) + 0.5) * g.resolution_m
+    for x0, x1, y0, y1 in ((2.35, 2.8, 1.0, 3.0), (2.2, 2.35, 1.55, 1.75), (2.2, 2.35, 2.25, 2.45)):
+        cvar[np.ix_((ys >= y0) & (ys <= y1), (xs >= x0) & (xs <= x1))] = -0.3
+    g = g.with_layers(cvar=cvar)
+    nav = _GridNavigator(cfg, g, goal_xy=[0.5, 2.8], seed=0)
+    state = np.array([2.0, 2.0, 0.0])
+    nav.update(0.0, state)
+    nav.path = np.array([[2.0, 2.0, 0.0], [1.5, 2.8, 2.1], [0.5, 2.8, np.pi]])
+    monkeypatch.setattr(nav, "_replan", lambda time_s, s: False)  # keep this path
+    nav.mppi = _StraightOn()
+    _, lethal = nav._monitor_lethal()
+    statuses, poses = [], [state]
+    for k in range(180):
+        out = nav.step(round(0.1 * k, 1), state)
+        statuses.append(out.status)
+        v, w = out.command
+        if out.status == "escaping":  # what the wheels are told passes the monitor's own check
+            assert not command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, out.command, 0.1, 0.05,
+                                             0.32, 0.225)
+        v, w = v * speed_factor, w * speed_factor
+        state = np.array([state[0] + v * 0.1 * np.cos(state[2]), state[1] + v * 0.1 * np.sin(state[2]),
+                          state[2] + w * 0.1])  # the kinematic robot, exactly
+        poses.append(state)
+    if after_s is None:
+        assert "escaping" not in statuses and nav.stats.n_escape_searches == 0
+        return
+    first = statuses.index("escaping")
+    assert 10 <= first <= 12  # vetoed from 0 s, no progress for 1 s
+    assert nav.stats.n_escape_manoeuvres == 1 and nav.stats.n_escape_aborts == 0
+    esc = [k for k, st in enumerate(statuses) if st == "escaping"]
+    # one escape, then the controller drives again, no longer vetoed: the robot is out of the pocket
+    assert esc == list(range(first, esc[-1] + 1)) and statuses[esc[-1] + 1] == "tracking"
+    start, end = poses[first], poses[esc[-1] + 1]
+    assert end[2] - start[2] > 2.0  # turned counter-clockwise towards the path's north-west leg ...
+    assert np.hypot(*(end[:2] - start[:2])) == pytest.approx(0.4, abs=0.02)  # ... and drove 0.4 m ahead
+    d = nav.path[-1, :2] - end[:2]
+    assert abs(np.arctan2(d[1], d[0]) - end[2]) < 0.3
+
+
+def test_escape_ends_when_the_grid_of_now_puts_lethal_ground_in_its_way(monkeypatch):
+    # the escape of the pocket above begins; then a new grid holds lethal cells all round the robot: the move
+    # left would enter them, so the escape ends (an abort) and the monitor's own alternative takes over
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(escape_after_s=1.0, clear_own_footprint=False))
+    g = _open_grid()
+    nav = _GridNavigator(cfg, g, goal_xy=[5.0, 1.5], seed=0)
+    state = np.array([1.0, 1.5, 0.0])
+    nav.update(0.0, state)
+    nav.path = np.array([[1.0, 1.5, 0.0], [1.0, 2.5, np.pi / 2], [5.0, 2.5, 0.0]])
+    monkeypatch.setattr(nav, "_replan", lambda time_s, s: False)
+    monkeypatch.setattr(nav, "_command_enters_lethal", lambda state, command: bool(command[0] > 0))  # MPPI's vetoed
+    nav.mppi = _StraightOn()
+    statuses = [nav.step(round(0.1 * k, 1), state).status for k in range(13)]  # the robot does not move
+    assert statuses[:10] == ["vetoed"] * 10 and statuses[11] == "escaping"  # the turn north (nothing lethal)
+    walled = np.ones(g.shape, dtype=bool)
+    iy, ix = g.world_to_cell(state[:2])
+    walled[iy - 3:iy + 4, ix - 3:ix + 4] = False  # only what the body stands on is free now
+    monkeypatch.setattr(nav, "_monitor_lethal", lambda: (g, walled))
+    out = nav.step(1.3, state)
+    assert out.status == "vetoed" and nav.stats.n_escape_aborts == 1 and nav.stats.n_escape_manoeuvres == 1
+    assert nav.step(1.4, state).status == "vetoed"  # no new search within escape_after_s of the abort
+    assert nav.stats.n_escape_searches == 1

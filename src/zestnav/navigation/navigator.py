@@ -122,6 +122,10 @@ class NavigatorStats:
     n_monitor_cells: int = 0
     n_command_vetoes: int = 0
     n_veto_backoffs: int = 0
+    #: escape manoeuvres (escape_after_s) searched, those found and driven, and those the monitor cut short
+    n_escape_searches: int = 0
+    n_escape_manoeuvres: int = 0
+    n_escape_aborts: int = 0
     n_relaxed_shortcuts: int = 0
     #: relaxed plans made to test the shortcut (relaxed_shortcut_ratio), taken or not; not counted in n_replans
     n_relaxed_probes: int = 0
@@ -189,7 +193,9 @@ class NavStep:
         place to face the path before driving along it), ``"looking"`` (``navigation.unseen_check_m``: held
         before unlabelled ground, standing or turning towards the path), ``"backing"``
         (``navigation.veto_backoff_after_s``: a vetoed robot without progress backs off), ``"scanning"``
-        (``navigation.bank_scan_m``: turning in place to look along a hazard's edge, or waiting for the answer).
+        (``navigation.bank_scan_m``: turning in place to look along a hazard's edge, or waiting for the answer),
+        ``"escaping"`` (``navigation.escape_after_s``: a vetoed robot without progress drives a searched
+        sequence of small moves until it faces its path).
     """
 
     command: NDArray[np.float64]
@@ -1150,6 +1156,11 @@ class ZestNavigator:
         self._alt_turn = 0.0  # direction of this control tick's recovery turn (_monitor_alternative), 0 = none
         self._prev_alt_turn = 0.0  # ... and of the previous tick's (recovery_turn_keep_direction)
         self._backoff_until_s = -np.inf  # end of the current or last back-off (veto_backoff_after_s)
+        # the escape being driven (escape_after_s): its moves left, when and where the current one began, and
+        # when the last escape was searched for or ended
+        self._escape_moves: list[Any] = []
+        self._escape_move_start: tuple[float, NDArray[np.float64]] | None = None
+        self._escape_until_s = -np.inf
         self._unseen_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
         self._unseen_hold_since_s: float | None = None  # when the current look-before-entering hold began
         self._unseen_off_until_s = -np.inf  # the check is off until then (after a release)
@@ -2209,6 +2220,10 @@ class ZestNavigator:
                 self._command = back
                 return NavStep(self._command.copy(), self.path, None, replanned, "backing")
             self._backoff_until_s = -np.inf
+        escape = self._escape_command(float(time_s), s)
+        if escape is not None:
+            self._command = escape
+            return NavStep(self._command.copy(), self.path, None, replanned, "escaping")
         scan = self._bank_scan_command(float(time_s), s)
         if scan is not None:
             self.stats.n_scan_ticks += 1
@@ -2241,6 +2256,9 @@ class ZestNavigator:
             # the collision monitor: not onto a lethal cell the body is not on (turn, back off or stop; replan soon)
             self.stats.n_command_vetoes += 1
             self._next_replan_s = min(self._next_replan_s, time_s + 0.5)
+            if self._starts_escape(float(time_s), s):
+                self._command = self._escape_command(float(time_s), s)
+                return NavStep(self._command.copy(), self.path, None, replanned, "escaping")
             if self._starts_backoff(time_s, s):
                 self.stats.n_veto_backoffs += 1
                 self._command = self._backoff_command()
@@ -2587,6 +2605,103 @@ class ZestNavigator:
         self._backoff_until_s = time_s + self.nav.veto_backoff_s
         return True
 
+    def _monitor_body(self) -> tuple[float, float, str]:
+        """Half-length, half-width and cell rule of the body the collision monitor checks on the tier driven."""
+        # the tight and squeeze tiers pass gaps barely wider than the robot: there only the outline counts, and
+        # so after a squeeze on every tier (squeeze_monitor_sticky: the robot is in the pocket it squeezed into);
+        # with a margin of half a cell the centre rule takes every cell the outline overlaps only at axis-aligned
+        # headings (at a diagonal one a reached cell's centre can lie 0.07 m off); the bare outline takes them all
+        # with the overlap rule when overlap_cells is set
+        bare = self.tier in ("tight", "squeeze") or self._monitor_stuck_on()
+        m = 0.0 if bare else self.nav.command_check_margin_m
+        scale = self._tier_setup()[1].footprint_scale  # never larger than the footprint the tier plans with
+        half_l = min(0.5 * self.config.robot.length_m + m, 0.5 * self.config.robot.length_m * max(scale, 1.0))
+        half_w = min(0.5 * self.config.robot.width_m + m, 0.5 * self.config.robot.width_m * max(scale, 1.0))
+        return half_l, half_w, ("overlap" if bare and self.nav.overlap_cells else "centre")
+
+    def _starts_escape(self, time_s: float, state: NDArray[np.float64]) -> bool:
+        """Whether a vetoed robot starts an escape now (``escape_after_s``), and if so plan it.
+
+        Due when the robot has not moved ``stall_progress_m`` for ``escape_after_s``, counted from the end of its
+        last escape too, and a path exists. The escape (:func:`~zestnav.navigation.escape.plan_escape`) is
+        searched on the monitor's lethal cells with the monitor's body, towards the path point
+        ``rotate_to_path_lookahead_m`` past the point nearest the robot; a failed search waits
+        ``escape_after_s`` again.
+        """
+        from zestnav.navigation.escape import plan_escape
+
+        after = self.nav.escape_after_s
+        if after is None or self._progress_anchor is None or self.path is None or len(self.path) == 0:
+            return False
+        if time_s - max(self._progress_anchor[0], self._escape_until_s) < after:
+            return False
+        got = self._monitor_lethal()
+        if got is None:
+            return False
+        g, lethal = got
+        self._escape_until_s = time_s  # the next search waits escape_after_s whatever this one finds
+        self.stats.n_escape_searches += 1
+        xy = self.path[:, :2]
+        i = int(np.argmin(np.hypot(xy[:, 0] - state[0], xy[:, 1] - state[1])))
+        j = min(i + int(np.searchsorted(_arc_lengths(xy[i:]), self.nav.rotate_to_path_lookahead_m)), len(xy) - 1)
+        half_l, half_w, cells = self._monitor_body()
+        found = plan_escape(lethal, g.origin_xy, g.resolution_m, state, xy[j], half_l, half_w, cells=cells)
+        if not found.found:
+            return False
+        self._escape_moves = list(found.moves)
+        self._escape_move_start = None
+        self.stats.n_escape_manoeuvres += 1
+        return True
+
+    def _escape_command(self, time_s: float, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """The command of the escape being driven (None when none is), checked by the collision monitor.
+
+        A move ends when the pose has gone its distance or angle since the move began (to within half a
+        control tick's worth: on slow terrain it takes longer than planned), so the escape follows the robot's
+        motion rather than the clock. A move that would put the body onto a lethal cell in what it has left
+        (the monitor's rule on the grid of now), or that has taken three times its planned time plus 0.5 s,
+        ends the escape (``stats.n_escape_aborts``); the next search waits ``escape_after_s`` from an escape's end.
+        """
+        if not self._escape_moves:
+            return None
+        while self._escape_moves:
+            move = self._escape_moves[0]
+            if self._escape_move_start is None:
+                self._escape_move_start = (time_s, state.copy())
+            t0, p0 = self._escape_move_start
+            speed, planned = ((abs(move.v_mps), abs(move.v_mps) * move.duration_s) if move.v_mps != 0.0
+                              else (abs(move.omega_radps), abs(move.omega_radps) * move.duration_s))
+            gone = (float(np.hypot(*(state[:2] - p0[:2]))) if move.v_mps != 0.0
+                    else abs(float((state[2] - p0[2] + np.pi) % (2.0 * np.pi) - np.pi)))
+            left = planned - gone
+            if left > 0.5 * speed * self.nav.control_period_s:
+                if time_s - t0 > 3.0 * move.duration_s + 0.5:
+                    return self._end_escape(time_s, aborted=True)
+                break
+            self._escape_moves.pop(0)
+            self._escape_move_start = None
+        if not self._escape_moves:
+            return self._end_escape(time_s, aborted=False)
+        command = np.array([move.v_mps, move.omega_radps])
+        got = self._monitor_lethal()
+        if got is not None:
+            g, lethal = got
+            half_l, half_w, cells = self._monitor_body()
+            left_s = max(left / speed, 0.05)
+            if command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, left_s, min(0.05, left_s),
+                                     half_l, half_w, cells=cells):
+                return self._end_escape(time_s, aborted=True)
+        return command
+
+    def _end_escape(self, time_s: float, aborted: bool) -> None:
+        """End the escape being driven (None: the caller drives as without one)."""
+        self._escape_until_s = time_s
+        self._escape_moves = []
+        self._escape_move_start = None
+        if aborted:
+            self.stats.n_escape_aborts += 1
+        return None
+
     def _monitor_alternative(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
         """What the robot does instead of a vetoed command: turn in place where the swept corners hit
         nothing (with ``recovery_turn_keep_direction`` the previous tick's direction first, else towards the
@@ -2614,17 +2729,9 @@ class ZestNavigator:
         if got is None:  # monitor off, or no grid yet
             return False
         g, lethal = got
-        # the tight and squeeze tiers pass gaps barely wider than the robot: there only the outline counts, and
-        # so after a squeeze on every tier (squeeze_monitor_sticky: the robot is in the pocket it squeezed into)
+        half_l, half_w, cells = self._monitor_body()
         bare = self.tier in ("tight", "squeeze") or self._monitor_stuck_on()
         m = 0.0 if bare else self.nav.command_check_margin_m
-        scale = self._tier_setup()[1].footprint_scale  # never larger than the footprint the tier plans with
-        half_l = min(0.5 * self.config.robot.length_m + m, 0.5 * self.config.robot.length_m * max(scale, 1.0))
-        half_w = min(0.5 * self.config.robot.width_m + m, 0.5 * self.config.robot.width_m * max(scale, 1.0))
-        # with a margin of half a cell the centre rule takes every cell the outline overlaps only at axis-aligned
-        # headings (at a diagonal one a reached cell's centre can lie 0.07 m off); the bare outline takes them all
-        # with the overlap rule when overlap_cells is set
-        cells = "overlap" if bare and self.nav.overlap_cells else "centre"
         outline = None
         if self.nav.command_check_inside_margin and not bare and m > 0:
             outline = (min(0.5 * self.config.robot.length_m, half_l), min(0.5 * self.config.robot.width_m, half_w))
