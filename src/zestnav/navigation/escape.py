@@ -42,7 +42,8 @@ class EscapePlan:
     found : bool
         Whether a pose meeting the goal test was reached.
     moves : tuple of EscapeMove
-        The commands to hold in order (consecutive equal moves merged), the last one the drive ahead;
+        The commands to hold in order (consecutive equal moves merged, turns up to a quarter turn each), the
+        last one the drive ahead;
         empty when nothing was found.
     end_pose : (3,) ndarray or None
         The pose after the moves (None when not found).
@@ -209,7 +210,10 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
     merged: list[EscapeMove] = []
     for m in seq:
         v, w, dur, _ = moves[m]
-        if merged and merged[-1].v_mps == v and merged[-1].omega_radps == w:
+        # a turn is merged only up to a quarter turn, so that its progress (the wrapped change of heading) is
+        # measurable by whoever drives it
+        if (merged and merged[-1].v_mps == v and merged[-1].omega_radps == w
+                and (w == 0.0 or abs(w) * (merged[-1].duration_s + dur) <= 0.5 * np.pi + 1e-9)):
             merged[-1] = EscapeMove(v, w, merged[-1].duration_s + dur)
         else:
             merged.append(EscapeMove(v, w, dur))

@@ -1,0 +1,18 @@
+# ZeST-Nav profile: configs/high-mast-camera.yaml (the simulated camera on a 1.2 m mast, twice the tall
+# grass's height, pitched 0.5 rad down; grass tops labelled passable are not taken for occluded solids) with
+# a faster speed factor on labelled ground, f(n) = clip(1 - exp((n0 - n) W2), 0, 1) with W2 = 1.0 and
+# n0 = -0.5 (the default W2 = 0.5, n0 = -1): f(0) stays 0.39 on unlabelled ground, one answer gives 0.78
+# instead of 0.63, two 0.92 instead of 0.78. Below the grass the default camera cannot see the ground a
+# faster robot reaches sooner (session 26: the same speed factor, more hazard entries); from the mast it can.
+# Every other key keeps its default. Measured in docs/navigation.md ("Session 31"); use with
+# --config configs/high-mast-fast.yaml.
+sim:
+  camera:
+    mount_xyz_m: [0.2, 0.0, 1.2]
+    mount_rpy_rad: [0.0, 0.5, 0.0]
+navigation:
+  occluded_solid_use_labels: true
+  occluded_solid_min_top_m: 0.65
+control:
+  w2: 1.0
+  n0: -0.5
