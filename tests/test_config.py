@@ -41,8 +41,10 @@ def test_shipped_profiles_load_and_change_only_their_keys():
     assert high.sim.camera.replace(mount_xyz_m=cam.mount_xyz_m, mount_rpy_rad=cam.mount_rpy_rad) == cam
     assert high.navigation.replace(occluded_solid_use_labels=nav.occluded_solid_use_labels,
                                    occluded_solid_min_top_m=nav.occluded_solid_min_top_m) == nav
-    fast = load_config(REPO / "configs" / "high-mast-fast.yaml")  # the high mast and a faster speed factor
-    assert fast.replace(control=default.control) == high
+    fast = load_config(REPO / "configs" / "high-mast-fast.yaml")  # the high mast, a faster speed factor, escapes
+    assert fast.navigation.escape_after_s == 8.0
+    assert fast.replace(control=default.control,
+                        navigation=fast.navigation.replace(escape_after_s=None)) == high
     assert fast.control.w2 == 1.0 and fast.control.n0 == -0.5
     assert fast.control.replace(w2=default.control.w2, n0=default.control.n0) == default.control
     slic = load_config(REPO / "configs" / "slic-segmentation.yaml")  # the paper's segmenter
