@@ -441,8 +441,8 @@ class NavigatorConfig(ConfigModel):
         "escape) and its command is vetoed, it searches for the cheapest sequence of small moves (0.1 m forwards or "
         "backwards, 0.25 rad turns in place) on the monitor's lethal cells after which it faces its path "
         "(rotate_to_path_lookahead_m ahead) with 0.4 m of free ground in front, and drives it and those 0.4 m "
-        "before MPPI drives again (navigation.escape.plan_escape; status 'escaping'; a pocket that a turn and a move backwards free; "
-        "docs/navigation.md, session 31); seconds, null = off", gt=0
+        "before MPPI drives again (navigation.escape.plan_escape; status 'escaping'; a pocket that a turn and a "
+        "move backwards free; docs/navigation.md, session 31); seconds, null = off", gt=0
     )
     fallback_monitor_cells_m: float = field(
         0.0, "The fallback tiers' grids (relaxed, tight, uninferred, squeeze, far_label) take the collision monitor's "

@@ -42,9 +42,8 @@ class EscapePlan:
     found : bool
         Whether a pose meeting the goal test was reached.
     moves : tuple of EscapeMove
-        The commands to hold in order (consecutive equal moves merged, turns up to a quarter turn each), the
-        last one the drive ahead;
-        empty when nothing was found.
+        The commands to hold in order (consecutive equal moves merged, turns up to a quarter turn each),
+        the last one the drive ahead; empty when nothing was found.
     end_pose : (3,) ndarray or None
         The pose after the moves (None when not found).
     expansions : int
