@@ -119,7 +119,7 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
         ``lethal`` not a 2-D bool array; a state, target or origin of the wrong shape or not finite; a
         non-positive size, speed, tolerance or budget; a negative cost; an unknown ``cells`` rule.
     """
-    from zestnav.navigation.navigator import command_enters_lethal
+    from zestnav.navigation.navigator import _command_sweeps_onto_lethal
 
     lethal = np.asarray(lethal)
     if lethal.ndim != 2 or lethal.dtype != np.bool_:
@@ -141,9 +141,12 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
     if cells not in ("centre", "overlap"):
         raise InputError(f"cells: expected 'centre' or 'overlap', got {cells!r}")
 
+    cell_m = resolution_m if cells == "overlap" else 0.0
+
     def enters(pose: NDArray[np.float64], v: float, w: float, duration: float) -> bool:
-        return command_enters_lethal(lethal, origin, resolution_m, pose, (v, w), duration, min(0.05, duration),
-                                     half_length_m, half_width_m, cells=cells)
+        # command_enters_lethal's kernel: the arguments are validated once above, not at every move tried
+        return _command_sweeps_onto_lethal(lethal, origin, resolution_m, pose, np.array([v, w]), duration,
+                                           min(0.05, duration), half_length_m, half_width_m, cell_m)
 
     def goal(pose: NDArray[np.float64]) -> bool:
         d = target - pose[:2]

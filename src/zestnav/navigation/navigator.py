@@ -333,15 +333,26 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
                              f"({half_length_m}, {half_width_m}), got {o.tolist()}")
         outline = (float(o[0]), float(o[1]), float(resolution_m))
     cell_m = resolution_m if cells == "overlap" else 0.0
+    return _command_sweeps_onto_lethal(lethal, origin_xy, resolution_m, x0, u, horizon_s, dt_s,
+                                       half_length_m, half_width_m, cell_m, outline)
+
+
+def _command_sweeps_onto_lethal(lethal: NDArray[np.bool_], origin_xy: NDArray[np.float64], resolution_m: float,
+                                x0: NDArray[np.float64], u: NDArray[np.float64], horizon_s: float, dt_s: float,
+                                half_l: float, half_w: float, cell_m: float,
+                                outline: tuple[float, float, float] | None = None) -> bool:
+    """The kernel of :func:`command_enters_lethal` on validated arguments (``cell_m``: the cell rule of
+    :func:`_rect_mask`), for callers that check many commands on one grid
+    (:func:`~zestnav.navigation.escape.plan_escape`)."""
     from zestnav.control import unicycle_rollout
 
     n = max(1, int(np.ceil(horizon_s / dt_s - 1e-9)))
     P = unicycle_rollout(x0, np.tile(u, (n, 1)), dt_s)  # the controller's own motion model
-    win = _body_window(P, half_length_m, half_width_m, origin_xy, resolution_m, lethal.shape)
+    win = _body_window(P, half_l, half_w, origin_xy, resolution_m, lethal.shape)
     if win is None:
         return False
     (iy0, iy1, ix0, ix1), cx, cy = win
-    return _swept_onto_lethal(lethal[iy0:iy1, ix0:ix1], cx, cy, P, half_length_m, half_width_m, cell_m, outline)
+    return _swept_onto_lethal(lethal[iy0:iy1, ix0:ix1], cx, cy, P, half_l, half_w, cell_m, outline)
 
 
 def _body_window(poses: NDArray[np.float64], half_l: float, half_w: float, origin_xy: ArrayLike,
@@ -470,14 +481,17 @@ def path_heading_error(path: ArrayLike, state: ArrayLike, lookahead_m: float) ->
     s = as_pose2d(state, "state")
     if not np.isfinite(lookahead_m) or lookahead_m <= 0:
         raise InputError(f"lookahead_m: must be a finite number > 0, got {lookahead_m!r}")
-    xy = p[:, :2]
-    i = int(np.argmin(np.hypot(xy[:, 0] - s[0], xy[:, 1] - s[1])))
-    cum = _arc_lengths(xy[i:])
-    j = min(i + int(np.searchsorted(cum, lookahead_m)), xy.shape[0] - 1)
-    d = xy[j] - s[:2]
+    d = _path_point_ahead(p[:, :2], s, lookahead_m) - s[:2]
     if np.hypot(*d) < 0.2:
         return 0.0
     return float((np.arctan2(d[1], d[0]) - s[2] + np.pi) % (2.0 * np.pi) - np.pi)
+
+
+def _path_point_ahead(xy: NDArray[np.float64], state: NDArray[np.float64], lookahead_m: float) -> NDArray[np.float64]:
+    """The point of the path ``xy`` (M, 2) ``lookahead_m`` along it past its point nearest ``state`` (or its end)."""
+    i = int(np.argmin(np.hypot(xy[:, 0] - state[0], xy[:, 1] - state[1])))
+    j = min(i + int(np.searchsorted(_arc_lengths(xy[i:]), lookahead_m)), xy.shape[0] - 1)
+    return xy[j]
 
 
 def _disc(radius_m: float, resolution_m: float) -> NDArray[np.bool_] | None:
@@ -2641,11 +2655,9 @@ class ZestNavigator:
         g, lethal = got
         self._escape_until_s = time_s  # the next search waits escape_after_s whatever this one finds
         self.stats.n_escape_searches += 1
-        xy = self.path[:, :2]
-        i = int(np.argmin(np.hypot(xy[:, 0] - state[0], xy[:, 1] - state[1])))
-        j = min(i + int(np.searchsorted(_arc_lengths(xy[i:]), self.nav.rotate_to_path_lookahead_m)), len(xy) - 1)
+        target = _path_point_ahead(self.path[:, :2], state, self.nav.rotate_to_path_lookahead_m)
         half_l, half_w, cells = self._monitor_body()
-        found = plan_escape(lethal, g.origin_xy, g.resolution_m, state, xy[j], half_l, half_w, cells=cells)
+        found = plan_escape(lethal, g.origin_xy, g.resolution_m, state, target, half_l, half_w, cells=cells)
         if not found.found:
             return False
         self._escape_moves = list(found.moves)
