@@ -467,6 +467,8 @@ navigation:
   relaxed_soft_margin: false
   # Footprint scale (x robot length, width) of the relaxed fallback. The default keeps footprint_scale: on the 0.1 m grid a smaller footprint lets the robot's true outline overlap an obstacle cell by up to half a cell (1.0 collided in the measured runs)
   relaxed_footprint_scale: 1.3
+  # Map-based methods: when the normal plan is longer than this many times the straight distance to the goal, plan on the same grid built without the hazard shadow (hazard_shadow_m's water guessed behind tall grass; hole filling and the margins of what was seen stay) and drive that path if it is shorter by this factor: a ford the shadow closed is approached and looked at instead of searched for along the whole bank. With no normal plan at all that grid is tried first. The collision monitor still holds the guessed water lethal. The test plan draws its own seed, as relaxed_shortcut_ratio's (tier 'unshadowed'; docs/navigation.md, session 32); 0 = off
+  unshadowed_shortcut_ratio: 0.0
   # With relaxed_fallback, map-based methods (the others' grids carry no margins): when the normal plan is longer than this many times the straight distance to the goal, plan on the relaxed grid too and drive its path if it is shorter by that factor (a detour round the margins of a narrow ford or gap; 0 = the relaxed grid only when no normal plan exists). That test plan draws its own seed (NavigatorStats.n_relaxed_probes), so one whose path is not taken leaves every later plan as it was (docs/navigation.md, session 27)
   relaxed_shortcut_ratio: 0.0
   # While driving a relaxed path, try a normal plan at least this often, seconds
@@ -507,6 +509,8 @@ navigation:
   obstacle_shadow_m: 0.3
   # Map-based methods: never-seen cells within 0.6 m of labelled vegetation take the CVaR and count of observed flat hazards (mud, water) within this distance: the stream goes on behind the tall grass the camera cannot see over, metres; 0 = off
   hazard_shadow_m: 1.0
+  # hazard_shadow_m: a never-seen cell takes a hazard's values only when the labelled flat cell nearest to it is that hazard (navigator.nearest_hazard_shadow), instead of the worst hazard within the distance: the unseen middle of a ford whose gravel the camera has labelled round it stays open, while the stream behind a grass patch beside it still takes the water (docs/navigation.md, session 32)
+  hazard_shadow_nearest: false
   # Map-based methods: never-seen cells (no ray, no label) within this distance of flat ground labelled lethal (mud, water; after the hazard shadow) take the CVaR hazard_prior_cvar, keeping count 0: they stay valid for the planner (no wall), but a path through them costs more than one over ground the sensors have seen, so that a stream is crossed where a crossing was seen rather than through the unseen ground in tall grass beside it (docs/navigation.md, session 27); metres, 0 = off. The uninferred tier plans without it
   hazard_prior_m: 0.0
   # hazard_prior_m: the CVaR of those cells (below the prior's; the planner's density there is exp(-w1 CVaR) + w2 exp(kappa_b): 7.9 per metre at -1.0 against 2.1 for the prior's -0.23)
@@ -599,6 +603,8 @@ navigation:
   veto_backoff_s: 2.0
   # Collision monitor: once the robot has not moved stall_progress_m for this long (and not since its last escape) and its command is vetoed, it searches for the cheapest sequence of small moves (0.1 m forwards or backwards, 0.25 rad turns in place) on the monitor's lethal cells after which it faces its path (rotate_to_path_lookahead_m ahead) with 0.4 m of free ground in front, and drives it and those 0.4 m before MPPI drives again (navigation.escape.plan_escape; status 'escaping'; a pocket that a turn and a move backwards free; docs/navigation.md, session 31); seconds, null = off
   escape_after_s: null
+  # escape_after_s: the escape's forward moves (its steps and its drive ahead) also keep off cells no ray and no answer has reached (the hazard shadow's never-seen cells, before it lends them values), so that it does not drive blind into a stream hidden in tall grass (docs/navigation.md, session 32)
+  escape_avoid_unseen: false
   # The fallback tiers' grids (relaxed, tight, uninferred, squeeze, far_label) take the collision monitor's lethal cells within this distance of the robot as lethal too: the monitor vetoes every command onto them on every tier, so a fallback plan through them (through water the hazard shadow inferred, which the uninferred tier drops) is one the robot cannot drive; metres, 0 = off (docs/navigation.md, session 21)
   fallback_monitor_cells_m: 0.0
   # Collision monitor: a vetoed robot turns in place towards its path (the point rotate_to_path_lookahead_m ahead) when that turn is safe, instead of counter-clockwise first; without a path, or with that turn unsafe, the other way; false = counter-clockwise first (docs/navigation.md, sessions 21 and 22; the default since session 22)

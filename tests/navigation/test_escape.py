@@ -115,3 +115,35 @@ def test_escape_rejects_bad_input_by_name(kwargs, match):
     args.update(kwargs)
     with pytest.raises(InputError, match=match):
         plan_escape(**args, **extra)
+
+
+def test_forward_blocked_cells_stop_the_drive_ahead_but_not_the_moves_backwards():
+    # free ground ahead on the lethal cells, but never seen from x = 2.4 m: without forward_blocked the drive
+    # ahead alone, into the band; with it the robot first backs off far enough that its 0.4 m stop short of it
+    lethal = _grid()
+    unseen = _grid()
+    _fill(unseen, 2.4, 3.0, 0.0, 4.0)
+    free = plan_escape(lethal, (0.0, 0.0), RES, (2.0, 2.0, 0.0), (3.5, 2.0), HALF_L, HALF_W)
+    assert free.found and len(free.moves) == 1 and free.end_pose[0] + HALF_L > 2.45
+    blocked = plan_escape(lethal, (0.0, 0.0), RES, (2.0, 2.0, 0.0), (3.5, 2.0), HALF_L, HALF_W,
+                          forward_blocked=unseen)
+    assert blocked.found and blocked.moves[0].v_mps < 0 and blocked.end_pose[0] + HALF_L < 2.45
+    assert command_enters_lethal(unseen, (0.0, 0.0), RES, (2.0, 2.0, 0.0), (0.15, 0.0), 0.4 / 0.15, 0.05,
+                                 HALF_L, HALF_W)  # the free plan's drive is one the check refuses
+    # the pocket with unseen ground right behind it (where a wall boxed it in above): backing into it is allowed
+    lethal, state = _pocket()
+    behind = _grid()
+    _fill(behind, 1.4, 1.62, 1.0, 3.0)
+    plan = plan_escape(lethal, (0.0, 0.0), RES, state, (1.5, 3.2), HALF_L, HALF_W, forward_blocked=behind)
+    assert plan.found and plan.moves[0].v_mps < 0
+    poses = _replay(lethal, state, plan)
+    for pose, m in zip(poses[:-1], plan.moves):  # no forward move newly enters the unseen cells
+        if m.v_mps > 0:
+            assert not command_enters_lethal(lethal | behind, (0.0, 0.0), RES, pose, (m.v_mps, 0.0), m.duration_s,
+                                             min(0.05, m.duration_s), HALF_L, HALF_W)
+
+
+def test_forward_blocked_must_match_the_lethal_cells():
+    with pytest.raises(InputError, match="forward_blocked"):
+        plan_escape(_grid(), (0.0, 0.0), RES, (2.0, 2.0, 0.0), (3.0, 2.0), HALF_L, HALF_W,
+                    forward_blocked=np.zeros((4, 4), dtype=bool))

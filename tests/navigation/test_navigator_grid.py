@@ -19,6 +19,7 @@ from zestnav.navigation.navigator import (
     hazard_axis,
     hazard_prior,
     inferred_cells,
+    nearest_hazard_shadow,
     obstacle_shadow,
     path_heading_error,
     release_vegetation_veto,
@@ -637,10 +638,13 @@ def test_fill_unobserved_fills_only_the_target_holes():
     assert cn[2, 5] == 0 and cv[2, 5] == pytest.approx(-0.23)  # a hole, but not a target
 
 
-def test_hazard_shadow_extends_observed_water_behind_vegetation_only():
+@pytest.mark.parametrize("nearest", [False, True])
+def test_hazard_shadow_extends_observed_water_behind_vegetation_only(nearest):
+    # the same cells either way: here the labelled flat ground nearest to each of them is the water
     cfg = ZestConfig()
     cfg = cfg.replace(navigation=cfg.navigation.replace(
-        occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0))
+        occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0,
+        hazard_shadow_nearest=nearest))
     nav = ZestNavigator(cfg, method="geometric", seed=0)
     nav.method = dataclasses.replace(nav.method, grid="zest")
     h, w = 20, 40
@@ -663,6 +667,44 @@ def test_hazard_shadow_extends_observed_water_behind_vegetation_only():
     # never seen behind the grass but farther than 1 m from the water
     assert cn[15, 8] == 0
     np.testing.assert_array_equal(np.asarray(g["count"]), count)  # the input grid is untouched
+
+
+def _ford_layers():
+    """A 0.1 m grid, 3 m x 2 m: labelled water in rows 0-4 and 15-19 (the stream on both sides of a ford), the ford's
+    gravel labelled in rows 5-14 but for a never-seen middle (rows 8-11, columns 13-16), and labelled flat grass
+    elsewhere but for a never-seen pocket beside the water at rows 0-4, columns 0-2."""
+    h, w = 20, 30
+    cvar, count = np.full((h, w), 0.8), np.full((h, w), 3.0)
+    cvar[:5], cvar[15:] = -0.4, -0.4
+    cvar[5:15] = 0.6
+    cvar[8:12, 13:17], count[8:12, 13:17] = -0.23, 0.0
+    cvar[:5, :3], count[:5, :3] = -0.23, 0.0
+    return cvar, count
+
+
+def test_nearest_hazard_shadow_keeps_the_unseen_middle_of_a_labelled_ford_open():
+    cvar, count = _ford_layers()
+    before = (cvar.copy(), count.copy())
+    labelled = count > 0
+    hazard = labelled & (cvar < 0.0)
+    targets = count <= 0
+    # the default shadow (the worst hazard within 1 m) closes the ford's middle from its two ends ...
+    cv_fill, cn_fill = fill_unobserved(cvar, count, 1.0, 0.1, sources=hazard, targets=targets)
+    assert (cv_fill[8:12, 13:17] == pytest.approx(-0.4)) and (cn_fill[8:12, 13:17] == 3.0).all()
+    # ... the nearest rule leaves it: the gravel round it is nearer than the water
+    cv, cn = nearest_hazard_shadow(cvar, count, labelled, hazard, targets, 1.0, 0.1)
+    np.testing.assert_array_equal(cv[8:12, 13:17], -0.23)
+    np.testing.assert_array_equal(cn[8:12, 13:17], 0.0)
+    # the pocket beside the water takes it where the water is the nearest labelled ground (rows 0-1: column 3 is
+    # 0.1-0.3 m away, the gravel of row 5 0.4 m or more), not at its corner next to the gravel (row 4, column 0)
+    np.testing.assert_allclose(cv[:2, :3], -0.4)
+    np.testing.assert_array_equal(cn[:2, :3], 3.0)
+    assert cv[4, 0] == pytest.approx(-0.23) and cn[4, 0] == 0.0
+    # beyond the reach nothing is lent; the inputs are not modified
+    cv_near, _ = nearest_hazard_shadow(cvar, count, labelled, hazard, targets, 0.05, 0.1)
+    np.testing.assert_array_equal(cv_near, cvar)
+    np.testing.assert_array_equal(cvar, before[0])
+    np.testing.assert_array_equal(count, before[1])
 
 
 def _island_grid():
@@ -1897,3 +1939,69 @@ def test_escape_ends_when_the_grid_of_now_puts_lethal_ground_in_its_way(monkeypa
     assert out.status == "vetoed" and nav.stats.n_escape_aborts == 1 and nav.stats.n_escape_manoeuvres == 1
     assert nav.step(1.4, state).status == "vetoed"  # no new search within escape_after_s of the abort
     assert nav.stats.n_escape_searches == 1
+
+
+def _shadowed_ford_grid():
+    """8 m x 8 m at 0.1 m: a stream of labelled water across x = 3.8-4.5 m from y = 0 to 6.5 m (open beyond), its
+    ford at y = 2.9-5.1 m never seen, with labelled tall grass on the west bank beside the ford (x = 3.4-3.8 m),
+    so that the hazard shadow lends the ford the stream's water; labelled short grass elsewhere."""
+    h, w = 80, 80
+    cvar, count = np.full((h, w), 0.8), np.full((h, w), 5.0)
+    mean, known, elev = np.full((h, w), 0.8), np.ones((h, w)), np.zeros((h, w))
+    cvar[:65, 38:45], mean[:65, 38:45] = -0.4, 0.05
+    cvar[29:51, 38:45], count[29:51, 38:45], known[29:51, 38:45] = -0.23, 0.0, 0.0
+    elev[29:51, 38:45] = np.nan
+    cvar[25:55, 34:38], mean[25:55, 34:38], elev[25:55, 34:38] = 0.3, 0.6, 0.6
+    layers = {"cvar": cvar, "count": count, "mean": mean, "variance": np.full((h, w), 0.01),
+              "occupancy": np.zeros((h, w)), "elevation": elev, "known": known}
+    return GridMap(layers=layers, resolution_m=0.1, origin_xy=np.zeros(2))
+
+
+@pytest.mark.parametrize("ratio", [0.0, 1.3])
+def test_unshadowed_shortcut_drives_to_a_ford_only_the_hazard_shadow_closes(ratio):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(
+        occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0,
+        clear_own_footprint=False, unshadowed_shortcut_ratio=ratio))
+    nav = _GridNavigator(cfg, _shadowed_ford_grid(), method="geometric", goal_xy=[7.0, 4.0], seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    nav.update(0.0, np.array([1.0, 4.0, 0.0]))
+    assert nav.path is not None
+    ford = (slice(29, 51), slice(38, 45))
+    assert (np.asarray(nav.grid["cvar"])[ford] < cfg.planning.cvar_lethal).mean() > 0.9  # the shadow closes it
+    dense = _densified(nav.path[:, :2])
+    crossing = dense[(dense[:, 0] > 3.8) & (dense[:, 0] < 4.5)]
+    if ratio:
+        assert nav.tier == "unshadowed" and nav.stats.n_unshadowed_shortcuts == 1
+        assert nav.stats.tier_plans["unshadowed"] == 1 and nav.plan_status.endswith("_unshadowed")
+        assert nav.unshadowed_grid is not nav.grid
+        assert np.all((crossing[:, 1] > 2.9) & (crossing[:, 1] < 5.1))  # through the ford
+        # away from the seen water's margins the ford holds no lethal value on that grid: the shadow lent none
+        u = nav.unshadowed_grid
+        middle = (slice(36, 44), slice(38, 45))
+        assert not ((np.asarray(u["cvar"])[middle] < cfg.planning.cvar_lethal)
+                    & (np.asarray(u["count"])[middle] > 0)).any()
+    else:
+        assert nav.tier == "strict" and nav.stats.n_unshadowed_shortcuts == 0 and nav.unshadowed_grid is None
+        assert np.all(crossing[:, 1] > 6.4)  # round the stream's open end
+
+
+@pytest.mark.parametrize("avoid", [False, True])
+def test_escape_avoid_unseen_blocks_the_cells_no_ray_and_no_answer_reached(avoid):
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(
+        occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0,
+        clear_own_footprint=False, escape_after_s=1.0, escape_avoid_unseen=avoid))
+    nav = _GridNavigator(cfg, _shadowed_ford_grid(), method="geometric", goal_xy=[7.0, 4.0], seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    nav.update(0.0, np.array([1.0, 4.0, 0.0]))
+    g, lethal = nav._monitor_lethal()
+    ford = (slice(29, 51), slice(38, 45))
+    assert lethal[ford].mean() > 0.5  # the monitor holds the water the shadow lent the ford
+    blocked = nav._escape_blocked(g)
+    if not avoid:
+        assert blocked is None
+        return
+    expect = np.zeros(g.shape, dtype=bool)
+    expect[ford] = True  # never seen, never labelled: before the shadow lent them its water
+    np.testing.assert_array_equal(blocked, expect)

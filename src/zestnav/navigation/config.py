@@ -195,6 +195,15 @@ class NavigatorConfig(ConfigModel):
         "on the 0.1 m grid a smaller footprint lets the robot's true outline overlap an obstacle cell by up to half "
         "a cell (1.0 collided in the measured runs)", gt=0
     )
+    unshadowed_shortcut_ratio: float = field(
+        0.0, "Map-based methods: when the normal plan is longer than this many times the straight distance to the "
+        "goal, plan on the same grid built without the hazard shadow (hazard_shadow_m's water guessed behind tall "
+        "grass; hole filling and the margins of what was seen stay) and drive that path if it is shorter by this "
+        "factor: a ford the shadow closed is approached and looked at instead of searched for along the whole "
+        "bank. With no normal plan at all that grid is tried first. The collision monitor still holds the guessed "
+        "water lethal. The test plan draws its own seed, as relaxed_shortcut_ratio's (tier 'unshadowed'; "
+        "docs/navigation.md, session 32); 0 = off", ge=0
+    )
     relaxed_shortcut_ratio: float = field(
         0.0, "With relaxed_fallback, map-based methods (the others' grids carry no margins): when the normal plan is "
         "longer than this many times the straight distance to the goal, plan on the relaxed grid too and drive its "
@@ -297,6 +306,12 @@ class NavigatorConfig(ConfigModel):
         1.0, "Map-based methods: never-seen cells within 0.6 m of labelled vegetation take the CVaR and count of "
         "observed flat hazards (mud, water) within this distance: the stream goes on behind the tall grass the "
         "camera cannot see over, metres; 0 = off", ge=0,
+    )
+    hazard_shadow_nearest: bool = field(
+        False, "hazard_shadow_m: a never-seen cell takes a hazard's values only when the labelled flat cell nearest "
+        "to it is that hazard (navigator.nearest_hazard_shadow), instead of the worst hazard within the distance: "
+        "the unseen middle of a ford whose gravel the camera has labelled round it stays open, while the stream "
+        "behind a grass patch beside it still takes the water (docs/navigation.md, session 32)"
     )
     hazard_prior_m: float = field(
         0.0, "Map-based methods: never-seen cells (no ray, no label) within this distance of flat ground labelled "
@@ -443,6 +458,11 @@ class NavigatorConfig(ConfigModel):
         "(rotate_to_path_lookahead_m ahead) with 0.4 m of free ground in front, and drives it and those 0.4 m "
         "before MPPI drives again (navigation.escape.plan_escape; status 'escaping'; a pocket that a turn and a "
         "move backwards free; docs/navigation.md, session 31); seconds, null = off", gt=0
+    )
+    escape_avoid_unseen: bool = field(
+        False, "escape_after_s: the escape's forward moves (its steps and its drive ahead) also keep off cells no "
+        "ray and no answer has reached (the hazard shadow's never-seen cells, before it lends them values), so "
+        "that it does not drive blind into a stream hidden in tall grass (docs/navigation.md, session 32)"
     )
     fallback_monitor_cells_m: float = field(
         0.0, "The fallback tiers' grids (relaxed, tight, uninferred, squeeze, far_label) take the collision monitor's "

@@ -70,14 +70,15 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
                 step_m: float = 0.1, turn_rad: float = 0.25, v_mps: float = 0.15, omega_radps: float = 0.5,
                 heading_tol_rad: float = 0.3, clear_ahead_m: float = 0.4, max_travel_m: float = 1.0,
                 reverse_cost: float = 2.0, turn_cost_per_rad: float = 0.4,
-                max_expansions: int = 3000) -> EscapePlan:
+                max_expansions: int = 3000, forward_blocked: NDArray[np.bool_] | None = None) -> EscapePlan:
     """The cheapest sequence of small moves after which the robot faces ``target_xy``, then ``clear_ahead_m`` ahead.
 
     Moves: forward or backward ``step_m`` at ``v_mps``, or a turn in place of ``turn_rad`` at
     ``omega_radps`` either way. Each move is valid when
     :func:`~zestnav.navigation.navigator.command_enters_lethal` (the collision monitor's check, with
     ``cells``) finds that holding it for its duration puts the body onto no lethal cell it was not on
-    at the move's start. The goal test at a pose: the bearing to ``target_xy`` lies within
+    at the move's start (a forward move, with ``forward_blocked``, onto none of those cells either). The goal
+    test at a pose: the bearing to ``target_xy`` lies within
     ``heading_tol_rad`` of the heading, and driving ``clear_ahead_m`` straight ahead is valid too.
     Cost: metres driven (backwards times ``reverse_cost``) plus ``turn_cost_per_rad`` per radian
     turned. Poses are told apart at 0.05 m and ``turn_rad``; the search stays within
@@ -108,6 +109,10 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
         Cost of a metre backwards (a metre forwards costs 1) and of a radian turned (>= 0).
     max_expansions : int
         Search budget (>= 1).
+    forward_blocked : (H, W) bool, optional
+        Cells that the forward moves (the steps forwards and the drive ahead) must not enter either, though
+        turns and moves backwards may: ground no sensor has seen, which the robot should not drive into
+        blind (the navigator's ``escape_avoid_unseen``). None: only ``lethal``.
 
     Returns
     -------
@@ -116,14 +121,23 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
     Raises
     ------
     InputError
-        ``lethal`` not a 2-D bool array; a state, target or origin of the wrong shape or not finite; a
-        non-positive size, speed, tolerance or budget; a negative cost; an unknown ``cells`` rule.
+        ``lethal`` not a 2-D bool array, or ``forward_blocked`` not a bool array of its shape; a state, target or
+        origin of the wrong shape or not finite; a non-positive size, speed, tolerance or budget; a negative cost;
+        an unknown ``cells`` rule.
     """
     from zestnav.navigation.navigator import _command_sweeps_onto_lethal
 
     lethal = np.asarray(lethal)
     if lethal.ndim != 2 or lethal.dtype != np.bool_:
         raise InputError(f"lethal: expected a 2-D bool array, got shape {lethal.shape}, dtype {lethal.dtype}")
+    if forward_blocked is not None:
+        forward_blocked = np.asarray(forward_blocked)
+        if forward_blocked.shape != lethal.shape or forward_blocked.dtype != np.bool_:
+            raise InputError(f"forward_blocked: expected a bool array of lethal's shape {lethal.shape}, got shape "
+                             f"{forward_blocked.shape}, dtype {forward_blocked.dtype}")
+        forward_lethal = lethal | forward_blocked
+    else:
+        forward_lethal = lethal
     s0 = as_pose2d(state, "state")
     target = as_float_array(target_xy, "target_xy", shape=(2,))
     origin = as_float_array(origin_xy, "origin_xy", shape=(2,))
@@ -145,8 +159,9 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
 
     def enters(pose: NDArray[np.float64], v: float, w: float, duration: float) -> bool:
         # command_enters_lethal's kernel: the arguments are validated once above, not at every move tried
-        return _command_sweeps_onto_lethal(lethal, origin, resolution_m, pose, np.array([v, w]), duration,
-                                           min(0.05, duration), half_length_m, half_width_m, cell_m)
+        return _command_sweeps_onto_lethal(forward_lethal if v > 0 else lethal, origin, resolution_m, pose,
+                                           np.array([v, w]), duration, min(0.05, duration), half_length_m,
+                                           half_width_m, cell_m)
 
     def goal(pose: NDArray[np.float64]) -> bool:
         d = target - pose[:2]

@@ -44,7 +44,7 @@ __all__ = ["ZestNavigator", "NavStep", "NavigatorStats", "ImageContext", "Fusion
 #: Count claimed by grids that carry no epistemic uncertainty (geometric / CoNVOI baselines).
 SATURATED_COUNT = 1000.0
 # the fallback tiers, in the order they are tried when the strict grid has no path (``ZestNavigator._replan``)
-_FALLBACK_TIERS = ("relaxed", "tight", "uninferred", "squeeze", "far_label")
+_FALLBACK_TIERS = ("relaxed", "tight", "uninferred", "squeeze", "far_label", "unshadowed")
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,6 +127,8 @@ class NavigatorStats:
     n_escape_manoeuvres: int = 0
     n_escape_aborts: int = 0
     n_relaxed_shortcuts: int = 0
+    #: plans on the grid without the hazard shadow taken instead of a long strict detour (unshadowed_shortcut_ratio)
+    n_unshadowed_shortcuts: int = 0
     #: relaxed plans made to test the shortcut (relaxed_shortcut_ratio), taken or not; not counted in n_replans
     n_relaxed_probes: int = 0
     n_rotations: int = 0
@@ -565,6 +567,44 @@ def fill_unobserved(cvar: NDArray[np.float64], count: NDArray[np.float64], radiu
     cv = np.where(plain, worst, np.where(edge, worst_safe, cvar))
     cn = np.where(plain, fewest, np.where(edge, fewest_safe, count))
     return cv, cn
+
+
+def nearest_hazard_shadow(cvar: NDArray[np.float64], count: NDArray[np.float64], labelled_flat: NDArray[np.bool_],
+                          hazard: NDArray[np.bool_], targets: NDArray[np.bool_], radius_m: float,
+                          resolution_m: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The hazard shadow by the nearest labelled flat ground: a target cell takes a hazard's values only when
+    the labelled flat cell nearest to it is that hazard.
+
+    :func:`fill_unobserved` (the default shadow) gives a never-seen cell the worst value within the radius,
+    so the unseen middle of a ford takes the stream's water from both of its ends, however much of the
+    ford's gravel the camera has labelled around it. Here each target cell looks only at the nearest cell
+    of ``labelled_flat`` (Euclidean distance on the grid): within ``radius_m`` and in ``hazard``, the target
+    takes that cell's CVaR and count; otherwise it is left as it is.
+
+    Parameters
+    ----------
+    cvar, count : (H, W) float
+        Grid layers (not modified).
+    labelled_flat : (H, W) bool
+        Flat cells answers label (count > 0): water, mud, and the passable ground beside them.
+    hazard : (H, W) bool
+        The lethal ones among them (the shadow's sources).
+    targets : (H, W) bool
+        Cells that may take a value (never seen, near labelled vegetation).
+    radius_m, resolution_m : float
+        The shadow's reach and the cell size, metres.
+
+    Returns
+    -------
+    (cvar, count) : two (H, W) float arrays
+    """
+    from scipy import ndimage
+
+    if not hazard.any() or not targets.any() or radius_m < resolution_m:
+        return cvar, count
+    dist, (iy, ix) = ndimage.distance_transform_edt(~labelled_flat, return_indices=True)
+    take = targets & (dist * resolution_m <= radius_m) & hazard[iy, ix] & (count <= 0)
+    return np.where(take, cvar[iy, ix], cvar), np.where(take, count[iy, ix], count)
 
 
 def inferred_cells(grid: GridMap, seen: GridMap) -> NDArray[np.bool_] | None:
@@ -1150,6 +1190,7 @@ class ZestNavigator:
         self._relaxed_grid: GridMap | None = None
         self._uninferred_grid: GridMap | None = None
         self._far_label_grid: GridMap | None = None
+        self._unshadowed_grid: GridMap | None = None
         self._uninferred_base: GridMap | None = None  # the refined grid before the hazard shadow
         self._base_grid: GridMap | None = None  # the grid before margins and own-footprint clearing
         self._raw_occupancy: NDArray[np.float64] | None = None  # the occupancy before _refine_geometry_pair
@@ -1498,6 +1539,7 @@ class ZestNavigator:
         self._relaxed_grid = None
         self._uninferred_grid = None
         self._far_label_grid = None
+        self._unshadowed_grid = None
 
     @property
     def relaxed_grid(self) -> GridMap | None:
@@ -1517,6 +1559,22 @@ class ZestNavigator:
                 and self._uninferred_base is not None and self.method.grid == "zest"):
             self._uninferred_grid = self._with_monitor_cells(self._finish_grid(self._uninferred_base, self._base_state))
         return self._uninferred_grid
+
+    @property
+    def unshadowed_grid(self) -> GridMap | None:
+        """The planning grid built without the hazard shadow (``unshadowed_shortcut_ratio``; map-based methods), or None.
+
+        Everything the strict grid has (hole filling, the margins, the own-footprint clearing) on the grid
+        before the hazard shadow: a way closed only by the water the shadow guessed behind tall grass is open
+        on it, while seen water keeps its margins. The strict grid itself when the shadow lent nothing.
+        """
+        if (self._unshadowed_grid is None and self.nav.unshadowed_shortcut_ratio > 0
+                and self._uninferred_base is not None and self.method.grid == "zest"):
+            if self._uninferred_base is self._base_grid:
+                self._unshadowed_grid = self.grid
+            else:
+                self._unshadowed_grid = self._finish_grid(self._with_margins(self._uninferred_base), self._base_state)
+        return self._unshadowed_grid
 
     @property
     def far_label_grid(self) -> GridMap | None:
@@ -1614,8 +1672,12 @@ class ZestNavigator:
             if nav.hazard_shadow_m > 0:
                 # a stream or a mud patch seen on one side of the grass goes on behind it, where the camera
                 # (lower than the grass) never looks
-                cv, cn = fill_unobserved(cv, cn, nav.hazard_shadow_m, g.resolution_m, sources=flat_hazard(cv, cn),
-                                         targets=behind_veg)
+                if nav.hazard_shadow_nearest:
+                    cv, cn = nearest_hazard_shadow(cv, cn, ~raised & (cn > 0) & np.isfinite(cv), flat_hazard(cv, cn),
+                                                   behind_veg, nav.hazard_shadow_m, g.resolution_m)
+                else:
+                    cv, cn = fill_unobserved(cv, cn, nav.hazard_shadow_m, g.resolution_m,
+                                             sources=flat_hazard(cv, cn), targets=behind_veg)
         if nav.hazard_prior_m > 0:
             # the rest of the never-seen ground near labelled (or lent) hazards: costly, not lethal
             cv = hazard_prior(cv, cn, ~known, flat_hazard(cv, cn), nav.hazard_prior_m, nav.hazard_prior_cvar,
@@ -1943,7 +2005,7 @@ class ZestNavigator:
 
         Returns the last planner result and the full path (prefixed with ``state`` after an escape)
         or None. RRT* is seeded from the count of plans made (``stats.n_replans``), which each plan
-        advances; a ``probe`` (the relaxed shortcut's test plan) draws its own seed from
+        advances; a ``probe`` (the relaxed or uninferred shortcut's test plan) draws its own seed from
         ``stats.n_relaxed_probes`` and leaves ``n_replans`` and ``plan_statuses`` alone, so that a probe
         whose path is not taken leaves every later plan as it was.
         """
@@ -1995,7 +2057,20 @@ class ZestNavigator:
                     res, path, tier = res_r, path_r, "relaxed"
                     self.stats.tier_plans["relaxed"] += 1
                     self.stats.n_relaxed_shortcuts += 1
-        for fallback in _FALLBACK_TIERS:
+        uratio = self.nav.unshadowed_shortcut_ratio
+        if path is not None and tier == "strict" and uratio > 0 and self.unshadowed_grid is not None:
+            length = _path_length_m(path)
+            if length > uratio * float(np.hypot(*(self.goal_xy - state[:2]))):
+                # a long detour: is it only the water the hazard shadow guessed behind the grass that closes a
+                # short way? Then drive that way: the camera labels the guessed cells on the approach
+                res_u, path_u = self._plan_on(self.unshadowed_grid, self.planner_config, state, probe=True)
+                if path_u is not None and uratio * _path_length_m(path_u) < length:
+                    res, path, tier = res_u, path_u, "unshadowed"
+                    self.stats.tier_plans["unshadowed"] += 1
+                    self.stats.n_unshadowed_shortcuts += 1
+        # with the shortcut, a robot without a normal plan tries the grid without the shadow's guesses first
+        order = (("unshadowed",) + _FALLBACK_TIERS[:-1]) if uratio > 0 else _FALLBACK_TIERS
+        for fallback in order:
             if path is not None:
                 break
             if not self._tier_due(fallback, time_s):
@@ -2130,11 +2205,14 @@ class ZestNavigator:
         the robot approaches it); squeeze: once the robot has not moved ``stall_progress_m`` for
         ``squeeze_after_s`` (off when None; stuck with no path, or with paths it cannot follow: the
         turning disc of every other tier is too large for the gap) or while it is driven; far_label:
-        likewise after ``far_label_after_s`` (walled in by labels seen only from afar). The tiers
-        are tried in :data:`_FALLBACK_TIERS` order.
+        likewise after ``far_label_after_s`` (walled in by labels seen only from afar); unshadowed: with
+        ``unshadowed_shortcut_ratio`` (the strict grid without the hazard shadow's guesses). The tiers are tried
+        in :data:`_FALLBACK_TIERS` order, unshadowed first when it is on.
         """
         if tier == "relaxed":
             return True
+        if tier == "unshadowed":
+            return self.unshadowed_grid is not None
         if tier in ("squeeze", "far_label"):
             after = self.nav.squeeze_after_s if tier == "squeeze" else self.nav.far_label_after_s
             if after is None:
@@ -2167,6 +2245,8 @@ class ZestNavigator:
             return self.far_label_grid, self.relaxed_planner_config
         if tier == "uninferred":
             return self.uninferred_grid, self.relaxed_planner_config
+        if tier == "unshadowed":
+            return self.unshadowed_grid, self.planner_config
         if tier == "tight":
             return self.relaxed_grid, self.tight_planner_config
         return self.relaxed_grid, self.relaxed_planner_config
@@ -2657,13 +2737,27 @@ class ZestNavigator:
         self.stats.n_escape_searches += 1
         target = _path_point_ahead(self.path[:, :2], state, self.nav.rotate_to_path_lookahead_m)
         half_l, half_w, cells = self._monitor_body()
-        found = plan_escape(lethal, g.origin_xy, g.resolution_m, state, target, half_l, half_w, cells=cells)
+        found = plan_escape(lethal, g.origin_xy, g.resolution_m, state, target, half_l, half_w, cells=cells,
+                            forward_blocked=self._escape_blocked(g))
         if not found.found:
             return False
         self._escape_moves = list(found.moves)
         self._escape_move_start = None
         self.stats.n_escape_manoeuvres += 1
         return True
+
+    def _escape_blocked(self, g: GridMap) -> NDArray[np.bool_] | None:
+        """``(H, W)`` cells of the monitor's grid ``g`` the escape's forward moves keep off (``escape_avoid_unseen``).
+
+        The hazard shadow's never-seen cells (layer ``known`` 0: no ray and no label has reached them) that no
+        answer labels (count 0) on the grid before the hazard shadow: what lies there (a stream's edge inside
+        tall grass) is unknown. None when the key is off or that grid is not ``g``'s shape.
+        """
+        u = self._uninferred_base
+        if (not self.nav.escape_avoid_unseen or u is None or u.shape != g.shape
+                or not {"count", "known"} <= set(u.layers)):
+            return None
+        return (np.asarray(u["known"]) <= 0) & (np.asarray(u["count"]) <= 0)
 
     def _escape_command(self, time_s: float, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """The command of the escape being driven (None when none is), checked by the collision monitor.
@@ -2700,6 +2794,9 @@ class ZestNavigator:
             g, lethal = got
             half_l, half_w, cells = self._monitor_body()
             left_s = max(left / speed, 0.05)
+            blocked = self._escape_blocked(g) if move.v_mps > 0 else None
+            if blocked is not None:
+                lethal = lethal | blocked
             if command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, left_s, min(0.05, left_s),
                                      half_l, half_w, cells=cells):
                 return self._end_escape(time_s, aborted=True)
