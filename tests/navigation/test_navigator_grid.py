@@ -1941,14 +1941,16 @@ def test_escape_ends_when_the_grid_of_now_puts_lethal_ground_in_its_way(monkeypa
     assert nav.stats.n_escape_searches == 1
 
 
-def _shadowed_ford_grid():
-    """8 m x 8 m at 0.1 m: a stream of labelled water across x = 3.8-4.5 m from y = 0 to 6.5 m (open beyond), its
+def _shadowed_ford_grid(open_end=True):
+    """8 m x 8 m at 0.1 m: a stream of labelled water across x = 3.8-4.5 m from y = 0 to 6.5 m (open beyond; to the
+    grid's edge without ``open_end``), its
     ford at y = 2.9-5.1 m never seen, with labelled tall grass on the west bank beside the ford (x = 3.4-3.8 m),
     so that the hazard shadow lends the ford the stream's water; labelled short grass elsewhere."""
     h, w = 80, 80
     cvar, count = np.full((h, w), 0.8), np.full((h, w), 5.0)
     mean, known, elev = np.full((h, w), 0.8), np.ones((h, w)), np.zeros((h, w))
-    cvar[:65, 38:45], mean[:65, 38:45] = -0.4, 0.05
+    stream = slice(0, 65 if open_end else h)
+    cvar[stream, 38:45], mean[stream, 38:45] = -0.4, 0.05
     cvar[29:51, 38:45], count[29:51, 38:45], known[29:51, 38:45] = -0.23, 0.0, 0.0
     elev[29:51, 38:45] = np.nan
     cvar[25:55, 34:38], mean[25:55, 34:38], elev[25:55, 34:38] = 0.3, 0.6, 0.6
@@ -1984,6 +1986,28 @@ def test_unshadowed_shortcut_drives_to_a_ford_only_the_hazard_shadow_closes(rati
     else:
         assert nav.tier == "strict" and nav.stats.n_unshadowed_shortcuts == 0 and nav.unshadowed_grid is None
         assert np.all(crossing[:, 1] > 6.4)  # round the stream's open end
+
+
+@pytest.mark.parametrize("ratio", [0.0, 1.3])
+def test_unshadowed_tier_is_tried_first_when_the_shadow_leaves_no_plan(ratio):
+    # the stream runs to the grid's edge: the strict grid (and every fallback tier before uninferred_after_s) has no
+    # path; with the shortcut on, the grid without the shadow is tried at once and crosses at the ford
+    cfg = ZestConfig()
+    cfg = cfg.replace(navigation=cfg.navigation.replace(
+        occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0,
+        clear_own_footprint=False, unshadowed_shortcut_ratio=ratio))
+    nav = _GridNavigator(cfg, _shadowed_ford_grid(open_end=False), method="geometric", goal_xy=[7.0, 4.0], seed=0)
+    nav.method = dataclasses.replace(nav.method, grid="zest")
+    out = nav.step(0.0, np.array([1.0, 4.0, 0.0]))
+    if not ratio:
+        assert out.status == "no_path" and nav.path is None
+        return
+    assert out.status == "tracking" and nav.tier == "unshadowed" and nav.plan_status.endswith("_unshadowed")
+    assert nav.stats.tier_plans["unshadowed"] == 1 and nav.stats.n_unshadowed_shortcuts == 0
+    assert "unshadowed" in nav.fallback_mppi
+    dense = _densified(nav.path[:, :2])
+    crossing = dense[(dense[:, 0] > 3.8) & (dense[:, 0] < 4.5)]
+    assert len(crossing) > 0 and np.all((crossing[:, 1] > 2.9) & (crossing[:, 1] < 5.1))
 
 
 @pytest.mark.parametrize("avoid", [False, True])

@@ -2005,7 +2005,7 @@ class ZestNavigator:
 
         Returns the last planner result and the full path (prefixed with ``state`` after an escape)
         or None. RRT* is seeded from the count of plans made (``stats.n_replans``), which each plan
-        advances; a ``probe`` (the relaxed or uninferred shortcut's test plan) draws its own seed from
+        advances; a ``probe`` (the relaxed or unshadowed shortcut's test plan) draws its own seed from
         ``stats.n_relaxed_probes`` and leaves ``n_replans`` and ``plan_statuses`` alone, so that a probe
         whose path is not taken leaves every later plan as it was.
         """
@@ -2069,7 +2069,8 @@ class ZestNavigator:
                     self.stats.tier_plans["unshadowed"] += 1
                     self.stats.n_unshadowed_shortcuts += 1
         # with the shortcut, a robot without a normal plan tries the grid without the shadow's guesses first
-        order = (("unshadowed",) + _FALLBACK_TIERS[:-1]) if uratio > 0 else _FALLBACK_TIERS
+        order = (("unshadowed",) + tuple(t for t in _FALLBACK_TIERS if t != "unshadowed")) if uratio > 0 \
+            else _FALLBACK_TIERS
         for fallback in order:
             if path is not None:
                 break
@@ -2211,7 +2212,7 @@ class ZestNavigator:
         """
         if tier == "relaxed":
             return True
-        if tier == "unshadowed":
+        if tier == "unshadowed":  # when the shadow lent nothing this is the strict grid again, with the next seed
             return self.unshadowed_grid is not None
         if tier in ("squeeze", "far_label"):
             after = self.nav.squeeze_after_s if tier == "squeeze" else self.nav.far_label_after_s
