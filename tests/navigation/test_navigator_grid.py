@@ -1959,14 +1959,21 @@ def _shadowed_ford_grid(open_end=True):
     return GridMap(layers=layers, resolution_m=0.1, origin_xy=np.zeros(2))
 
 
-@pytest.mark.parametrize("ratio", [0.0, 1.3])
-def test_unshadowed_shortcut_drives_to_a_ford_only_the_hazard_shadow_closes(ratio):
+def _ford_navigator(open_end=True, **navigation):
+    """A map-based navigator on :func:`_shadowed_ford_grid` (only the hazard shadow among the vegetation rules), goal
+    (7, 4)."""
     cfg = ZestConfig()
     cfg = cfg.replace(navigation=cfg.navigation.replace(
         occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0,
-        clear_own_footprint=False, unshadowed_shortcut_ratio=ratio))
-    nav = _GridNavigator(cfg, _shadowed_ford_grid(), method="geometric", goal_xy=[7.0, 4.0], seed=0)
+        clear_own_footprint=False, **navigation))
+    nav = _GridNavigator(cfg, _shadowed_ford_grid(open_end), method="geometric", goal_xy=[7.0, 4.0], seed=0)
     nav.method = dataclasses.replace(nav.method, grid="zest")
+    return nav, cfg
+
+
+@pytest.mark.parametrize("ratio", [0.0, 1.3])
+def test_unshadowed_shortcut_drives_to_a_ford_only_the_hazard_shadow_closes(ratio):
+    nav, cfg = _ford_navigator(unshadowed_shortcut_ratio=ratio)
     nav.update(0.0, np.array([1.0, 4.0, 0.0]))
     assert nav.path is not None
     ford = (slice(29, 51), slice(38, 45))
@@ -1992,12 +1999,7 @@ def test_unshadowed_shortcut_drives_to_a_ford_only_the_hazard_shadow_closes(rati
 def test_unshadowed_tier_is_tried_first_when_the_shadow_leaves_no_plan(ratio):
     # the stream runs to the grid's edge: the strict grid (and every fallback tier before uninferred_after_s) has no
     # path; with the shortcut on, the grid without the shadow is tried at once and crosses at the ford
-    cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(
-        occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0,
-        clear_own_footprint=False, unshadowed_shortcut_ratio=ratio))
-    nav = _GridNavigator(cfg, _shadowed_ford_grid(open_end=False), method="geometric", goal_xy=[7.0, 4.0], seed=0)
-    nav.method = dataclasses.replace(nav.method, grid="zest")
+    nav, _ = _ford_navigator(open_end=False, unshadowed_shortcut_ratio=ratio)
     out = nav.step(0.0, np.array([1.0, 4.0, 0.0]))
     if not ratio:
         assert out.status == "no_path" and nav.path is None
@@ -2012,12 +2014,7 @@ def test_unshadowed_tier_is_tried_first_when_the_shadow_leaves_no_plan(ratio):
 
 @pytest.mark.parametrize("avoid", [False, True])
 def test_escape_avoid_unseen_blocks_the_cells_no_ray_and_no_answer_reached(avoid):
-    cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(
-        occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0,
-        clear_own_footprint=False, escape_after_s=1.0, escape_avoid_unseen=avoid))
-    nav = _GridNavigator(cfg, _shadowed_ford_grid(), method="geometric", goal_xy=[7.0, 4.0], seed=0)
-    nav.method = dataclasses.replace(nav.method, grid="zest")
+    nav, _ = _ford_navigator(escape_after_s=1.0, escape_avoid_unseen=avoid)
     nav.update(0.0, np.array([1.0, 4.0, 0.0]))
     g, lethal = nav._monitor_lethal()
     ford = (slice(29, 51), slice(38, 45))

@@ -2043,31 +2043,45 @@ class ZestNavigator:
             path = np.vstack([state[None, :], path])
         return res, path
 
+    def _shortcut(self, tier: str, ratio: float, path: NDArray[np.float64],
+                  state: NDArray[np.float64]) -> tuple[Any, NDArray[np.float64], str] | None:
+        """A shorter plan on ``tier``'s grid in place of a long strict ``path`` (the relaxed and unshadowed shortcuts).
+
+        When ``path`` is longer than ``ratio`` times the straight distance to the goal, plan on the tier's grid
+        with its planner config (a probe: its own seed) and return ``(res, path, tier)`` when that plan is
+        shorter by the factor ``ratio``; None otherwise (also when the tier has no grid).
+        """
+        length = _path_length_m(path)
+        if length <= ratio * float(np.hypot(*(self.goal_xy - state[:2]))):
+            return None
+        grid, pc = self._tier_setup(tier)
+        if grid is None or pc is None:
+            return None
+        res_t, path_t = self._plan_on(grid, pc, state, probe=True)
+        if path_t is None or ratio * _path_length_m(path_t) >= length:
+            return None
+        self.stats.tier_plans[tier] += 1
+        return res_t, path_t, tier
+
     def _replan(self, time_s: float, state: NDArray[np.float64]) -> bool:
         res, path = self._plan_on(self.grid, self.planner_config, state)
         tier = "strict"
         ratio = self.nav.relaxed_shortcut_ratio
         # map-based methods only: the other methods' grids carry no margins, the relaxed one differs only in noise
         if path is not None and ratio > 0 and self.method.grid == "zest" and self.relaxed_grid is not None:
-            length = _path_length_m(path)
-            if length > ratio * float(np.hypot(*(self.goal_xy - state[:2]))):
-                # a long detour: is it only the margins that close a short way?
-                res_r, path_r = self._plan_on(self.relaxed_grid, self.relaxed_planner_config, state, probe=True)
-                if path_r is not None and ratio * _path_length_m(path_r) < length:
-                    res, path, tier = res_r, path_r, "relaxed"
-                    self.stats.tier_plans["relaxed"] += 1
-                    self.stats.n_relaxed_shortcuts += 1
+            # a long detour: is it only the margins that close a short way?
+            got = self._shortcut("relaxed", ratio, path, state)
+            if got is not None:
+                res, path, tier = got
+                self.stats.n_relaxed_shortcuts += 1
         uratio = self.nav.unshadowed_shortcut_ratio
         if path is not None and tier == "strict" and uratio > 0 and self.unshadowed_grid is not None:
-            length = _path_length_m(path)
-            if length > uratio * float(np.hypot(*(self.goal_xy - state[:2]))):
-                # a long detour: is it only the water the hazard shadow guessed behind the grass that closes a
-                # short way? Then drive that way: the camera labels the guessed cells on the approach
-                res_u, path_u = self._plan_on(self.unshadowed_grid, self.planner_config, state, probe=True)
-                if path_u is not None and uratio * _path_length_m(path_u) < length:
-                    res, path, tier = res_u, path_u, "unshadowed"
-                    self.stats.tier_plans["unshadowed"] += 1
-                    self.stats.n_unshadowed_shortcuts += 1
+            # a long detour: is it only the water the hazard shadow guessed behind the grass that closes a short
+            # way? Then drive that way: the camera labels the guessed cells on the approach
+            got = self._shortcut("unshadowed", uratio, path, state)
+            if got is not None:
+                res, path, tier = got
+                self.stats.n_unshadowed_shortcuts += 1
         # with the shortcut, a robot without a normal plan tries the grid without the shadow's guesses first
         order = (("unshadowed",) + tuple(t for t in _FALLBACK_TIERS if t != "unshadowed")) if uratio > 0 \
             else _FALLBACK_TIERS
