@@ -4,9 +4,12 @@
 # n0 = -0.5 (the default W2 = 0.5, n0 = -1): f(0) stays 0.39 on unlabelled ground, one answer gives 0.78
 # instead of 0.63, two 0.92 instead of 0.78. Below the grass the default camera cannot see the ground a
 # faster robot reaches sooner (session 26: the same speed factor, more hazard entries); from the mast it can.
-# And the escape manoeuvre for vetoed stalls (navigation.escape_after_s: 8). Every other key keeps its
-# default. Measured in docs/navigation.md ("Session 31"): ZeST's Table I 221/240 (outdoor 44/60, indoor
-# 60/60, mud_trap 59/60, grass_passage 58/60), 216/240 without the escape; the default: 214/240.
+# And the escape manoeuvre for vetoed stalls (navigation.escape_after_s: 8), and (session 32) the hazard
+# shadow by the nearest labelled ground (hazard_shadow_nearest) with the shortcut through what the shadow
+# guessed (unshadowed_shortcut_ratio: 1.3), which open the ford the shadow and hole filling closed. Every
+# other key keeps its default. Measured in docs/navigation.md ("Session 32"): ZeST's Table I 229/240
+# (outdoor 51/60, indoor 60/60, mud_trap 59/60, grass_passage 59/60); 221/240 without the session 32 keys
+# ("Session 31"), 216/240 without the escape either; the default: 214/240.
 # Use with --config configs/high-mast-fast.yaml.
 sim:
   camera:
@@ -16,6 +19,8 @@ navigation:
   occluded_solid_use_labels: true
   occluded_solid_min_top_m: 0.65
   escape_after_s: 8.0
+  hazard_shadow_nearest: true
+  unshadowed_shortcut_ratio: 1.3
 control:
   w2: 1.0
   n0: -0.5
