@@ -77,9 +77,9 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
     ``omega_radps`` either way. Each move is valid when
     :func:`~zestnav.navigation.navigator.command_enters_lethal` (the collision monitor's check, with
     ``cells``) finds that holding it for its duration puts the body onto no lethal cell it was not on
-    at the move's start (a forward move, with ``forward_blocked``, onto none of those cells either). The goal
-    test at a pose: the bearing to ``target_xy`` lies within
-    ``heading_tol_rad`` of the heading, and driving ``clear_ahead_m`` straight ahead is valid too.
+    at the move's start (a forward move, with ``forward_blocked``, onto none of those cells either). The
+    goal test at a pose: the bearing to ``target_xy`` lies within ``heading_tol_rad`` of the heading, and
+    driving ``clear_ahead_m`` straight ahead is valid too.
     Cost: metres driven (backwards times ``reverse_cost``) plus ``turn_cost_per_rad`` per radian
     turned. Poses are told apart at 0.05 m and ``turn_rad``; the search stays within
     ``max_travel_m`` of the start and stops after ``max_expansions`` poses. The plan ends with the drive
