@@ -45,6 +45,8 @@ __all__ = ["ZestNavigator", "NavStep", "NavigatorStats", "ImageContext", "Fusion
 SATURATED_COUNT = 1000.0
 # the fallback tiers, in the order they are tried when the strict grid has no path (``ZestNavigator._replan``)
 _FALLBACK_TIERS = ("relaxed", "tight", "uninferred", "squeeze", "far_label", "unshadowed")
+# the same with unshadowed_shortcut_ratio on: the grid without the hazard shadow's guesses first
+_FALLBACK_TIERS_UNSHADOWED_FIRST = ("unshadowed",) + tuple(t for t in _FALLBACK_TIERS if t != "unshadowed")
 
 
 @dataclass(frozen=True, eq=False)
@@ -1206,6 +1208,7 @@ class ZestNavigator:
         self._last_query_s: float | None = None
         self._command = np.zeros(2)
         self._monitor_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
+        self._escape_blocked_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
         self._turn_veg_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
         self._filled_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
         self._alt_turn = 0.0  # direction of this control tick's recovery turn (_monitor_alternative), 0 = none
@@ -2075,17 +2078,14 @@ class ZestNavigator:
                 res, path, tier = got
                 self.stats.n_relaxed_shortcuts += 1
         uratio = self.nav.unshadowed_shortcut_ratio
-        if path is not None and tier == "strict" and uratio > 0 and self.unshadowed_grid is not None:
+        if path is not None and tier == "strict" and uratio > 0:
             # a long detour: is it only the water the hazard shadow guessed behind the grass that closes a short
             # way? Then drive that way: the camera labels the guessed cells on the approach
             got = self._shortcut("unshadowed", uratio, path, state)
             if got is not None:
                 res, path, tier = got
                 self.stats.n_unshadowed_shortcuts += 1
-        # with the shortcut, a robot without a normal plan tries the grid without the shadow's guesses first
-        order = (("unshadowed",) + tuple(t for t in _FALLBACK_TIERS if t != "unshadowed")) if uratio > 0 \
-            else _FALLBACK_TIERS
-        for fallback in order:
+        for fallback in _FALLBACK_TIERS_UNSHADOWED_FIRST if uratio > 0 else _FALLBACK_TIERS:
             if path is not None:
                 break
             if not self._tier_due(fallback, time_s):
@@ -2772,7 +2772,10 @@ class ZestNavigator:
         if (not self.nav.escape_avoid_unseen or u is None or u.shape != g.shape
                 or not {"count", "known"} <= set(u.layers)):
             return None
-        return (np.asarray(u["known"]) <= 0) & (np.asarray(u["count"]) <= 0)
+        if self._escape_blocked_cache is None or self._escape_blocked_cache[0] is not u:
+            # cached per grid: the escape's moves are re-checked at every control tick
+            self._escape_blocked_cache = (u, (np.asarray(u["known"]) <= 0) & (np.asarray(u["count"]) <= 0))
+        return self._escape_blocked_cache[1]
 
     def _escape_command(self, time_s: float, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """The command of the escape being driven (None when none is), checked by the collision monitor.
