@@ -60,8 +60,11 @@ P_SIZE = 26
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
-# fast-math without nnan/ninf (the NaN test of the fallback footprint must survive)
-_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+# No fast-math in any kernel: with it (reassoc, contract, afn) LLVM's rewrites depend on the compilation
+# context, and a kernel compiled in the process and the same kernel loaded from numba's on-disk cache gave
+# results that differed in the last bits; in closed loop that grew into different episodes for one seed
+# (session 33: outdoor seed 1 #7 ended in the water on a cold cache and timed out on a warm one). Without
+# it the MPPI kernel is ~15 % slower (docs/control.md) and every result is reproducible.
 
 
 @numba.njit(cache=True, inline="always")
@@ -203,7 +206,7 @@ def build_window(cvar, count, lethal, iy_c, ix_c, radius, reach, offsets, n_cell
     win[4] = reach
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH)
+@numba.njit(cache=True)
 def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win, slot, memo, keys,
                   mcount, use_memo, cvar, count, lethal, offsets, n_cells, prm, fp0, ki, wi, fi,
                   u_out, costs, nbad_out):
@@ -215,8 +218,7 @@ def score_samples(k0, k1, seed, x0, u_last, u_nom, ref_x, ref_u, tab, lin4, win,
     ~40 ns for helpers returning tuples and ~400 ns for this many array arguments
     (reference counting), which together more than doubled the kernel's time. Only the scalar
     :func:`wrap_angle` (``inline="always"``: numba inlines it in its IR, same code and results)
-    is called. The midpoint step stays written out: through :func:`unicycle_step` fast-math
-    contracts it differently (results change in the last bits).
+    is called. The midpoint step stays written out (the helper call costs time).
     :func:`simulate` evaluates the same cost with the helpers (a test checks the two agree).
 
     With ``use_memo`` (serial kernel only) the footprint statistics and ``f(n)`` of each
