@@ -7,9 +7,11 @@
 # And the escape manoeuvre for vetoed stalls (navigation.escape_after_s: 8), and (session 32) the hazard
 # shadow by the nearest labelled ground (hazard_shadow_nearest) with the shortcut through what the shadow
 # guessed (unshadowed_shortcut_ratio: 1.3), which open the ford the shadow and hole filling closed. Every
-# other key keeps its default. Measured in docs/navigation.md ("Session 32"): ZeST's Table I 229/240
-# (outdoor 51/60, indoor 60/60, mud_trap 59/60, grass_passage 59/60); 221/240 without the session 32 keys
-# ("Session 31"), 216/240 without the escape either; the default: 214/240.
+# other key keeps its default. Measured with every method in session 33 (the MPPI kernel without fast-math;
+# docs/navigation.md, "Session 33"): ZeST's Table I 227/240 (outdoor 50/60, indoor 59/60, mud_trap 59/60,
+# grass_passage 59/60, no collision) against the default's 212/240; geometric 68/240 (0/60 on both traps),
+# CoNVOI-style 9/240, ground truth 239/240. Session 32 (the fast-math kernel): 229/240; 221/240 without the
+# session 32 keys ("Session 31"), 216/240 without the escape either.
 # Use with --config configs/high-mast-fast.yaml.
 sim:
   camera:
