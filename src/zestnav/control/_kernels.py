@@ -64,7 +64,7 @@ _TWO_PI = 2.0 * math.pi
 # context, and a kernel compiled in the process and the same kernel loaded from numba's on-disk cache gave
 # results that differed in the last bits; in closed loop that grew into different episodes for one seed
 # (session 33: outdoor seed 1 #7 ended in the water on a cold cache and timed out on a warm one). Without
-# it the MPPI kernel is ~15 % slower (docs/control.md) and every result is reproducible.
+# it the MPPI kernel is ~15 % slower (docs/control.md), and its results no longer depend on the cache.
 
 
 @numba.njit(cache=True, inline="always")
