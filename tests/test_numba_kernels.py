@@ -27,19 +27,28 @@ def _dispatchers():
     return seen
 
 
+def _fastmath_kernels(kernels):
+    """The kernels of ``{name: dispatcher}`` compiled with fast-math flags, with their flags."""
+    return {name: d.targetoptions["fastmath"] for name, d in kernels.items() if d.targetoptions.get("fastmath")}
+
+
 def test_the_package_has_numba_kernels_and_none_uses_fastmath():
     kernels = _dispatchers()
     # the walk finds the kernels of every stage (a walk that found nothing would pass vacuously)
     stages = {name.split(".")[1] for name in kernels}
     assert {"control", "mapping", "planning", "risk", "sim", "perception"} <= stages
     assert len(kernels) > 50
-    fast = {name: d.targetoptions["fastmath"] for name, d in kernels.items() if d.targetoptions.get("fastmath")}
-    assert fast == {}
+    assert _fastmath_kernels(kernels) == {}
 
 
 def test_the_check_sees_a_fastmath_kernel():
+    # the same check on a kernel that does use fast-math (and on one that does not)
     @numba.njit(fastmath={"reassoc"})
-    def kernel(x):
+    def fast(x):
         return x + 1.0
 
-    assert isinstance(kernel, CPUDispatcher) and kernel.targetoptions.get("fastmath")
+    @numba.njit
+    def exact(x):
+        return x + 1.0
+
+    assert _fastmath_kernels({"fast": fast, "exact": exact}) == {"fast": {"reassoc"}}
