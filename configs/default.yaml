@@ -212,6 +212,10 @@ mapping:
   band_margin_m: 0.1
   # An occupied voxel with at least this many traversability observations is 'covered' and decided by its CVaR, not by the geometric occupancy veto
   obstacle_min_observations: 1.0
+  # Pillar compression: a voxel of the obstacle band (lower face at least robot.max_step_m above the ground) that holds a traversability observation is occupied (a CVaR candidate, and counted for the elevation) when alpha / (alpha + beta) exceeds this instead of occupancy_threshold. A camera point landed in it, so it holds a surface; a rock or box face that fills part of it mixes the hits with the passes of the rays through the rest and stays below occupancy_threshold (docs/mapping.md, 'Partly filled voxels'). null = occupancy_threshold; at most occupancy_threshold
+  labelled_occupancy_threshold: null
+  # With labelled_occupancy_threshold: only the labelled voxels whose posterior mean traversability gamma is at most this count under the lower threshold (what the answers call an obstacle, a rock's or a box's face; a grass face filling part of a voxel then leaves the cell to the ground's value, while a few answers' low CVaR on it would close it); 1 = every labelled voxel
+  labelled_occupancy_max_mean: 1.0
   # Initial number of voxel slots (grows by doubling)
   initial_capacity: 65536
   # Largest dense per-scan scratch box (cells, 1 byte each) used to count each voxel once per scan; bigger scans fall back to a slower hash-stamp pass
@@ -589,6 +593,8 @@ navigation:
   skip_blind_images_m: 0.0
   # Collision monitor, on the tiers with a margin: a lethal cell already inside the margin (command_check_margin_m) is not ignored like the cells the robot stands on; it may stay in the margin but the robot's outline may not overlap any part of it (without this, a lethal cell within the margin can be driven into: docs/navigation.md, session 20)
   command_check_inside_margin: false
+  # Collision monitor, on the tiers with a margin: besides the margin's centre rule, a command is also vetoed when it would bring the robot's bare outline onto any part of a lethal cell the outline does not overlap now (the overlap rule). The centre rule with a margin of half a cell misses cells whose corner reaches the outline at oblique headings: their centres can lie up to half a cell's diagonal (0.07 m) off it, so the outline can come 0.02 m into a lethal cell (docs/navigation.md, session 34)
+  command_check_outline_overlap: false
   # Map-based methods: occupied cells no answer has labelled (count 0) are obstacles unless they are vegetation the robot stands in (8-connected through occupied cells to one under its outline, the rule of clear_ring_connected_only): the collision monitor counts them as lethal, and the own-footprint clearing no longer frees them in the ring round the robot. false = the monitor reads only labelled cells and the clearing frees every unlabelled cell in the ring, so an unlabelled box face beside the robot is driven into (docs/navigation.md, session 24; the default since session 24)
   keep_unlabelled_obstacles: true
   # With keep_unlabelled_obstacles: the turn-in-place check (the collision monitor's alternative to a vetoed command, the rotation shim, the no-path turn) ignores the occupied cells no answer has labelled that are vegetation the robot stands in, as the monitor does (8-connected through occupied cells to one under its outline), when their group within 1 m holds a labelled passable cell (tall grass the vegetation release freed) and the cell is not next to a labelled lethal one (a rock's or a box's unlabelled face beside its labelled top). false = every occupied cell beyond the body counts for turning, so a robot inside tall grass can stand between two directions it may not turn in until the stall timeout (docs/navigation.md, session 25)

@@ -79,6 +79,69 @@ def test_hand_built_columns():
     np.testing.assert_allclose(g.origin_xy, [0.0, 0.0])
 
 
+def test_labelled_partly_filled_voxel_counts_with_labelled_occupancy_threshold():
+    """A rock face filling part of a voxel: hits and passes mix (p 0.3), a camera point labelled it lethal."""
+    rock, grass = [0.05, 0.1], [0.8, 0.75]
+    vox = [
+        # column (0,0): grass ground, a labelled rock voxel of the obstacle band at p 0.3
+        voxel(0, 0, -1, 0.9, grass), voxel(0, 0, 2, 0.3, rock),
+        # column (1,0): the ground split voxel just above z = 0 (iz 0, below the obstacle band), labelled, p 0.3
+        voxel(1, 0, -1, 0.9, grass), voxel(1, 0, 0, 0.3, rock),
+        # column (2,0): a labelled voxel of the band at p 0.05 (a stray point in free space)
+        voxel(2, 0, -1, 0.9, grass), voxel(2, 0, 2, 0.05, rock),
+    ]
+    default = run(vox, shape=(1, 3))
+    np.testing.assert_allclose(default["cvar"][0], c_of(grass), rtol=1e-9)  # the face falls through
+    np.testing.assert_allclose(default["elevation"][0], 0.0, atol=1e-12)
+    cfg = MapConfig(labelled_occupancy_threshold=0.1)
+    arr = np.array(vox, dtype=float)
+    g = compress_pillars(arr[:, :3].astype(int), arr[:, 3], arr[:, 4], arr[:, 5], arr[:, 6], arr[:, 7],
+                         ix0=0, iy0=0, shape=(1, 3), resolution_m=0.1, robot=ROBOT, risk=RISK, config=cfg)
+    np.testing.assert_allclose(g["cvar"][0], [c_of(rock), c_of(grass), c_of(grass)], rtol=1e-9)
+    np.testing.assert_allclose(g["count"][0], [2, 2, 2])
+    np.testing.assert_allclose(g["elevation"][0], [0.3, 0.0, 0.0], atol=1e-12)  # raised: a solid, not flat ground
+    np.testing.assert_allclose(g["occupancy"][0], 0.0)  # labelled voxels are covered either way
+    # with labelled_occupancy_max_mean only what the answers call an obstacle: a grass face's low-count labels
+    # in a partly filled voxel (mean 0.5) leave the cell to its ground, the rock's face (mean ~0.2) does not
+    grass_face = [voxel(0, 0, -1, 0.9, grass), voxel(0, 0, 2, 0.3, [0.5]), voxel(1, 0, -1, 0.9, grass),
+                  voxel(1, 0, 2, 0.3, rock)]
+    arr = np.array(grass_face, dtype=float)
+    for max_mean, expect in ((1.0, [c_of([0.5]), c_of(rock)]), (0.3, [c_of(grass), c_of(rock)])):
+        cfg = MapConfig(labelled_occupancy_threshold=0.1, labelled_occupancy_max_mean=max_mean)
+        g = compress_pillars(arr[:, :3].astype(int), arr[:, 3], arr[:, 4], arr[:, 5], arr[:, 6], arr[:, 7],
+                             ix0=0, iy0=0, shape=(1, 2), resolution_m=0.1, robot=ROBOT, risk=RISK, config=cfg)
+        np.testing.assert_allclose(g["cvar"][0], expect, rtol=1e-9)
+
+
+def test_labelled_occupancy_threshold_on_a_scanned_face_and_validation():
+    """A VoxelMap: a labelled face whose voxels rays also cross (more passes than hits) enters the grid with the key."""
+    vm_cfg = MapConfig(labelled_occupancy_threshold=0.1)
+    maps = {}
+    for name, cfg in (("default", MapConfig()), ("labelled", vm_cfg)):
+        vm = VoxelMap(cfg)
+        face = np.array([[1.05, 0.05, z] for z in (0.15, 0.25, 0.35)])
+        beyond = np.array([[1.35, 0.05, z] for z in (0.15, 0.25, 0.35)])  # rays through the face's voxels
+        ground = np.array([[x, 0.05, 0.02] for x in np.arange(0.05, 1.5, 0.1)])
+        for _ in range(3):
+            vm.insert_scan(np.concatenate([face, ground]), [0.05, 0.05, 0.25],
+                           values=np.concatenate([np.full(3, 0.05), np.full(len(ground), 0.8)]))
+            for _ in range(2):
+                vm.insert_scan(beyond, [0.05, 0.05, 0.25])
+        q = vm.query(face)
+        assert (q["p_occ"] < 0.5).all() and (q["p_occ"] > 0.1).all() and (q["count"] > 0).all()
+        maps[name] = vm.to_grid(ROBOT, RISK, center_xy=(0.75, 0.05), size_m=(1.5, 0.3))
+    cell = maps["default"].world_to_cell([1.05, 0.05])
+    other = maps["default"].world_to_cell([0.55, 0.05])  # plain ground
+    # default: the face's cell reads as the ground under it; with the key, as the face (lethal) and raised
+    assert maps["default"]["cvar"][cell] == pytest.approx(maps["default"]["cvar"][other])
+    assert maps["labelled"]["cvar"][cell] < 0.0 < maps["labelled"]["cvar"][other]
+    assert maps["default"]["elevation"][cell] == pytest.approx(maps["default"]["elevation"][other])  # the ground's
+    assert maps["labelled"]["elevation"][cell] == pytest.approx(0.4)
+    assert maps["default"]["cvar"][other] == maps["labelled"]["cvar"][other]
+    with pytest.raises(ValueError, match="labelled_occupancy_threshold"):
+        MapConfig(labelled_occupancy_threshold=0.6)
+
+
 def test_ground_z_shifts_the_band():
     vox = [voxel(0, 0, 12, 0.9)]  # 1.2 m: overhang for ground 0, obstacle for ground 1
     assert run(vox, shape=(1, 1))["occupancy"][0, 0] == 0.0
@@ -266,12 +329,16 @@ def test_pillar_reduce_arrays_equals_slots_kernel_on_a_random_map():
     assert (keys[:, 0] < ix0).any() and (keys[:, 1] >= iy0 + h).any()  # and outside the window
     inputs = (keys[:, 0] - ix0, keys[:, 1] - iy0, keys[:, 2], p_occ, n_obs, gamma)
     before = [a.copy() for a in inputs]
-    for iz_above_hi in (tall_hi, band.iz_hi, band.iz_hi - 2):
+    cases = ([(hi, float(c.occupancy_threshold), 1.0) for hi in (tall_hi, band.iz_hi, band.iz_hi - 2)]
+             + [(tall_hi, 0.1, 1.0), (tall_hi, 0.1, 0.3)])
+    for iz_above_hi, lab_thr, lab_max_gamma in cases:
         ref = K.pillar_reduce_arrays(*inputs, w, h, band.iz_lo, band.iz_hi, band.iz_obstacle,
-                                     float(c.occupancy_threshold), float(c.obstacle_min_observations), iz_above_hi)
+                                     float(c.occupancy_threshold), float(c.obstacle_min_observations), iz_above_hi,
+                                     lab_thr, lab_max_gamma)
         got = K.pillar_reduce_slots(vm._slot_key, vm.n_voxels, vm._alpha, vm._beta, vm._nig_idx, vm._nig[0],
                                     vm._nig[1], kappa0, ix0, iy0, w, h, band.iz_lo, band.iz_hi, band.iz_obstacle,
-                                    float(c.occupancy_threshold), float(c.obstacle_min_observations), iz_above_hi)
+                                    float(c.occupancy_threshold), float(c.obstacle_min_observations), iz_above_hi,
+                                    lab_thr, lab_max_gamma)
         assert len(ref) == len(got) == 7
         occ, top_iz, known, cand_col, cand_idx, above_iz, above_gamma = ref
         for name, a, b in (("occ", occ, got[0]), ("top_iz", top_iz, got[1]), ("known", known, got[2]),

@@ -955,6 +955,35 @@ def test_collision_monitor_inside_margin_keeps_the_outline_off_a_cell_in_the_mar
     assert not nav._command_enters_lethal(state, np.array([-0.3, 0.0]))
 
 
+@pytest.mark.parametrize("outline_overlap", [False, True])
+def test_collision_monitor_outline_overlap_sees_a_corner_the_margins_centre_rule_misses(outline_overlap):
+    # one lethal cell (x 1.6-1.7, y 1.0-1.1); heading 45 deg, driving ahead at 0.15 m/s for the 0.5 s look-ahead:
+    # the outline's front-left corner comes onto the cell, whose centre stays outside the 0.05 m margin body
+    nav = _monitor_navigator([1.65, 1.05], command_check_outline_overlap=outline_overlap)
+    state, ahead = np.array([1.24, 0.96, np.pi / 4]), np.array([0.15, 0.0])
+    assert nav.tier == "strict" and nav._monitor_body()[2] == "centre"
+    assert nav._command_enters_lethal(state, ahead) is outline_overlap
+    assert (nav._monitor_outline() is not None) is outline_overlap
+    assert not nav._command_enters_lethal(state, np.array([-0.15, 0.0]))  # backing away: allowed either way
+    nav.tier = "tight"  # the bare outline with the overlap rule already: no second check
+    assert nav._monitor_outline() is None and nav._command_enters_lethal(state, ahead)
+
+
+def test_plan_escape_outline_half_m_keeps_the_outline_off_cells_the_body_rule_misses():
+    from zestnav.navigation.escape import plan_escape
+
+    lethal = np.zeros((30, 30), bool)
+    lethal[10, 16] = True  # the cell of the test above
+    args = dict(origin_xy=[0.0, 0.0], resolution_m=0.1, state=[1.24, 0.96, np.pi / 4], target_xy=[2.5, 2.2],
+                half_length_m=0.32, half_width_m=0.225)
+    free = plan_escape(lethal, **args)  # the centre rule lets the robot drive ahead at once
+    assert free.found and len(free.moves) == 1 and free.moves[0].v_mps > 0
+    kept = plan_escape(lethal, outline_half_m=[0.27, 0.175], **args)  # the outline's corner would clip the cell
+    assert kept.found and len(kept.moves) > 1
+    with pytest.raises(InputError, match="outline_half_m"):
+        plan_escape(lethal, outline_half_m=[0.4, 0.175], **args)
+
+
 def test_rect_mask_overlap_rule_matches_a_dense_sampling_of_each_cell():
     from zestnav.navigation.navigator import _rect_mask
 

@@ -439,7 +439,7 @@ def column_extent(slot_key, n_used):
 
 @numba.njit(cache=True)
 def pillar_reduce_arrays(cx, cy, iz, p_occ, n_obs, gamma, w, h, iz_lo, iz_hi, iz_obs, occ_thr, min_obs,
-                         iz_above_hi):
+                         iz_above_hi, lab_thr, lab_max_gamma):
     """Per-column reductions of pillar compression over voxel arrays (one pass).
 
     ``cx, cy`` are column indices relative to the window; voxels outside the window or the
@@ -454,11 +454,14 @@ def pillar_reduce_arrays(cx, cy, iz, p_occ, n_obs, gamma, w, h, iz_lo, iz_hi, iz
         Max ``p_occ`` over voxels in the obstacle band (``iz >= iz_obs``) with fewer than
         ``min_obs`` observations; 0 if none.
     top_iz : (h*w,) int64
-        Highest ``iz`` among occupied voxels (``p_occ > occ_thr``), ``INDEX_MIN - 1`` if none.
+        Highest ``iz`` among occupied voxels (``p_occ > occ_thr``; a labelled voxel of the obstacle band,
+        ``iz >= iz_obs``, also when ``p_occ > lab_thr`` and ``gamma <= lab_max_gamma``), ``INDEX_MIN - 1`` if
+        none.
     known : (h*w,) bool
         The column's band holds at least one voxel.
     cand_col, cand_idx : (m,) int64
-        Column and voxel index of every CVaR candidate (occupied, ``n_obs > 0``), in input order.
+        Column and voxel index of every CVaR candidate (occupied as for ``top_iz``, ``n_obs > 0``), in
+        input order.
     above_iz : (h*w,) int64
         Highest ``iz`` among occupied voxels in ``(iz_hi, iz_above_hi]``, ``INDEX_MIN - 1`` if none.
     above_gamma : (h*w,) float64
@@ -494,10 +497,14 @@ def pillar_reduce_arrays(cx, cy, iz, p_occ, n_obs, gamma, w, h, iz_lo, iz_hi, iz
                     above_gamma[c] = g
             continue
         known[c] = True
-        if p > occ_thr:
+        labelled = cnt > 1e-9
+        # a labelled voxel of the obstacle band holds a surface the camera saw: a face filling part of it
+        # mixes hits with the passes of rays through the rest (lab_thr <= occ_thr); lab_max_gamma keeps it to
+        # what the answers call an obstacle
+        if p > occ_thr or (labelled and z >= iz_obs and p > lab_thr and gamma[i] <= lab_max_gamma):
             if z > top_iz[c]:
                 top_iz[c] = z
-            if cnt > 1e-9:
+            if labelled:
                 cand_col[m] = c
                 cand_idx[m] = i
                 m += 1
@@ -508,7 +515,7 @@ def pillar_reduce_arrays(cx, cy, iz, p_occ, n_obs, gamma, w, h, iz_lo, iz_hi, iz
 
 @numba.njit(cache=True)
 def pillar_reduce_slots(slot_key, n_used, alpha, beta, nig_idx, nig_gamma, nig_kappa, kappa0, ix0, iy0, w, h, iz_lo,
-                        iz_hi, iz_obs, occ_thr, min_obs, iz_above_hi):
+                        iz_hi, iz_obs, occ_thr, min_obs, iz_above_hi, lab_thr, lab_max_gamma):
     """:func:`pillar_reduce_arrays` straight from the map's storage (no intermediate arrays).
 
     ``cand_idx`` holds NIG row indices (into the map's NIG arrays) instead of voxel indices;
@@ -555,10 +562,11 @@ def pillar_reduce_slots(slot_key, n_used, alpha, beta, nig_idx, nig_gamma, nig_k
             continue
         known[c] = True
         cnt = nig_kappa[ni] - kappa0 if ni >= 0 else 0.0
-        if p > occ_thr:
+        labelled = cnt > 1e-9
+        if p > occ_thr or (labelled and z >= iz_obs and p > lab_thr and nig_gamma[ni] <= lab_max_gamma):
             if z > top_iz[c]:
                 top_iz[c] = z
-            if cnt > 1e-9:
+            if labelled:
                 if m == cand_col.shape[0]:
                     cc = np.empty(2 * m, dtype=np.int64)
                     ci = np.empty(2 * m, dtype=np.int64)

@@ -70,6 +70,26 @@ class MapConfig(ConfigModel):
         "decided by its CVaR, not by the geometric occupancy veto",
         gt=0,
     )
+    labelled_occupancy_threshold: Optional[float] = field(
+        None,
+        "Pillar compression: a voxel of the obstacle band (lower face at least robot.max_step_m above the "
+        "ground) that holds a traversability observation is occupied (a CVaR candidate, and counted for the "
+        "elevation) when alpha / (alpha + beta) exceeds this instead of occupancy_threshold. A camera point "
+        "landed in it, so it holds a surface; a rock or box face that fills part of it mixes the hits with the "
+        "passes of the rays through the rest and stays below occupancy_threshold (docs/mapping.md, 'Partly "
+        "filled voxels'). null = occupancy_threshold; at most occupancy_threshold",
+        gt=0,
+        lt=1,
+    )
+    labelled_occupancy_max_mean: float = field(
+        1.0,
+        "With labelled_occupancy_threshold: only the labelled voxels whose posterior mean traversability gamma is "
+        "at most this count under the lower threshold (what the answers call an obstacle, a rock's or a box's face; "
+        "a grass face filling part of a voxel then leaves the cell to the ground's value, while a few answers' low "
+        "CVaR on it would close it); 1 = every labelled voxel",
+        ge=0,
+        le=1,
+    )
     # -- implementation limits
     initial_capacity: int = field(1 << 16, "Initial number of voxel slots (grows by doubling)", ge=16)
     scratch_max_cells: int = field(
@@ -78,6 +98,16 @@ class MapConfig(ConfigModel):
         "scan; bigger scans fall back to a slower hash-stamp pass",
         ge=0,
     )
+
+    @model_validator(mode="after")
+    def _check_labelled_threshold(self) -> MapConfig:
+        t = self.labelled_occupancy_threshold
+        if t is not None and t > self.occupancy_threshold:
+            raise ValueError(
+                f"labelled_occupancy_threshold ({t}) must not exceed occupancy_threshold ({self.occupancy_threshold}): "
+                "it only admits labelled voxels the occupancy test leaves out"
+            )
+        return self
 
     @model_validator(mode="after")
     def _check_face_tolerance(self) -> MapConfig:

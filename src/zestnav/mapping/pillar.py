@@ -6,8 +6,10 @@ scenario within each pillar". Here, for each ``(x, y)`` column of voxels:
 ``cvar``, ``count``, ``mean``, ``variance``
     Among the voxels of the column's *band* (the heights the robot can touch: from
     ``ground_z - band_below_ground_m`` up to ``ground_z + robot.height_m + band_margin_m``)
-    that are occupied (``alpha / (alpha + beta) > occupancy_threshold``) and hold at least one
-    traversability observation (``kappa - kappa0 > 0``), the voxel with the *minimum* CVaR
+    that are occupied (``alpha / (alpha + beta) > occupancy_threshold``, or, for a voxel of the
+    obstacle band whose mean is at most ``labelled_occupancy_max_mean``, ``> labelled_occupancy_threshold``: it
+    holds an observation, so a surface) and
+    hold at least one traversability observation (``kappa - kappa0 > 0``), the voxel with the *minimum* CVaR
     (the worst case) gives the cell its CVaR, its observation count ``kappa - kappa0``, its
     mean ``gamma`` and its ``variance`` = ``s^2``, the squared Student-t scale used by the
     CVaR (``b (kappa + 1) / (a kappa)`` for ``scale="predictive"``, ``b / (a kappa)`` for
@@ -20,7 +22,7 @@ scenario within each pillar". Here, for each ``(x, y)`` column of voxels:
     ``obstacle_min_observations``). Voxels never observed by a ray are not in the map and do
     not count, so an unobserved column has occupancy 0 (and ``known`` 0).
 ``elevation``
-    Upper face ``(iz + 1) r`` of the highest occupied voxel in the band, NaN if none.
+    Upper face ``(iz + 1) r`` of the highest occupied voxel in the band (occupied as for ``cvar``), NaN if none.
 ``known``
     1 where the band of the column holds at least one observed voxel (a ray passed or ended
     there, or a value was fused), else 0.
@@ -46,7 +48,7 @@ from zestnav.risk.config import RiskConfig
 from zestnav.robot import RobotConfig
 
 __all__ = ["Band", "band_indices", "compress_pillars", "assemble_grid", "nig_scale_sq", "prior_cvar", "above_band_top",
-           "with_above_band_layers"]
+           "with_above_band_layers", "labelled_threshold"]
 
 _EPS = 1e-9
 
@@ -204,10 +206,19 @@ def compress_pillars(
     occ, top_iz, known, cand_col, cand_idx, above_iz, above_gamma = K.pillar_reduce_arrays(
         idx[:, 0] - int(ix0), idx[:, 1] - int(iy0), idx[:, 2], p, n_obs, g, w, h, band.iz_lo, band.iz_hi,
         band.iz_obstacle, float(config.occupancy_threshold), float(config.obstacle_min_observations),
-        iz_above_hi)
+        iz_above_hi, labelled_threshold(config), float(config.labelled_occupancy_max_mean))
     grid = assemble_grid(occ, top_iz, known, cand_col, g[cand_idx], k[cand_idx], aa[cand_idx], bb[cand_idx],
                          ix0=int(ix0), iy0=int(iy0), shape=(h, w), resolution_m=r, risk=risk, config=config)
     return grid if above_band_height_m is None else with_above_band_layers(grid, above_iz, above_gamma)
+
+
+def labelled_threshold(config: MapConfig) -> float:
+    """Occupancy threshold of the labelled voxels of the obstacle band (``labelled_occupancy_threshold``).
+
+    ``config.occupancy_threshold`` when the key is None (every voxel the same test).
+    """
+    t = config.labelled_occupancy_threshold
+    return float(config.occupancy_threshold if t is None else t)
 
 
 def above_band_top(band: Band, resolution_m: float, ground_z: float, robot: RobotConfig, config: MapConfig,

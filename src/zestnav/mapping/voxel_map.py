@@ -42,7 +42,8 @@ from zestnav.mapping.config import MapConfig
 from zestnav.mapping.grid import GridMap
 from zestnav.mapping.nig import prior as nig_prior
 from zestnav.mapping.nig import update as nig_update
-from zestnav.mapping.pillar import above_band_top, assemble_grid, band_indices, with_above_band_layers
+from zestnav.mapping.pillar import (above_band_top, assemble_grid, band_indices, labelled_threshold,
+                                   with_above_band_layers)
 from zestnav.risk.config import RiskConfig
 from zestnav.robot import RobotConfig
 from zestnav.validation import as_float_array, as_points, as_transform, check_unit_interval
@@ -655,7 +656,8 @@ class VoxelMap:
         occ, top_iz, known, cand_col, cand_nig, above_iz, above_gamma = K.pillar_reduce_slots(
             self._slot_key, self.n_voxels, self._alpha, self._beta, self._nig_idx, self._nig[0], self._nig[1],
             float(self._prior.kappa), ix0, iy0, w, h, band.iz_lo, band.iz_hi, band.iz_obstacle,
-            float(c.occupancy_threshold), float(c.obstacle_min_observations), iz_above_hi)
+            float(c.occupancy_threshold), float(c.obstacle_min_observations), iz_above_hi, labelled_threshold(c),
+            float(c.labelled_occupancy_max_mean))
         nig = self._nig[:, cand_nig]
         g = assemble_grid(occ, top_iz, known, cand_col, nig[0], nig[1], nig[2], nig[3], ix0=ix0, iy0=iy0,
                           shape=(h, w), resolution_m=r, risk=risk, config=c,

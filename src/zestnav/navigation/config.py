@@ -413,6 +413,13 @@ class NavigatorConfig(ConfigModel):
         "the robot's outline may not overlap any part of it (without this, a lethal cell within the margin can be "
         "driven into: docs/navigation.md, session 20)"
     )
+    command_check_outline_overlap: bool = field(
+        False, "Collision monitor, on the tiers with a margin: besides the margin's centre rule, a command is also "
+        "vetoed when it would bring the robot's bare outline onto any part of a lethal cell the outline does not "
+        "overlap now (the overlap rule). The centre rule with a margin of half a cell misses cells whose corner "
+        "reaches the outline at oblique headings: their centres can lie up to half a cell's diagonal (0.07 m) off "
+        "it, so the outline can come 0.02 m into a lethal cell (docs/navigation.md, session 34)"
+    )
     keep_unlabelled_obstacles: bool = field(
         True, "Map-based methods: occupied cells no answer has labelled (count 0) are obstacles unless they are "
         "vegetation the robot stands in (8-connected through occupied cells to one under its outline, the rule of "

@@ -70,7 +70,8 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
                 step_m: float = 0.1, turn_rad: float = 0.25, v_mps: float = 0.15, omega_radps: float = 0.5,
                 heading_tol_rad: float = 0.3, clear_ahead_m: float = 0.4, max_travel_m: float = 1.0,
                 reverse_cost: float = 2.0, turn_cost_per_rad: float = 0.4,
-                max_expansions: int = 3000, forward_blocked: NDArray[np.bool_] | None = None) -> EscapePlan:
+                max_expansions: int = 3000, forward_blocked: NDArray[np.bool_] | None = None,
+                outline_half_m: ArrayLike | None = None) -> EscapePlan:
     """The cheapest sequence of small moves after which the robot faces ``target_xy``, then ``clear_ahead_m`` ahead.
 
     Moves: forward or backward ``step_m`` at ``v_mps``, or a turn in place of ``turn_rad`` at
@@ -113,6 +114,10 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
         Cells that the forward moves (the steps forwards and the drive ahead) must not enter either, though
         turns and moves backwards may: ground no sensor has seen, which the robot should not drive into
         blind (the navigator's ``escape_avoid_unseen``). None: only ``lethal``.
+    outline_half_m : (2,) array_like, optional
+        ``(half_length, half_width)`` of the robot's bare outline, metres, no larger than the checked body: a
+        move is also invalid when it brings that outline, with the overlap rule, onto any part of a lethal
+        cell it does not overlap at the move's start (the navigator's ``command_check_outline_overlap``).
 
     Returns
     -------
@@ -123,7 +128,7 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
     InputError
         ``lethal`` not a 2-D bool array, or ``forward_blocked`` not a bool array of its shape; a state, target or
         origin of the wrong shape or not finite; a non-positive size, speed, tolerance or budget; a negative cost;
-        an unknown ``cells`` rule.
+        an unknown ``cells`` rule; an outline larger than the body.
     """
     from zestnav.navigation.navigator import _command_sweeps_onto_lethal
 
@@ -155,13 +160,25 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
     if cells not in ("centre", "overlap"):
         raise InputError(f"cells: expected 'centre' or 'overlap', got {cells!r}")
 
+    own = None
+    if outline_half_m is not None:
+        o = as_float_array(outline_half_m, "outline_half_m", shape=(2,))
+        if not np.isfinite(o).all() or (o <= 0).any() or o[0] > half_length_m or o[1] > half_width_m:
+            raise InputError(f"outline_half_m: expected two positive half-sizes no larger than the body's "
+                             f"({half_length_m}, {half_width_m}), got {o.tolist()}")
+        own = (float(o[0]), float(o[1]))
+
     cell_m = resolution_m if cells == "overlap" else 0.0
 
     def enters(pose: NDArray[np.float64], v: float, w: float, duration: float) -> bool:
         # command_enters_lethal's kernel: the arguments are validated once above, not at every move tried
-        return _command_sweeps_onto_lethal(forward_lethal if v > 0 else lethal, origin, resolution_m, pose,
-                                           np.array([v, w]), duration, min(0.05, duration), half_length_m,
-                                           half_width_m, cell_m)
+        cells_hit = forward_lethal if v > 0 else lethal
+        u = np.array([v, w])
+        if _command_sweeps_onto_lethal(cells_hit, origin, resolution_m, pose, u, duration, min(0.05, duration),
+                                       half_length_m, half_width_m, cell_m):
+            return True
+        return own is not None and _command_sweeps_onto_lethal(cells_hit, origin, resolution_m, pose, u, duration,
+                                                               min(0.05, duration), own[0], own[1], resolution_m)
 
     def goal(pose: NDArray[np.float64]) -> bool:
         d = target - pose[:2]

@@ -2753,7 +2753,7 @@ class ZestNavigator:
         target = _path_point_ahead(self.path[:, :2], state, self.nav.rotate_to_path_lookahead_m)
         half_l, half_w, cells = self._monitor_body()
         found = plan_escape(lethal, g.origin_xy, g.resolution_m, state, target, half_l, half_w, cells=cells,
-                            forward_blocked=self._escape_blocked(g))
+                            forward_blocked=self._escape_blocked(g), outline_half_m=self._monitor_outline())
         if not found.found:
             return False
         self._escape_moves = list(found.moves)
@@ -2815,8 +2815,12 @@ class ZestNavigator:
             blocked = self._escape_blocked(g) if move.v_mps > 0 else None
             if blocked is not None:
                 lethal = lethal | blocked
-            if command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, left_s, min(0.05, left_s),
-                                     half_l, half_w, cells=cells):
+            own = self._monitor_outline()
+            if (command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, left_s, min(0.05, left_s),
+                                      half_l, half_w, cells=cells)
+                    or (own is not None and command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command,
+                                                                  left_s, min(0.05, left_s), own[0], own[1],
+                                                                  cells="overlap"))):
                 return self._end_escape(time_s, aborted=True)
         return command
 
@@ -2850,7 +2854,8 @@ class ZestNavigator:
         return np.zeros(2)
 
     def _command_enters_lethal(self, state: NDArray[np.float64], command: NDArray[np.float64]) -> bool:
-        """:func:`command_enters_lethal` on the monitor's grid for the robot's outline plus the margin (capped)."""
+        """:func:`command_enters_lethal` on the monitor's grid for the robot's outline plus the margin (capped);
+        with ``command_check_outline_overlap`` also for the bare outline with the overlap rule."""
         horizon_s = self._monitor_s()
         got = self._monitor_lethal() if horizon_s > 0 else None
         if got is None:  # monitor off, or no grid yet
@@ -2862,9 +2867,25 @@ class ZestNavigator:
         outline = None
         if self.nav.command_check_inside_margin and not bare and m > 0:
             outline = (min(0.5 * self.config.robot.length_m, half_l), min(0.5 * self.config.robot.width_m, half_w))
-        return command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, horizon_s,
-                                     min(self.nav.control_period_s, 0.05), half_l, half_w, cells=cells,
-                                     outline_half_m=outline)
+        dt_s = min(self.nav.control_period_s, 0.05)
+        if command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, horizon_s, dt_s, half_l,
+                                 half_w, cells=cells, outline_half_m=outline):
+            return True
+        own = self._monitor_outline()
+        # the outline itself, with the overlap rule: what the margin's centre rule misses at oblique headings
+        return own is not None and command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command,
+                                                         horizon_s, dt_s, own[0], own[1], cells="overlap")
+
+    def _monitor_outline(self) -> tuple[float, float] | None:
+        """The bare outline's half-sizes the monitor checks with the overlap rule besides its body
+        (``command_check_outline_overlap``, on the tiers with a margin), or None."""
+        if not self.nav.command_check_outline_overlap:
+            return None
+        bare = self.tier in ("tight", "squeeze") or self._monitor_stuck_on()
+        if bare or self.nav.command_check_margin_m <= 0:
+            return None
+        half_l, half_w, _ = self._monitor_body()
+        return min(0.5 * self.config.robot.length_m, half_l), min(0.5 * self.config.robot.width_m, half_w)
 
     def close(self) -> None:
         """Release the asynchronous oracle's resources."""
