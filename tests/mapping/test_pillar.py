@@ -23,11 +23,11 @@ def voxel(ix, iy, iz, p_occ, samples=()):
     return (ix, iy, iz, p_occ, *[float(v) for v in nig])
 
 
-def run(voxels, shape=(2, 3), ground_z=0.0):
+def run(voxels, shape=(2, 3), ground_z=0.0, config=CFG):
     arr = np.array(voxels, dtype=float)
     return compress_pillars(arr[:, :3].astype(int), arr[:, 3], arr[:, 4], arr[:, 5], arr[:, 6], arr[:, 7],
                             ix0=0, iy0=0, shape=shape, resolution_m=0.1, robot=ROBOT, risk=RISK,
-                            config=CFG, ground_z=ground_z)
+                            config=config, ground_z=ground_z)
 
 
 def c_of(samples):
@@ -93,10 +93,7 @@ def test_labelled_partly_filled_voxel_counts_with_labelled_occupancy_threshold()
     default = run(vox, shape=(1, 3))
     np.testing.assert_allclose(default["cvar"][0], c_of(grass), rtol=1e-9)  # the face falls through
     np.testing.assert_allclose(default["elevation"][0], 0.0, atol=1e-12)
-    cfg = MapConfig(labelled_occupancy_threshold=0.1)
-    arr = np.array(vox, dtype=float)
-    g = compress_pillars(arr[:, :3].astype(int), arr[:, 3], arr[:, 4], arr[:, 5], arr[:, 6], arr[:, 7],
-                         ix0=0, iy0=0, shape=(1, 3), resolution_m=0.1, robot=ROBOT, risk=RISK, config=cfg)
+    g = run(vox, shape=(1, 3), config=MapConfig(labelled_occupancy_threshold=0.1))
     np.testing.assert_allclose(g["cvar"][0], [c_of(rock), c_of(grass), c_of(grass)], rtol=1e-9)
     np.testing.assert_allclose(g["count"][0], [2, 2, 2])
     np.testing.assert_allclose(g["elevation"][0], [0.3, 0.0, 0.0], atol=1e-12)  # raised: a solid, not flat ground
@@ -105,12 +102,9 @@ def test_labelled_partly_filled_voxel_counts_with_labelled_occupancy_threshold()
     # in a partly filled voxel (mean 0.5) leave the cell to its ground, the rock's face (mean ~0.2) does not
     grass_face = [voxel(0, 0, -1, 0.9, grass), voxel(0, 0, 2, 0.3, [0.5]), voxel(1, 0, -1, 0.9, grass),
                   voxel(1, 0, 2, 0.3, rock)]
-    arr = np.array(grass_face, dtype=float)
     for max_mean, expect in ((1.0, [c_of([0.5]), c_of(rock)]), (0.3, [c_of(grass), c_of(rock)])):
         cfg = MapConfig(labelled_occupancy_threshold=0.1, labelled_occupancy_max_mean=max_mean)
-        g = compress_pillars(arr[:, :3].astype(int), arr[:, 3], arr[:, 4], arr[:, 5], arr[:, 6], arr[:, 7],
-                             ix0=0, iy0=0, shape=(1, 2), resolution_m=0.1, robot=ROBOT, risk=RISK, config=cfg)
-        np.testing.assert_allclose(g["cvar"][0], expect, rtol=1e-9)
+        np.testing.assert_allclose(run(grass_face, shape=(1, 2), config=cfg)["cvar"][0], expect, rtol=1e-9)
 
 
 def test_labelled_occupancy_threshold_on_a_scanned_face_and_validation():

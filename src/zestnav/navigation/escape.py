@@ -130,7 +130,7 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
         origin of the wrong shape or not finite; a non-positive size, speed, tolerance or budget; a negative cost;
         an unknown ``cells`` rule; an outline larger than the body.
     """
-    from zestnav.navigation.navigator import _command_sweeps_onto_lethal
+    from zestnav.navigation.navigator import _command_sweeps_onto_lethal, _outline_half_sizes
 
     lethal = np.asarray(lethal)
     if lethal.ndim != 2 or lethal.dtype != np.bool_:
@@ -160,13 +160,7 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
     if cells not in ("centre", "overlap"):
         raise InputError(f"cells: expected 'centre' or 'overlap', got {cells!r}")
 
-    own = None
-    if outline_half_m is not None:
-        o = as_float_array(outline_half_m, "outline_half_m", shape=(2,))
-        if not np.isfinite(o).all() or (o <= 0).any() or o[0] > half_length_m or o[1] > half_width_m:
-            raise InputError(f"outline_half_m: expected two positive half-sizes no larger than the body's "
-                             f"({half_length_m}, {half_width_m}), got {o.tolist()}")
-        own = (float(o[0]), float(o[1]))
+    own = None if outline_half_m is None else _outline_half_sizes(outline_half_m, half_length_m, half_width_m)
 
     cell_m = resolution_m if cells == "overlap" else 0.0
 

@@ -331,14 +331,19 @@ def command_enters_lethal(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resol
         raise InputError(f"cells: expected 'centre' or 'overlap', got {cells!r}")
     outline = None
     if outline_half_m is not None:
-        o = as_float_array(outline_half_m, "outline_half_m", shape=(2,))
-        if (o <= 0).any() or o[0] > half_length_m or o[1] > half_width_m:
-            raise InputError(f"outline_half_m: expected two positive half-sizes no larger than the body's "
-                             f"({half_length_m}, {half_width_m}), got {o.tolist()}")
-        outline = (float(o[0]), float(o[1]), float(resolution_m))
+        outline = (*_outline_half_sizes(outline_half_m, half_length_m, half_width_m), float(resolution_m))
     cell_m = resolution_m if cells == "overlap" else 0.0
     return _command_sweeps_onto_lethal(lethal, origin_xy, resolution_m, x0, u, horizon_s, dt_s,
                                        half_length_m, half_width_m, cell_m, outline)
+
+
+def _outline_half_sizes(outline_half_m: ArrayLike, half_length_m: float, half_width_m: float) -> tuple[float, float]:
+    """``outline_half_m`` validated as two positive half-sizes no larger than the body's (InputError otherwise)."""
+    o = as_float_array(outline_half_m, "outline_half_m", shape=(2,))
+    if (o <= 0).any() or o[0] > half_length_m or o[1] > half_width_m:
+        raise InputError(f"outline_half_m: expected two positive half-sizes no larger than the body's "
+                         f"({half_length_m}, {half_width_m}), got {o.tolist()}")
+    return float(o[0]), float(o[1])
 
 
 def _command_sweeps_onto_lethal(lethal: NDArray[np.bool_], origin_xy: NDArray[np.float64], resolution_m: float,
@@ -2714,6 +2719,11 @@ class ZestNavigator:
         self._backoff_until_s = time_s + self.nav.veto_backoff_s
         return True
 
+    def _monitor_bare(self) -> bool:
+        """Whether the monitor checks the bare outline (no margin): on the tight and squeeze tiers, and on every tier
+        once the sticky squeeze monitor is on."""
+        return self.tier in ("tight", "squeeze") or self._monitor_stuck_on()
+
     def _monitor_body(self) -> tuple[float, float, str]:
         """Half-length, half-width and cell rule of the body the collision monitor checks on the tier driven."""
         # the tight and squeeze tiers pass gaps barely wider than the robot: there only the outline counts, and
@@ -2721,7 +2731,7 @@ class ZestNavigator:
         # with a margin of half a cell the centre rule takes every cell the outline overlaps only at axis-aligned
         # headings (at a diagonal one a reached cell's centre can lie 0.07 m off); the bare outline takes them all
         # with the overlap rule when overlap_cells is set
-        bare = self.tier in ("tight", "squeeze") or self._monitor_stuck_on()
+        bare = self._monitor_bare()
         m = 0.0 if bare else self.nav.command_check_margin_m
         scale = self._tier_setup()[1].footprint_scale  # never larger than the footprint the tier plans with
         half_l = min(0.5 * self.config.robot.length_m + m, 0.5 * self.config.robot.length_m * max(scale, 1.0))
@@ -2815,12 +2825,7 @@ class ZestNavigator:
             blocked = self._escape_blocked(g) if move.v_mps > 0 else None
             if blocked is not None:
                 lethal = lethal | blocked
-            own = self._monitor_outline()
-            if (command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, left_s, min(0.05, left_s),
-                                      half_l, half_w, cells=cells)
-                    or (own is not None and command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command,
-                                                                  left_s, min(0.05, left_s), own[0], own[1],
-                                                                  cells="overlap"))):
+            if self._monitor_enters(lethal, g, state, command, left_s, min(0.05, left_s)):
                 return self._end_escape(time_s, aborted=True)
         return command
 
@@ -2861,31 +2866,35 @@ class ZestNavigator:
         if got is None:  # monitor off, or no grid yet
             return False
         g, lethal = got
+        inside = self._outline_in_margin() if self.nav.command_check_inside_margin else None
+        return self._monitor_enters(lethal, g, state, command, horizon_s, min(self.nav.control_period_s, 0.05),
+                                    inside_margin=inside)
+
+    def _monitor_enters(self, lethal: NDArray[np.bool_], g: GridMap, state: NDArray[np.float64],
+                        command: NDArray[np.float64], horizon_s: float, dt_s: float,
+                        inside_margin: tuple[float, float] | None = None) -> bool:
+        """:func:`command_enters_lethal` with the monitor's body (``inside_margin``: its ``outline_half_m``), and
+        with ``command_check_outline_overlap`` for the bare outline with the overlap rule too (what the margin's
+        centre rule misses at oblique headings)."""
         half_l, half_w, cells = self._monitor_body()
-        bare = self.tier in ("tight", "squeeze") or self._monitor_stuck_on()
-        m = 0.0 if bare else self.nav.command_check_margin_m
-        outline = None
-        if self.nav.command_check_inside_margin and not bare and m > 0:
-            outline = (min(0.5 * self.config.robot.length_m, half_l), min(0.5 * self.config.robot.width_m, half_w))
-        dt_s = min(self.nav.control_period_s, 0.05)
         if command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command, horizon_s, dt_s, half_l,
-                                 half_w, cells=cells, outline_half_m=outline):
+                                 half_w, cells=cells, outline_half_m=inside_margin):
             return True
         own = self._monitor_outline()
-        # the outline itself, with the overlap rule: what the margin's centre rule misses at oblique headings
         return own is not None and command_enters_lethal(lethal, g.origin_xy, g.resolution_m, state, command,
                                                          horizon_s, dt_s, own[0], own[1], cells="overlap")
+
+    def _outline_in_margin(self) -> tuple[float, float] | None:
+        """The robot's outline inside the monitor's body, on the tiers with a margin (None on the bare ones)."""
+        if self._monitor_bare() or self.nav.command_check_margin_m <= 0:
+            return None
+        half_l, half_w, _ = self._monitor_body()
+        return min(0.5 * self.config.robot.length_m, half_l), min(0.5 * self.config.robot.width_m, half_w)
 
     def _monitor_outline(self) -> tuple[float, float] | None:
         """The bare outline's half-sizes the monitor checks with the overlap rule besides its body
         (``command_check_outline_overlap``, on the tiers with a margin), or None."""
-        if not self.nav.command_check_outline_overlap:
-            return None
-        bare = self.tier in ("tight", "squeeze") or self._monitor_stuck_on()
-        if bare or self.nav.command_check_margin_m <= 0:
-            return None
-        half_l, half_w, _ = self._monitor_body()
-        return min(0.5 * self.config.robot.length_m, half_l), min(0.5 * self.config.robot.width_m, half_w)
+        return self._outline_in_margin() if self.nav.command_check_outline_overlap else None
 
     def close(self) -> None:
         """Release the asynchronous oracle's resources."""
