@@ -86,8 +86,11 @@ def run_benchmark(
     ------
     InputError
         Unknown scenario or method, ``episodes < 1`` or ``workers < 1``.
+    ConfigError
+        The oracle backend cannot serve a method (``convoi`` with ``replay``); checked before any episode runs.
     """
     from zestnav.config import ZestConfig
+    from zestnav.navigation.convoi import check_path_choice_backend
 
     for s in scenarios:
         if s not in SCENARIOS:
@@ -99,6 +102,8 @@ def run_benchmark(
     if workers < 1:
         raise InputError(f"workers: need at least 1, got {workers}")
     cfg = config if config is not None else ZestConfig()
+    if any(get_method(m).grid == "convoi" for m in methods):
+        check_path_choice_backend(oracle_backend or cfg.oracle.backend)
     data = cfg.model_dump(mode="json")
     # episode-major order: a run stopped early still covers every (scenario, method) cell evenly
     tasks = [BenchTask(s, m, e, int(seed)) for e in range(episodes) for s in scenarios for m in methods]

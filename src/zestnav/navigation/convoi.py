@@ -14,10 +14,9 @@ Gaussian noise), and :class:`OpenAIPathChoiceOracle` for any OpenAI-compatible V
 
 from __future__ import annotations
 
-import base64
 import re
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -30,7 +29,7 @@ from zestnav.navigation.config import ConvoiConfig
 
 __all__ = [
     "PathChoiceRequest", "PathChoiceAnswer", "PathChoiceOracle", "SimulatedPathChoiceOracle",
-    "OpenAIPathChoiceOracle", "candidate_arcs", "project_paths", "draw_candidates",
+    "OpenAIPathChoiceOracle", "make_path_choice_oracle", "check_path_choice_backend", "candidate_arcs", "project_paths", "draw_candidates",
     "parse_path_choice", "PATH_CHOICE_PROMPT",
 ]
 
@@ -281,45 +280,117 @@ class SimulatedPathChoiceOracle:
 
 
 class OpenAIPathChoiceOracle:
-    """Path choice by any OpenAI-compatible VLM (``OPENAI_API_KEY`` / ``OPENAI_BASE_URL`` as the SDK reads them).
+    """Path choice by any OpenAI-compatible VLM, through the region oracle's transport.
+
+    The endpoint, key, model, timeout, retries/backoff and image encoding are the region
+    oracle's (``oracle.*``, :class:`~zestnav.oracle.OpenAIOracle`): ``oracle.base_url`` else
+    ``$OPENAI_BASE_URL``, the key from ``$<oracle.api_key_env>`` (never logged or put in an
+    answer's error). One request per image with :data:`PATH_CHOICE_PROMPT`; the first integer in
+    ``1..K`` of the reply is the choice (:func:`parse_path_choice`; the text is never evaluated).
 
     Parameters
     ----------
-    model : str
-    robot_name : str
-    timeout_s : float
-    client : optional
-        An ``openai.OpenAI`` client (injected in tests); created lazily otherwise.
+    config : OracleConfig, optional
+        The ``oracle`` section (default: its defaults, GPT-4o on api.openai.com).
+    robot_name : str, optional
+        The robot named in the prompt (default: the prompt profile's name).
+    client : openai.OpenAI, optional
+        Injected SDK client (tests); otherwise created on the first query.
+    sleep : callable, optional
+        Used for the retry waits (default ``time.sleep``).
+
+    Raises
+    ------
+    OracleNotConfiguredError
+        At construction, when neither a key nor a base URL is available (and no client is given).
     """
 
-    def __init__(self, model: str = "gpt-4o", robot_name: str = "TerraSentia", timeout_s: float = 20.0,
-                 client: Any = None) -> None:
-        self.model = model
-        self.name = f"openai-path-choice:{model}"
-        self.robot_name = robot_name
-        self.timeout_s = timeout_s
-        self._client = client
+    def __init__(self, config: Any = None, robot_name: str | None = None, *, client: Any = None,
+                 sleep: Callable[[float], None] = time.sleep) -> None:
+        from zestnav.oracle import OpenAIOracle
+
+        self._backend = OpenAIOracle(config, client=client, sleep=sleep)
+        self._backend.check_configured()
+        self.robot_name = robot_name or self._backend.profile.name
+        self.model = self._backend.config.model
+        self.name = f"openai-path-choice:{self.model}"
+
+    def messages(self, request: PathChoiceRequest) -> list[dict[str, Any]]:
+        """The chat messages for ``request``: the prompt, then the drawn image as a data URL."""
+        from zestnav.oracle.encode import encode_image, image_data_url
+
+        cfg = self._backend.config
+        data = encode_image(np.asarray(request.image), cfg.image)
+        image_part: dict[str, Any] = {"url": image_data_url(data, cfg.image.format)}
+        if cfg.image.detail != "omit":
+            image_part["detail"] = cfg.image.detail
+        prompt = PATH_CHOICE_PROMPT.format(robot=self.robot_name, n=request.n_paths, goal=request.goal_text)
+        return [{"role": "user", "content": [{"type": "text", "text": prompt},
+                                             {"type": "image_url", "image_url": image_part}]}]
 
     def choose(self, request: PathChoiceRequest) -> PathChoiceAnswer:
-        """Send the annotated image; parse the first valid path number in the reply."""
-        if self._client is None:
-            import openai
+        """Send the drawn image; the first path number in range in the reply is the choice.
 
-            self._client = openai.OpenAI(timeout=self.timeout_s)
-        ok, buf = cv2.imencode(".jpg", cv2.cvtColor(request.image, cv2.COLOR_RGB2BGR))
-        if not ok:
-            raise InputError("image: could not be JPEG-encoded")
-        url = "data:image/jpeg;base64," + base64.b64encode(buf.tobytes()).decode("ascii")
-        prompt = PATH_CHOICE_PROMPT.format(robot=self.robot_name, n=request.n_paths, goal=request.goal_text)
+        A failed request (after the retries), an empty reply or one with no number in ``1..K``
+        is an answer with ``choice=None`` and ``error`` saying which; the loop keeps its path.
+        """
+        from zestnav.oracle.errors import OracleBackendError
+
+        messages = self.messages(request)
         t0 = time.perf_counter()
         try:
-            resp = self._client.chat.completions.create(
-                model=self.model, temperature=0.0,
-                messages=[{"role": "user", "content": [{"type": "text", "text": prompt},
-                                                        {"type": "image_url", "image_url": {"url": url}}]}])
-        except Exception as exc:  # network/API errors become a documented failed answer
-            return PathChoiceAnswer(None, time.perf_counter() - t0, "", self.model, error=type(exc).__name__)
-        text = resp.choices[0].message.content or ""
-        usage = getattr(resp, "usage", None)
-        return PathChoiceAnswer(parse_path_choice(text, request.n_paths), time.perf_counter() - t0, text, self.model,
-                                getattr(usage, "prompt_tokens", None), getattr(usage, "completion_tokens", None))
+            texts, tokens, model, latency, _attempts = self._backend.complete(messages, 1)
+        except OracleBackendError as exc:  # the message names the endpoint, never the key
+            return PathChoiceAnswer(None, time.perf_counter() - t0, "", self.model, error=str(exc))
+        text = texts[0] if texts else None
+        if text is None:
+            return PathChoiceAnswer(None, latency, "", model, tokens[0], tokens[1],
+                                    error="the model returned no text (refusal or empty message)")
+        k = parse_path_choice(text, request.n_paths)
+        error = None if k is not None else f"no path number in 1..{request.n_paths} in the answer"
+        return PathChoiceAnswer(k, latency, text, model, tokens[0], tokens[1], error=error)
+
+
+def make_path_choice_oracle(config: Any, class_traversability: Mapping[int, tuple[float, float]],
+                            seed: int = 0, backend: str | None = None) -> PathChoiceOracle:
+    """The path-choice oracle of the CoNVOI-style method for the configured region backend.
+
+    Parameters
+    ----------
+    config : ZestConfig
+    class_traversability : mapping int -> (mean, std)
+        For the simulated oracle (``World.class_traversability()``).
+    seed : int
+    backend : {"sim", "openai", "replay"}, optional
+        Default ``config.oracle.backend``.
+
+    Returns
+    -------
+    PathChoiceOracle
+        ``sim``: :class:`SimulatedPathChoiceOracle` (``navigation.convoi``, the region oracle's
+        latency model); ``openai``: :class:`OpenAIPathChoiceOracle` on ``config.oracle``.
+
+    Raises
+    ------
+    ConfigError
+        ``replay`` (path choices are not recorded, so there is nothing to replay), or an unknown backend.
+    OracleNotConfiguredError
+        ``openai`` with neither a key nor a base URL.
+    """
+    name = config.oracle.backend if backend is None else backend
+    check_path_choice_backend(name)
+    if name == "sim":
+        return SimulatedPathChoiceOracle(class_traversability, config.navigation.convoi, seed=seed,
+                                         latency=config.oracle.sim)
+    return OpenAIPathChoiceOracle(config.oracle)
+
+
+def check_path_choice_backend(backend: str) -> None:
+    """Raise :class:`~zestnav.errors.ConfigError` unless the CoNVOI-style method can use ``backend``."""
+    from zestnav.errors import ConfigError
+
+    if backend == "replay":
+        raise ConfigError("oracle backend 'replay': the CoNVOI-style method ('convoi') has no recorded path choices "
+                          "to replay; run it with --backend sim or --backend openai")
+    if backend not in ("sim", "openai"):
+        raise ConfigError(f"oracle backend {backend!r}: the CoNVOI-style method knows 'sim' and 'openai'")

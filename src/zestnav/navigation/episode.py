@@ -171,7 +171,9 @@ def run_episode(
     world : World, optional
         Use this world instead of generating one.
     oracle_backend : {"sim", "openai", "replay"}, optional
-        Default ``config.oracle.backend``. Non-sim backends see the rendered marked images.
+        Default ``config.oracle.backend``. Non-sim backends see the rendered marked images; the
+        CoNVOI-style method sends its drawn candidates to the same backend
+        (:func:`~zestnav.navigation.convoi.make_path_choice_oracle`; it has no ``replay``).
     record : bool
         Keep what the per-episode figure needs (trajectory, paths, final grid, last marked image).
     frame_period_s : float, optional
@@ -186,9 +188,14 @@ def run_episode(
     Returns
     -------
     (EpisodeResult, EpisodeRecord or None)
+
+    Raises
+    ------
+    ConfigError
+        The oracle backend cannot serve the method (``convoi`` with ``replay``), or is not configured.
     """
     from zestnav.config import ZestConfig
-    from zestnav.navigation.convoi import SimulatedPathChoiceOracle
+    from zestnav.navigation.convoi import make_path_choice_oracle
     from zestnav.navigation.navigator import ZestNavigator
     from zestnav.sim import Lidar, Robot
     from zestnav.sim.render import CameraRenderer, T_base_optical_from_config, camera_from_config
@@ -221,8 +228,7 @@ def run_episode(
     rng_lidar = np.random.default_rng(seeds["lidar"])
 
     oracle = _make_oracle(cfg, world, seeds["oracle"], oracle_backend) if spec.fusion != "none" else None
-    path_oracle = (SimulatedPathChoiceOracle(world.class_traversability(), nav.convoi, seed=seeds["path_oracle"],
-                                             latency=cfg.oracle.sim)
+    path_oracle = (make_path_choice_oracle(cfg, world.class_traversability(), seeds["path_oracle"], oracle_backend)
                    if spec.grid == "convoi" else None)
     gt_grid = None
     if spec.grid == "ground_truth":

@@ -224,6 +224,44 @@ class OpenAIOracle:
         }
 
     # ------------------------------------------------------------------ querying
+    def complete(self, messages: list[dict[str, Any]], n: int = 1
+                 ) -> tuple[list[str | None], tuple[int | None, int | None], str, float, int]:
+        """Send chat ``messages`` with this oracle's model, parameters, timeout and retries.
+
+        The transport under :meth:`query`, public so that other prompts (the CoNVOI-style path
+        choice, ``zestnav.navigation.convoi``) share the endpoint, key handling and backoff.
+
+        Parameters
+        ----------
+        messages : list of dict
+            Chat-completions messages (the caller builds the prompt and the image part).
+        n : int
+            Choices to ask for (sent as ``n`` when above 1).
+
+        Returns
+        -------
+        texts : list of (str or None)
+            One per returned choice in index order; None for an empty or refused message.
+        tokens : (int or None, int or None)
+            The response's prompt and completion tokens, when it reports them.
+        model : str
+            The model the response names (else ``oracle.model``).
+        latency_s : float
+            Wall time of the request, retries and waits included.
+        attempts : int
+
+        Raises
+        ------
+        OracleNotConfiguredError
+            No key and no base URL.
+        OracleBackendError
+            The endpoint failed after the retries, or answered with a non-retryable error
+            (the message names the endpoint and never holds the key).
+        """
+        if n < 1:
+            raise ValueError(f"n: need at least 1 choice, got {n}")
+        return self._create(self._get_client(), messages, int(n))
+
     def query(self, request: OracleRequest) -> list[OracleAnswer]:
         """Ask the endpoint; one answer per sample.
 
@@ -235,17 +273,16 @@ class OpenAIOracle:
             The endpoint failed after the retries, or answered with a non-retryable error.
         """
         cfg = self._config
-        client = self._get_client()
         messages, _, _ = self.build_messages(request)
         strict = cfg.parse_policy == "strict"
         want = cfg.samples_per_query
         answers: list[OracleAnswer] = []
         first_n = 1 if cfg.n_strategy == "repeat" else want
-        texts, usage, model, latency, attempts = self._create(client, messages, first_n)
+        texts, usage, model, latency, attempts = self.complete(messages, first_n)
         self._append(answers, texts, usage, model, latency, attempts, request.n_regions, strict)
         if cfg.n_strategy != "native":
             while len(answers) < want:
-                texts, usage, model, latency, attempts = self._create(client, messages, 1)
+                texts, usage, model, latency, attempts = self.complete(messages, 1)
                 if not texts:
                     raise OracleBackendError(f"{self.base_url}: model {cfg.model} returned no choices")
                 self._append(answers, texts[:1], usage, model, latency, attempts, request.n_regions, strict)
