@@ -63,8 +63,9 @@ def register(app: typer.Typer) -> None:
         config: Path | None = typer.Option(None, "--config", "-c", help="YAML config merged over the defaults."),
         query_policy: str | None = typer.Option(None, "--query-policy", help="Override navigation.query_policy.kind: "
                                                 "every_image or information."),
-        backend: str | None = typer.Option(None, "--backend", help="Oracle backend: sim, openai or replay (default: the config's, 'sim'); "
-                                     "the convoi method sends its drawn paths to it too (no replay)."),
+        backend: str | None = typer.Option(None, "--backend", help="Oracle backend: sim, openai or replay "
+                                           "(default: the config's, 'sim'); the convoi method sends its drawn "
+                                           "paths to it too (no replay)."),
         no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar; one line per episode "
                                          "on stderr."),
     ) -> None:
