@@ -501,7 +501,7 @@ navigation:
   far_label_after_s: null
   # Flat lethal labels whose closest view was farther than this are unobserved on the far-label tier (far_label_after_s), metres
   far_label_range_m: 3.0
-  # Map-based methods: an occupied cell whose 3x3 neighbourhood holds raised, labelled cells that are all non-lethal (tall grass) takes their CVaR instead of vetoing (navigator.release_vegetation_veto); a neighbouring labelled obstacle keeps the veto
+  # Map-based methods: an occupied cell whose 3x3 neighbourhood holds raised, labelled cells that are all non-lethal (tall grass) takes their CVaR instead of vetoing (grid_rules.release_vegetation_veto); a neighbouring labelled obstacle keeps the veto
   release_vegetation_veto: true
   # Map-based methods: a cell whose band (the heights the robot touches) nothing has seen but that holds occupied voxels above the band, up to this height, is occupied (a rock or trunk standing in tall grass that hides its base), metres; 0 = off
   occluded_solid_height_m: 2.0
@@ -509,19 +509,19 @@ navigation:
   occluded_solid_min_top_m: 0.0
   # Map-based methods: with occluded_solid_height_m, the labels of the voxels above the band override occluded_solid_min_top_m: a column whose lowest labelled mean there is >= 0.3 (tall grass whose tops a camera mounted above the vegetation sees) is never an occluded solid, one below 0.3 (a rock's top) always is; unlabelled returns go by the height
   occluded_solid_use_labels: false
-  # Map-based methods: cells never seen by any ray or label, within 0.6 m of labelled vegetation and within this distance of a solid (labelled with a low mean, or occluded: occluded_solid_height_m) are occupied: the unseen continuation of a rock hidden in tall grass (navigator.obstacle_shadow), metres; 0 = off
+  # Map-based methods: cells never seen by any ray or label, within 0.6 m of labelled vegetation and within this distance of a solid (labelled with a low mean, or occluded: occluded_solid_height_m) are occupied: the unseen continuation of a rock hidden in tall grass (grid_rules.obstacle_shadow), metres; 0 = off
   obstacle_shadow_m: 0.3
   # Map-based methods: never-seen cells within 0.6 m of labelled vegetation take the CVaR and count of observed flat hazards (mud, water) within this distance: the stream goes on behind the tall grass the camera cannot see over, metres; 0 = off
   hazard_shadow_m: 1.0
-  # hazard_shadow_m: a never-seen cell takes a hazard's values only when the labelled flat cell nearest to it is that hazard (navigator.nearest_hazard_shadow), instead of the worst hazard within the distance: the unseen middle of a ford whose gravel the camera has labelled round it stays open, while the stream behind a grass patch beside it still takes the water (docs/navigation.md, session 32)
+  # hazard_shadow_m: a never-seen cell takes a hazard's values only when the labelled flat cell nearest to it is that hazard (grid_rules.nearest_hazard_shadow), instead of the worst hazard within the distance: the unseen middle of a ford whose gravel the camera has labelled round it stays open, while the stream behind a grass patch beside it still takes the water (docs/navigation.md, session 32)
   hazard_shadow_nearest: false
   # Map-based methods: never-seen cells (no ray, no label) within this distance of flat ground labelled lethal (mud, water; after the hazard shadow) take the CVaR hazard_prior_cvar, keeping count 0: they stay valid for the planner (no wall), but a path through them costs more than one over ground the sensors have seen, so that a stream is crossed where a crossing was seen rather than through the unseen ground in tall grass beside it (docs/navigation.md, session 27); metres, 0 = off. The uninferred tier plans without it
   hazard_prior_m: 0.0
   # hazard_prior_m: the CVaR of those cells (below the prior's; the planner's density there is exp(-w1 CVaR) + w2 exp(kappa_b): 7.9 per metre at -1.0 against 2.1 for the prior's -0.23)
   hazard_prior_cvar: -1.0
-  # hazard_prior_m: only the never-seen cells in a hazard's continuation take the prior: those whose direction from the nearest hazard cell makes an angle with the hazard's local axis (the major axis of its cells within a 6 m square; navigator.hazard_axis) whose cosine is at least this. A stream goes on along its course, so the unseen ground beyond a seen stretch is taxed and the unseen far bank of a seen ford is not (docs/navigation.md, session 29). A hazard that is not elongated there (a round mud patch) is taxed all round; null = every direction (session 27's rule)
+  # hazard_prior_m: only the never-seen cells in a hazard's continuation take the prior: those whose direction from the nearest hazard cell makes an angle with the hazard's local axis (the major axis of its cells within a 6 m square; grid_rules.hazard_axis) whose cosine is at least this. A stream goes on along its course, so the unseen ground beyond a seen stretch is taxed and the unseen far bank of a seen ford is not (docs/navigation.md, session 29). A hazard that is not elongated there (a round mud patch) is taxed all round; null = every direction (session 27's rule)
   hazard_prior_along_cos: null
-  # Map-based methods: a group of at most this many 8-connected observed flat cells with a lethal CVaR, with no other lethal cell and no obstacle within denoise_isolation_m and at least denoise_min_observed_fraction of the cells there observed (a mixed-region answer on passable ground, away from any hazard), takes the worst CVaR observed there, before the hazard shadow, hole filling and margins (as Nav2's denoise layer; navigator.denoise_lethal_islands); 0 = off
+  # Map-based methods: a group of at most this many 8-connected observed flat cells with a lethal CVaR, with no other lethal cell and no obstacle within denoise_isolation_m and at least denoise_min_observed_fraction of the cells there observed (a mixed-region answer on passable ground, away from any hazard), takes the worst CVaR observed there, before the hazard shadow, hole filling and margins (as Nav2's denoise layer; grid_rules.denoise_lethal_islands); 0 = off
   denoise_max_cells: 0
   # denoise_max_cells: radius round a group that must hold no other lethal cell and no obstacle, metres (at least one cell)
   denoise_isolation_m: 0.3

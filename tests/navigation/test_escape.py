@@ -5,7 +5,7 @@ import pytest
 
 from zestnav.errors import InputError
 from zestnav.navigation.escape import plan_escape
-from zestnav.navigation.navigator import command_enters_lethal
+from zestnav.navigation.outline_checks import command_enters_lethal
 
 RES = 0.1
 HALF_L, HALF_W = 0.32, 0.225  # the robot's outline (0.54 x 0.35 m) plus the monitor's 0.05 m margin

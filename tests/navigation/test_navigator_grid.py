@@ -10,10 +10,7 @@ from zestnav.config import ZestConfig
 from zestnav.errors import InputError
 from zestnav.mapping.grid import GridMap
 from zestnav.navigation.methods import get_method
-from zestnav.navigation.navigator import (
-    FusionRecord,
-    ZestNavigator,
-    command_enters_lethal,
+from zestnav.navigation.grid_rules import (
     denoise_lethal_islands,
     fill_unobserved,
     hazard_axis,
@@ -21,10 +18,11 @@ from zestnav.navigation.navigator import (
     inferred_cells,
     nearest_hazard_shadow,
     obstacle_shadow,
-    path_heading_error,
     release_vegetation_veto,
     soft_cvar_margin,
 )
+from zestnav.navigation.navigator import FusionRecord, ZestNavigator, path_heading_error
+from zestnav.navigation.outline_checks import command_enters_lethal
 from zestnav.planning.cost import CostField
 from zestnav.planning.grid_search import grid_search
 
@@ -151,8 +149,9 @@ def test_margins_apply_to_flat_label_only_ground_not_to_solid_obstacles():
     elev[19:, :] = 1.0  # the upper wall is a solid (tall) obstacle, the lower one flat low ground (mud)
     g = g.with_layers(elevation=elev)
     nav.method = dataclasses.replace(nav.method, grid="zest")  # the margins are gated on the map-based grid
+    cv_before = np.asarray(g["cvar"]).copy()
     out = np.asarray(nav._with_margins(g)["cvar"])
-    cv = np.asarray(g["cvar"])
+    np.testing.assert_array_equal(np.asarray(g["cvar"]), cv_before)  # the input grid is not changed
     col = 30
     # next to the flat low ground the soft margin lowers CVaR (-0.2 + 1.5 / m); next to the solid wall nothing
     np.testing.assert_allclose(out[10:16, col], -0.2 + 1.5 * 0.1 * np.arange(1, 7), atol=1e-9)
@@ -217,7 +216,7 @@ def test_margins_from_filled_decides_whether_filled_holes_spread_the_margins(fro
 
 
 def test_supported_lethal_keeps_a_patch_and_drops_a_speck():
-    from zestnav.navigation.navigator import supported_lethal
+    from zestnav.navigation.grid_rules import supported_lethal
 
     h, w = 20, 24
     cvar = np.full((h, w), 0.8)
@@ -985,7 +984,7 @@ def test_plan_escape_outline_half_m_keeps_the_outline_off_cells_the_body_rule_mi
 
 
 def test_rect_mask_overlap_rule_matches_a_dense_sampling_of_each_cell():
-    from zestnav.navigation.navigator import _rect_mask
+    from zestnav.navigation.outline_checks import rect_mask
 
     rng = np.random.default_rng(3)
     cell = 0.1
@@ -997,14 +996,14 @@ def test_rect_mask_overlap_rule_matches_a_dense_sampling_of_each_cell():
         psi = rng.uniform(-np.pi, np.pi)
         hl, hw = rng.uniform(0.1, 0.35), rng.uniform(0.05, 0.25)
         off = rng.uniform(-0.05, 0.05, 2)  # the body centre anywhere inside its cell
-        got = _rect_mask(cx - off[0], cy - off[1], psi, hl, hw, cell)
-        shrunk = _rect_mask(cx - off[0], cy - off[1], psi, hl - 0.01, hw - 0.01, cell)
-        centre = _rect_mask(cx - off[0], cy - off[1], psi, hl, hw)
+        got = rect_mask(cx - off[0], cy - off[1], psi, hl, hw, cell)
+        shrunk = rect_mask(cx - off[0], cy - off[1], psi, hl - 0.01, hw - 0.01, cell)
+        centre = rect_mask(cx - off[0], cy - off[1], psi, hl, hw)
         assert (got >= centre).all()  # the overlap rule never drops a cell the centre rule takes
         for i, j in np.ndindex(cx.shape):
             pts_dx = cx[i, j] + su - off[0]
             pts_dy = cy[i, j] + sv - off[1]
-            sampled = _rect_mask(pts_dx, pts_dy, psi, hl, hw).any()
+            sampled = rect_mask(pts_dx, pts_dy, psi, hl, hw).any()
             # a sample of the cell inside the body: the cell overlaps it
             assert not sampled or got[i, j]
             # overlapping even the body shrunk by 0.01 m: some sample lies inside the body

@@ -354,7 +354,7 @@ def test_turn_node_check_still_needs_room_for_the_turn_at_a_corner(maps):
     _, wide = _corridor_worlds(maps, 10)
     field = CostField.from_grid(wide, cfg)
     for seed in range(3):
-        assert plan(narrow, (1.0, 2.05, 0.0), goal, cfg, seed=seed).status == "unreachable"
+        assert plan(narrow, start, goal, cfg, seed=seed).status == "unreachable"
         res = plan(wide, (1.0, 2.3, 0.0), goal, cfg, seed=seed)
         assert res.status == "ok"
         assert _turns_are_clear(field, res.path, 0.0)

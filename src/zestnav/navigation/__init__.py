@@ -24,7 +24,7 @@ _LAZY = {
     "NavigatorStats": "zestnav.navigation.navigator",
     "ImageContext": "zestnav.navigation.navigator",
     "FusionRecord": "zestnav.navigation.navigator",
-    "crop_grid": "zestnav.navigation.navigator",
+    "crop_grid": "zestnav.navigation.grid_rules",
     "run_episode": "zestnav.navigation.episode",
     "EpisodeResult": "zestnav.navigation.episode",
     "EpisodeRecord": "zestnav.navigation.episode",

@@ -277,7 +277,7 @@ class NavigatorConfig(ConfigModel):
     )
     release_vegetation_veto: bool = field(
         True, "Map-based methods: an occupied cell whose 3x3 neighbourhood holds raised, labelled cells that are "
-        "all non-lethal (tall grass) takes their CVaR instead of vetoing (navigator.release_vegetation_veto); "
+        "all non-lethal (tall grass) takes their CVaR instead of vetoing (grid_rules.release_vegetation_veto); "
         "a neighbouring labelled obstacle keeps the veto"
     )
     occluded_solid_height_m: float = field(
@@ -300,7 +300,7 @@ class NavigatorConfig(ConfigModel):
     obstacle_shadow_m: float = field(
         0.3, "Map-based methods: cells never seen by any ray or label, within 0.6 m of labelled vegetation and within "
         "this distance of a solid (labelled with a low mean, or occluded: occluded_solid_height_m) are occupied: the "
-        "unseen continuation of a rock hidden in tall grass (navigator.obstacle_shadow), metres; 0 = off", ge=0,
+        "unseen continuation of a rock hidden in tall grass (grid_rules.obstacle_shadow), metres; 0 = off", ge=0,
     )
     hazard_shadow_m: float = field(
         1.0, "Map-based methods: never-seen cells within 0.6 m of labelled vegetation take the CVaR and count of "
@@ -309,7 +309,7 @@ class NavigatorConfig(ConfigModel):
     )
     hazard_shadow_nearest: bool = field(
         False, "hazard_shadow_m: a never-seen cell takes a hazard's values only when the labelled flat cell nearest "
-        "to it is that hazard (navigator.nearest_hazard_shadow), instead of the worst hazard within the distance: "
+        "to it is that hazard (grid_rules.nearest_hazard_shadow), instead of the worst hazard within the distance: "
         "the unseen middle of a ford whose gravel the camera has labelled round it stays open, while the stream "
         "behind a grass patch beside it still takes the water (docs/navigation.md, session 32)"
     )
@@ -328,7 +328,7 @@ class NavigatorConfig(ConfigModel):
     hazard_prior_along_cos: float | None = field(
         None, "hazard_prior_m: only the never-seen cells in a hazard's continuation take the prior: those whose "
         "direction from the nearest hazard cell makes an angle with the hazard's local axis (the major axis of its "
-        "cells within a 6 m square; navigator.hazard_axis) whose cosine is at least this. A stream goes on along its "
+        "cells within a 6 m square; grid_rules.hazard_axis) whose cosine is at least this. A stream goes on along its "
         "course, so the unseen ground beyond a seen stretch is taxed and the unseen far bank of a seen ford is not "
         "(docs/navigation.md, session 29). A hazard that is not elongated there (a round mud patch) is taxed all "
         "round; null = every direction (session 27's rule)", ge=0, le=1,
@@ -338,7 +338,7 @@ class NavigatorConfig(ConfigModel):
         "no other lethal cell and no obstacle within denoise_isolation_m and at least denoise_min_observed_fraction "
         "of the cells there observed (a mixed-region answer on passable ground, away from any hazard), takes the "
         "worst CVaR observed there, before the hazard shadow, hole filling and margins (as Nav2's denoise layer; "
-        "navigator.denoise_lethal_islands); 0 = off", ge=0,
+        "grid_rules.denoise_lethal_islands); 0 = off", ge=0,
     )
     denoise_isolation_m: float = field(
         0.3, "denoise_max_cells: radius round a group that must hold no other lethal cell and no obstacle, metres "

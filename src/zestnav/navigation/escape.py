@@ -4,7 +4,7 @@ A robot the collision monitor keeps vetoing (its controller asks for a motion th
 onto a lethal cell) can stand between two turns it may not make and a forward move it may not make,
 while a move backwards and a turn would free it (docs/navigation.md, sessions 25 and 31).
 :func:`plan_escape` searches, on the monitor's own lethal cells and with the monitor's own check
-(:func:`zestnav.navigation.navigator.command_enters_lethal`), for the cheapest sequence of small
+(:func:`zestnav.navigation.outline_checks.command_enters_lethal`), for the cheapest sequence of small
 moves (forward, backward, turn in place either way) after which the robot faces a target point (the
 path ahead) with the ground in front of it free. It is a uniform-cost search over poses, as the
 recovery behaviours of Nav2 (back up, spin) chained towards a goal instead of run blind.
@@ -76,7 +76,7 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
 
     Moves: forward or backward ``step_m`` at ``v_mps``, or a turn in place of ``turn_rad`` at
     ``omega_radps`` either way. Each move is valid when
-    :func:`~zestnav.navigation.navigator.command_enters_lethal` (the collision monitor's check, with
+    :func:`~zestnav.navigation.outline_checks.command_enters_lethal` (the collision monitor's check, with
     ``cells``) finds that holding it for its duration puts the body onto no lethal cell it was not on
     at the move's start (a forward move, with ``forward_blocked``, onto none of those cells either). The
     goal test at a pose: the bearing to ``target_xy`` lies within ``heading_tol_rad`` of the heading, and
@@ -130,7 +130,7 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
         origin of the wrong shape or not finite; a non-positive size, speed, tolerance or budget; a negative cost;
         an unknown ``cells`` rule; an outline larger than the body.
     """
-    from zestnav.navigation.navigator import _command_sweeps_onto_lethal, _outline_half_sizes
+    from zestnav.navigation.outline_checks import command_sweeps_onto_lethal, outline_half_sizes
 
     lethal = np.asarray(lethal)
     if lethal.ndim != 2 or lethal.dtype != np.bool_:
@@ -160,7 +160,7 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
     if cells not in ("centre", "overlap"):
         raise InputError(f"cells: expected 'centre' or 'overlap', got {cells!r}")
 
-    own = None if outline_half_m is None else _outline_half_sizes(outline_half_m, half_length_m, half_width_m)
+    own = None if outline_half_m is None else outline_half_sizes(outline_half_m, half_length_m, half_width_m)
 
     cell_m = resolution_m if cells == "overlap" else 0.0
 
@@ -168,11 +168,11 @@ def plan_escape(lethal: NDArray[np.bool_], origin_xy: ArrayLike, resolution_m: f
         # command_enters_lethal's kernel: the arguments are validated once above, not at every move tried
         cells_hit = forward_lethal if v > 0 else lethal
         u = np.array([v, w])
-        if _command_sweeps_onto_lethal(cells_hit, origin, resolution_m, pose, u, duration, min(0.05, duration),
-                                       half_length_m, half_width_m, cell_m):
+        if command_sweeps_onto_lethal(cells_hit, origin, resolution_m, pose, u, duration, min(0.05, duration),
+                                      half_length_m, half_width_m, cell_m):
             return True
-        return own is not None and _command_sweeps_onto_lethal(cells_hit, origin, resolution_m, pose, u, duration,
-                                                               min(0.05, duration), own[0], own[1], resolution_m)
+        return own is not None and command_sweeps_onto_lethal(cells_hit, origin, resolution_m, pose, u, duration,
+                                                              min(0.05, duration), own[0], own[1], resolution_m)
 
     def goal(pose: NDArray[np.float64]) -> bool:
         d = target - pose[:2]
