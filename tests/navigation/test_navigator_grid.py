@@ -1990,11 +1990,16 @@ def _shadowed_ford_grid(open_end=True):
 def _ford_navigator(open_end=True, **navigation):
     """A map-based navigator on :func:`_shadowed_ford_grid` (only the hazard shadow among the vegetation rules), goal
     (7, 4)."""
+    return _zest_grid_navigator(_shadowed_ford_grid(open_end), **navigation)
+
+
+def _zest_grid_navigator(grid, **navigation):
+    """A map-based navigator on ``grid`` with only the hazard shadow among the vegetation rules, goal (7, 4)."""
     cfg = ZestConfig()
-    cfg = cfg.replace(navigation=cfg.navigation.replace(
-        occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0,
-        clear_own_footprint=False, **navigation))
-    nav = _GridNavigator(cfg, _shadowed_ford_grid(open_end), method="geometric", goal_xy=[7.0, 4.0], seed=0)
+    keys = dict(occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0,
+                clear_own_footprint=False)
+    cfg = cfg.replace(navigation=cfg.navigation.replace(**{**keys, **navigation}))
+    nav = _GridNavigator(cfg, grid, method="geometric", goal_xy=[7.0, 4.0], seed=0)
     nav.method = dataclasses.replace(nav.method, grid="zest")
     return nav, cfg
 
@@ -2038,6 +2043,35 @@ def test_unshadowed_tier_is_tried_first_when_the_shadow_leaves_no_plan(ratio):
     dense = _densified(nav.path[:, :2])
     crossing = dense[(dense[:, 0] > 3.8) & (dense[:, 0] < 4.5)]
     assert len(crossing) > 0 and np.all((crossing[:, 1] > 2.9) & (crossing[:, 1] < 5.1))
+
+
+@pytest.mark.parametrize("open_end", [True, False])
+def test_unshadowed_shortcut_plans_nothing_more_when_the_shadow_lent_nothing(open_end):
+    # the ford labelled water as well: the stream is seen all along, the grass on the bank hides nothing, so the
+    # grid without the shadow is the strict grid and the shortcut on must plan exactly as with it off (no test
+    # plan, no second fallback plan on the same grid: session 32's indoor changes were such extra RRT* draws)
+    grid = _shadowed_ford_grid(open_end)
+    layers = {k: np.array(v) for k, v in grid.layers.items()}
+    ford = (slice(29, 51), slice(38, 45))
+    layers["cvar"][ford], layers["count"][ford], layers["mean"][ford] = -0.4, 5.0, 0.05
+    layers["known"][ford], layers["elevation"][ford] = 1.0, 0.0
+    grid = GridMap(layers=layers, resolution_m=grid.resolution_m, origin_xy=grid.origin_xy)
+    runs = []
+    for ratio in (0.0, 1.3):
+        nav, _ = _zest_grid_navigator(grid, unshadowed_shortcut_ratio=ratio)
+        out = nav.step(0.0, np.array([1.0, 4.0, 0.0]))
+        runs.append((nav, out))
+    (off, out_off), (on, out_on) = runs
+    assert on.unshadowed_grid is on.grid
+    assert out_on.status == out_off.status == ("tracking" if open_end else "no_path")
+    assert on.tier == off.tier and on.plan_status == off.plan_status
+    assert on.stats.n_replans == off.stats.n_replans and on.stats.n_relaxed_probes == off.stats.n_relaxed_probes == 0
+    assert on.stats.tier_plans == off.stats.tier_plans and on.stats.n_unshadowed_shortcuts == 0
+    if open_end:
+        np.testing.assert_array_equal(on.path, off.path)  # round the stream's open end, the same draw
+        assert np.linalg.norm(np.diff(on.path[:, :2], axis=0), axis=1).sum() > 1.3 * 6.0  # long enough for the test plan
+    else:
+        assert on.path is None and off.path is None
 
 
 @pytest.mark.parametrize("avoid", [False, True])

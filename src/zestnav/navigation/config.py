@@ -200,9 +200,10 @@ class NavigatorConfig(ConfigModel):
         "goal, plan on the same grid built without the hazard shadow (hazard_shadow_m's water guessed behind tall "
         "grass; hole filling and the margins of what was seen stay) and drive that path if it is shorter by this "
         "factor: a ford the shadow closed is approached and looked at instead of searched for along the whole "
-        "bank. With no normal plan at all that grid is tried first. The collision monitor still holds the guessed "
-        "water lethal. The test plan draws its own seed, as relaxed_shortcut_ratio's (tier 'unshadowed'; "
-        "docs/navigation.md, session 32); 0 = off", ge=0
+        "bank. With no normal plan at all that grid is tried first. Both only when the shadow lent the grid "
+        "something (else that grid is the strict one and nothing more is planned; session 35). The collision "
+        "monitor still holds the guessed water lethal. The test plan draws its own seed, as "
+        "relaxed_shortcut_ratio's (tier 'unshadowed'; docs/navigation.md, session 32); 0 = off", ge=0
     )
     relaxed_shortcut_ratio: float = field(
         0.0, "With relaxed_fallback, map-based methods (the others' grids carry no margins): when the normal plan is "

@@ -267,6 +267,14 @@ def _arc_lengths(xy: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1])))])
 
 
+def _same_layers(a: GridMap, b: GridMap, names: tuple[str, ...]) -> bool:
+    """Whether two grids are one object, or hold equal values (NaN equal to NaN) in each of ``names`` they have."""
+    if a is b:
+        return True
+    return all(np.array_equal(np.asarray(a[k]), np.asarray(b[k]), equal_nan=True)
+               for k in names if k in a and k in b)
+
+
 def _path_length_m(path: NDArray[np.float64]) -> float:
     """Length of a path's (x, y) polyline, metres."""
     return float(_arc_lengths(path)[-1])
@@ -815,11 +823,13 @@ class ZestNavigator:
 
         Everything the strict grid has (hole filling, the margins, the own-footprint clearing) on the grid
         before the hazard shadow: a way closed only by the water the shadow guessed behind tall grass is open
-        on it, while seen water keeps its margins. The strict grid itself when the shadow lent nothing.
+        on it, while seen water keeps its margins. The strict grid itself when the shadow lent nothing (then
+        neither the shortcut nor the fallback tier plans on it: a second plan on the same grid would only be
+        another RRT* draw).
         """
         if (self._unshadowed_grid is None and self.nav.unshadowed_shortcut_ratio > 0
                 and self._uninferred_base is not None and self.method.grid == "zest"):
-            if self._uninferred_base is self._base_grid:
+            if _same_layers(self._uninferred_base, self._base_grid, ("occupancy", "cvar", "count")):
                 self._unshadowed_grid = self.grid
             else:
                 self._unshadowed_grid = self._finish_grid(self._with_margins(self._uninferred_base), self._base_state)
@@ -1304,8 +1314,8 @@ class ZestNavigator:
         if length <= ratio * float(np.hypot(*(self.goal_xy - state[:2]))):
             return None
         grid, pc = self._tier_setup(tier)
-        if grid is None or pc is None:
-            return None
+        if grid is None or pc is None or (tier == "unshadowed" and grid is self.grid):
+            return None  # no grid, or the strict one again (the shadow lent nothing): no test plan
         res_t, path_t = self._plan_on(grid, pc, state, probe=True)
         if path_t is None or ratio * _path_length_m(path_t) >= length:
             return None
@@ -1472,8 +1482,8 @@ class ZestNavigator:
         """
         if tier == "relaxed":
             return True
-        if tier == "unshadowed":  # when the shadow lent nothing this is the strict grid again, with the next seed
-            return self.unshadowed_grid is not None
+        if tier == "unshadowed":  # when the shadow lent nothing this is the strict grid again: not tried
+            return self.unshadowed_grid is not None and self.unshadowed_grid is not self.grid
         if tier in ("squeeze", "far_label"):
             after = self.nav.squeeze_after_s if tier == "squeeze" else self.nav.far_label_after_s
             if after is None:
