@@ -12,6 +12,9 @@
 # grass_passage 59/60, no collision) against the default's 212/240; geometric 68/240 (0/60 on both traps),
 # CoNVOI-style 9/240, ground truth 239/240. Session 32 (the fast-math kernel): 229/240; 221/240 without the
 # session 32 keys ("Session 31"), 216/240 without the escape either.
+# Session 35 made the two session 32 keys the defaults (they stay listed here) and stopped the unshadowed
+# shortcut from planning again on the strict grid when the shadow lent nothing, which changes some of this
+# profile's episodes; its figures above were measured before that and were not re-run.
 # Use with --config configs/high-mast-fast.yaml.
 sim:
   camera:

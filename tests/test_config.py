@@ -44,8 +44,8 @@ def test_shipped_profiles_load_and_change_only_their_keys():
     fast = load_config(REPO / "configs" / "high-mast-fast.yaml")  # the high mast, a faster speed factor, escapes
     assert fast.navigation.escape_after_s == 8.0
     assert fast.navigation.hazard_shadow_nearest and fast.navigation.unshadowed_shortcut_ratio == 1.3
-    assert fast.replace(control=default.control, navigation=fast.navigation.replace(
-        escape_after_s=None, hazard_shadow_nearest=False, unshadowed_shortcut_ratio=0.0)) == high
+    assert fast.replace(control=default.control, navigation=fast.navigation.replace(escape_after_s=None)) == high
+    assert default.navigation.hazard_shadow_nearest and default.navigation.unshadowed_shortcut_ratio == 1.3
     assert fast.control.w2 == 1.0 and fast.control.n0 == -0.5
     assert fast.control.replace(w2=default.control.w2, n0=default.control.n0) == default.control
     slic = load_config(REPO / "configs" / "slic-segmentation.yaml")  # the paper's segmenter

@@ -1997,7 +1997,7 @@ def _zest_grid_navigator(grid, **navigation):
     """A map-based navigator on ``grid`` with only the hazard shadow among the vegetation rules, goal (7, 4)."""
     cfg = ZestConfig()
     keys = dict(occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0,
-                clear_own_footprint=False)
+                hazard_shadow_nearest=False, unshadowed_shortcut_ratio=0.0, clear_own_footprint=False)
     cfg = cfg.replace(navigation=cfg.navigation.replace(**{**keys, **navigation}))
     nav = _GridNavigator(cfg, grid, method="geometric", goal_xy=[7.0, 4.0], seed=0)
     nav.method = dataclasses.replace(nav.method, grid="zest")

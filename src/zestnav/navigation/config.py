@@ -196,14 +196,15 @@ class NavigatorConfig(ConfigModel):
         "a cell (1.0 collided in the measured runs)", gt=0
     )
     unshadowed_shortcut_ratio: float = field(
-        0.0, "Map-based methods: when the normal plan is longer than this many times the straight distance to the "
+        1.3, "Map-based methods: when the normal plan is longer than this many times the straight distance to the "
         "goal, plan on the same grid built without the hazard shadow (hazard_shadow_m's water guessed behind tall "
         "grass; hole filling and the margins of what was seen stay) and drive that path if it is shorter by this "
         "factor: a ford the shadow closed is approached and looked at instead of searched for along the whole "
         "bank. With no normal plan at all that grid is tried first. Both only when the shadow lent the grid "
         "something (else that grid is the strict one and nothing more is planned; session 35). The collision "
         "monitor still holds the guessed water lethal. The test plan draws its own seed, as "
-        "relaxed_shortcut_ratio's (tier 'unshadowed'; docs/navigation.md, session 32); 0 = off", ge=0
+        "relaxed_shortcut_ratio's (tier 'unshadowed'; docs/navigation.md, session 32; 1.3, with "
+        "hazard_shadow_nearest, the default since session 35); 0 = off", ge=0
     )
     relaxed_shortcut_ratio: float = field(
         0.0, "With relaxed_fallback, map-based methods (the others' grids carry no margins): when the normal plan is "
@@ -309,10 +310,11 @@ class NavigatorConfig(ConfigModel):
         "camera cannot see over, metres; 0 = off", ge=0,
     )
     hazard_shadow_nearest: bool = field(
-        False, "hazard_shadow_m: a never-seen cell takes a hazard's values only when the labelled flat cell nearest "
+        True, "hazard_shadow_m: a never-seen cell takes a hazard's values only when the labelled flat cell nearest "
         "to it is that hazard (grid_rules.nearest_hazard_shadow), instead of the worst hazard within the distance: "
         "the unseen middle of a ford whose gravel the camera has labelled round it stays open, while the stream "
-        "behind a grass patch beside it still takes the water (docs/navigation.md, session 32)"
+        "behind a grass patch beside it still takes the water (docs/navigation.md, session 32; the default since "
+        "session 35, with unshadowed_shortcut_ratio 1.3); false = the worst hazard within hazard_shadow_m"
     )
     hazard_prior_m: float = field(
         0.0, "Map-based methods: never-seen cells (no ray, no label) within this distance of flat ground labelled "
