@@ -1155,7 +1155,7 @@ def test_relaxed_shortcut_probe_not_taken_leaves_every_later_plan_as_it_was():
         nav._replan(1.0, state)  # the next plan draws the next seed
         paths.append((first, nav.path.copy()))
         stats.append(nav.stats)
-    assert stats[1].n_relaxed_probes == 2 and stats[1].n_relaxed_shortcuts == 0 and stats[0].n_relaxed_probes == 0
+    assert stats[1].n_shortcut_probes == 2 and stats[1].n_relaxed_shortcuts == 0 and stats[0].n_shortcut_probes == 0
     assert stats[0].n_replans == stats[1].n_replans
     for a, b in zip(*paths):
         np.testing.assert_array_equal(a, b)
@@ -2065,7 +2065,7 @@ def test_unshadowed_shortcut_plans_nothing_more_when_the_shadow_lent_nothing(ope
     assert on.unshadowed_grid is on.grid
     assert out_on.status == out_off.status == ("tracking" if open_end else "no_path")
     assert on.tier == off.tier and on.plan_status == off.plan_status
-    assert on.stats.n_replans == off.stats.n_replans and on.stats.n_relaxed_probes == off.stats.n_relaxed_probes == 0
+    assert on.stats.n_replans == off.stats.n_replans and on.stats.n_shortcut_probes == off.stats.n_shortcut_probes == 0
     assert on.stats.tier_plans == off.stats.tier_plans and on.stats.n_unshadowed_shortcuts == 0
     if open_end:
         np.testing.assert_array_equal(on.path, off.path)  # round the stream's open end, the same draw

@@ -210,7 +210,7 @@ class NavigatorConfig(ConfigModel):
         0.0, "With relaxed_fallback, map-based methods (the others' grids carry no margins): when the normal plan is "
         "longer than this many times the straight distance to the goal, plan on the relaxed grid too and drive its "
         "path if it is shorter by that factor (a detour round the margins of a narrow ford or gap; 0 = the relaxed "
-        "grid only when no normal plan exists). That test plan draws its own seed (NavigatorStats.n_relaxed_probes), so "
+        "grid only when no normal plan exists). That test plan draws its own seed (NavigatorStats.n_shortcut_probes), so "
         "one whose path is not taken leaves every later plan as it was (docs/navigation.md, session 27)", ge=0
     )
     relaxed_replan_period_s: float = field(

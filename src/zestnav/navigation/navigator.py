@@ -150,8 +150,8 @@ class NavigatorStats:
     n_relaxed_shortcuts: int = 0
     #: plans on the grid without the hazard shadow taken instead of a long strict detour (unshadowed_shortcut_ratio)
     n_unshadowed_shortcuts: int = 0
-    #: relaxed plans made to test the shortcut (relaxed_shortcut_ratio), taken or not; not counted in n_replans
-    n_relaxed_probes: int = 0
+    #: test plans of the relaxed and unshadowed shortcuts, taken or not; not counted in n_replans
+    n_shortcut_probes: int = 0
     n_rotations: int = 0
     #: control ticks held by the look-before-entering check (unseen_check_m), and its releases after unseen_wait_s
     n_unseen_holds: int = 0
@@ -1265,7 +1265,7 @@ class ZestNavigator:
         Returns the last planner result and the full path (prefixed with ``state`` after an escape)
         or None. RRT* is seeded from the count of plans made (``stats.n_replans``), which each plan
         advances; a ``probe`` (the relaxed or unshadowed shortcut's test plan) draws its own seed from
-        ``stats.n_relaxed_probes`` and leaves ``n_replans`` and ``plan_statuses`` alone, so that a probe
+        ``stats.n_shortcut_probes`` and leaves ``n_replans`` and ``plan_statuses`` alone, so that a probe
         whose path is not taken leaves every later plan as it was.
         """
         from zestnav.planning import grid_search, plan
@@ -1275,8 +1275,8 @@ class ZestNavigator:
         field = CostField.from_grid(grid, pc, self.config.robot)
         goal = self._reachable_goal(grid, self.goal_xy, pc, field=field)
         if probe:
-            seed = self.seed * 100003 + 50021 * (1 + self.stats.n_relaxed_probes)
-            self.stats.n_relaxed_probes += 1
+            seed = self.seed * 100003 + 50021 * (1 + self.stats.n_shortcut_probes)
+            self.stats.n_shortcut_probes += 1
         else:
             seed = self.seed * 100003 + self.stats.n_replans
         res = plan(grid, state, goal, pc, seed=seed, field=field)
