@@ -1327,8 +1327,8 @@ class ZestNavigator:
         tier = "strict"
         ratio = self.nav.relaxed_shortcut_ratio
         # map-based methods only: the other methods' grids carry no margins, the relaxed one differs only in noise
-        if path is not None and ratio > 0 and self.method.grid == "zest" and self.relaxed_grid is not None:
-            # a long detour: is it only the margins that close a short way?
+        if path is not None and ratio > 0 and self.method.grid == "zest":
+            # a long detour: is it only the margins that close a short way? (the relaxed grid is built only then)
             got = self._shortcut("relaxed", ratio, path, state)
             if got is not None:
                 res, path, tier = got
