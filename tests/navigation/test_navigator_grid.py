@@ -2069,7 +2069,8 @@ def test_unshadowed_shortcut_plans_nothing_more_when_the_shadow_lent_nothing(ope
     assert on.stats.tier_plans == off.stats.tier_plans and on.stats.n_unshadowed_shortcuts == 0
     if open_end:
         np.testing.assert_array_equal(on.path, off.path)  # round the stream's open end, the same draw
-        assert np.linalg.norm(np.diff(on.path[:, :2], axis=0), axis=1).sum() > 1.3 * 6.0  # long enough for the test plan
+        length_m = np.linalg.norm(np.diff(on.path[:, :2], axis=0), axis=1).sum()
+        assert length_m > 1.3 * 6.0  # long enough for the shortcut's test plan
     else:
         assert on.path is None and off.path is None
 

@@ -29,7 +29,8 @@ from zestnav.navigation.config import ConvoiConfig
 
 __all__ = [
     "PathChoiceRequest", "PathChoiceAnswer", "PathChoiceOracle", "SimulatedPathChoiceOracle",
-    "OpenAIPathChoiceOracle", "make_path_choice_oracle", "check_path_choice_backend", "candidate_arcs", "project_paths", "draw_candidates",
+    "OpenAIPathChoiceOracle", "make_path_choice_oracle", "check_path_choice_backend", "candidate_arcs",
+    "project_paths", "draw_candidates",
     "parse_path_choice", "PATH_CHOICE_PROMPT",
 ]
 

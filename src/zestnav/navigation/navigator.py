@@ -921,7 +921,8 @@ class ZestNavigator:
             from scipy import ndimage
 
             never_seen = ~known & (cn <= 0)
-            behind_veg = never_seen & ndimage.binary_dilation(veg, structure=disc_mask(VEGETATION_REACH_M, g.resolution_m))
+            veg_reach = disc_mask(VEGETATION_REACH_M, g.resolution_m)
+            behind_veg = never_seen & ndimage.binary_dilation(veg, structure=veg_reach)
             if nav.obstacle_shadow_m > 0:
                 # solids: labelled ones (a rock, a trunk: a low mean, not just a low-count CVaR as on a grass face)
                 # and the occluded ones found above; shadows only where labelled vegetation hides the ground (a
