@@ -257,6 +257,8 @@ class OpenAIOracle:
         OracleBackendError
             The endpoint failed after the retries, or answered with a non-retryable error
             (the message names the endpoint and never holds the key).
+        ValueError
+            ``n < 1``.
         """
         if n < 1:
             raise ValueError(f"n: need at least 1 choice, got {n}")
