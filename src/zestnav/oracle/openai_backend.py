@@ -58,7 +58,8 @@ def not_configured_message(api_key_env: str = "OPENAI_API_KEY") -> str:
         "  - vLLM, LM Studio or llama.cpp's server: export OPENAI_BASE_URL=http://<host>:<port>/v1 "
         "(or set oracle.base_url / --base-url)\n"
         "  - no model at all: --backend replay --cache-dir DIR (answers recorded earlier), or --backend sim "
-        "--class-image CLASSES.png (simulated oracle from ground-truth class ids, not a VLM)"
+        "(the simulated oracle, from ground-truth class ids, not a VLM: the default of zest demo and zest bench nav; "
+        "zest label needs --class-image CLASSES.png for it)"
     )
 
 
