@@ -13,8 +13,9 @@
 # CoNVOI-style 9/240, ground truth 239/240. Session 32 (the fast-math kernel): 229/240; 221/240 without the
 # session 32 keys ("Session 31"), 216/240 without the escape either.
 # Session 35 made the two session 32 keys the defaults (they stay listed here) and stopped the unshadowed
-# shortcut from planning again on the strict grid when the shadow lent nothing, which changes some of this
-# profile's episodes; its figures above were measured before that and were not re-run.
+# shortcut from planning again on the strict grid when the shadow lent nothing; re-measured then (ZeST only):
+# 228/240 (outdoor 51/60, indoor 60/60, mud_trap 59/60, grass_passage 58/60, no collision), against the
+# default camera's 218/240 (docs/navigation-bench-session35-high-mast-fast-seed{0,1,2}.json).
 # Use with --config configs/high-mast-fast.yaml.
 sim:
   camera:
