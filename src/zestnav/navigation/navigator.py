@@ -267,14 +267,6 @@ def _arc_lengths(xy: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1])))])
 
 
-def _same_layers(a: GridMap, b: GridMap, names: tuple[str, ...]) -> bool:
-    """Whether two grids are one object, or hold equal values (NaN equal to NaN) in each of ``names`` they have."""
-    if a is b:
-        return True
-    return all(np.array_equal(np.asarray(a[k]), np.asarray(b[k]), equal_nan=True)
-               for k in names if k in a and k in b)
-
-
 def _path_length_m(path: NDArray[np.float64]) -> float:
     """Length of a path's (x, y) polyline, metres."""
     return float(_arc_lengths(path)[-1])
@@ -829,7 +821,7 @@ class ZestNavigator:
         """
         if (self._unshadowed_grid is None and self.nav.unshadowed_shortcut_ratio > 0
                 and self._uninferred_base is not None and self.method.grid == "zest"):
-            if _same_layers(self._uninferred_base, self._base_grid, ("occupancy", "cvar", "count")):
+            if self._uninferred_base is self._base_grid:  # the shadow lent nothing (_refine_geometry_pair)
                 self._unshadowed_grid = self.grid
             else:
                 self._unshadowed_grid = self._finish_grid(self._with_margins(self._uninferred_base), self._base_state)
@@ -872,7 +864,7 @@ class ZestNavigator:
         :func:`release_vegetation_veto`, occluded solids, then :func:`obstacle_shadow` (map-based
         methods; see ``NavigatorConfig.release_vegetation_veto``, ``occluded_solid_height_m``,
         ``obstacle_shadow_m``), and last the hazard shadow (``hazard_shadow_m``), which only the
-        first grid gets. Other methods' grids are returned unchanged (twice).
+        first grid gets; one grid twice when those lent nothing. Other methods' grids are returned unchanged (twice).
         """
         if self.method.grid != "zest" or not {"occupancy", "cvar", "count", "known"} <= set(g.layers):
             return g, g
@@ -943,7 +935,9 @@ class ZestNavigator:
             cv = hazard_prior(cv, cn, ~known, flat_hazard(cv, cn), nav.hazard_prior_m, nav.hazard_prior_cvar,
                               g.resolution_m, along_cos=nav.hazard_prior_along_cos)
         refined = g.with_layers(occupancy=occ, cvar=cv, count=cn)
-        if cv is cv_seen:
+        lent = cv is not cv_seen and not (np.array_equal(cv, cv_seen, equal_nan=True)
+                                          and np.array_equal(cn, cn_seen, equal_nan=True))
+        if not lent:  # the shadow and the prior lent nothing: one grid (no inferred cells, no unshadowed grid)
             return refined, refined
         return refined, g.with_layers(occupancy=occ, cvar=cv_seen, count=cn_seen)
 
