@@ -333,6 +333,8 @@ control:
   lethal_penalty: 10000.0
   # Graded lethal cost: a lethal state costs lethal_penalty * (1 + gain * s), s the share of its footprint cells that are lethal or outside the map. 0 = the binary penalty; > 0 still steers (out of the overlap) when every sample starts on lethal cells
   lethal_overlap_gain: 0.0
+  # Lethal cells under the footprint at the current state do not count for this step's rollouts (the collision monitor's rule: the robot may back out of, or turn within, what it already touches; a lethal cell a rollout newly covers still costs lethal_penalty). False = the paper's rule: a robot whose footprint overlaps a lethal cell makes every sample lethal, and MPPI cannot tell backing out from driving on
+  ignore_start_lethal: false
   # Reference speed along the planner's path, m/s (capped at the speed limit)
   reference_speed_mps: 0.6
   # Advance the reference states at reference_speed * f(n) of the path's footprint count, so tracking does not fight the speed conditioning
@@ -447,6 +449,8 @@ navigation:
   cvar_slope_per_m: 1.5
   # Map-based methods: a never-observed cell with observed cells within this radius takes their worst CVaR and lowest count (sparse points at range leave holes in mud patches that would otherwise be valid), metres; 0 = off
   fill_unobserved_m: 0.3
+  # Map-based methods: MPPI's speed factor f(n) reads the count of the grid before hole filling (what the answers observed), not the driven grid's, to whose unobserved cells hole filling (fill_unobserved_m) lent the lowest count around: the robot slows to f(0) on the unlabelled rim of a mud patch or a stream instead of crossing it at the speed of labelled ground (the paper's n counts observations); the lethal cells and the planner's count cost still read the driven grid. false = the driven grid's count
+  speed_count_from_answers: false
   # Map-based methods: hole filling (fill_unobserved_m) gives a hole a lethal value only where lethal cells enclose it (inside the morphological closing of the lethal cells by the fill disc: the gaps between stripes of labels on mud or water); a hole on a lethal patch's outer edge takes the worst non-lethal value around it instead. false = every hole takes the worst value within fill_unobserved_m, which grows every lethal patch by that radius
   fill_lethal_enclosed_only: false
   # Map-based methods: the soft and hard margins (cvar_slope_per_m, cvar_margin_m) also spread from the cells hole filling (fill_unobserved_m) gave a value; false = only from cells the map itself holds values for (labelled, or lent by hazard_shadow_m), so the filled cells close the gaps between stripes of labels without growing the lethal zone by the margins once more

@@ -302,3 +302,74 @@ def test_graded_lethal_cost_steers_out_when_every_sample_starts_lethal(gain):
         assert states[-1][1] > 1.15 and share[-1] < 0.4  # into the corridor
     else:
         assert abs(states[-1][1] - 1.0) < 0.05 and min(share) == pytest.approx(0.6)  # no pull out
+
+
+@pytest.mark.parametrize("ignore", [False, True])
+def test_ignore_start_lethal_tells_backing_out_from_driving_on(ignore):
+    # ground lethal by CVaR beyond x = 0.3 m; the robot at the origin faces it, so the front of its 1.3x
+    # footprint (0.35 m ahead) overlaps the lethal cells; the path turns away to the north-west. With the
+    # paper's binary rule every sample starts lethal; with ignore_start_lethal the cells a turn in place
+    # covers there do not count, so samples differ, and the robot turns away without covering more.
+    from zestnav.planning.footprint import footprint_lethal_share
+
+    grid = _open_grid(origin=(-6.0, -4.0))
+    cvar = np.array(grid["cvar"])
+    cvar[:, int(round((0.3 - grid.origin_xy[0]) / grid.resolution_m)):] = 0.0
+    grid = grid.with_layers(cvar=cvar)
+    before = {k: np.array(grid[k]) for k in grid.layers}
+    pc = PlannerConfig(footprint_scale=1.3)
+    path = np.stack([np.linspace(0.0, -1.5, 30), np.linspace(0.0, 3.0, 30), np.full(30, 2.03)], axis=1)
+    ctrl = MPPI(MPPIConfig(ignore_start_lethal=ignore, **SMALL), RobotConfig(), pc, seed=0)
+    states, _, results = _run(ctrl, grid, path, np.array([0.0, 0.0, 0.0]), 40)
+    model = FootprintModel.from_robot(RobotConfig(), pc.footprint_scale, grid.resolution_m, pc.n_heading_bins)
+    lethal = (cvar < pc.cvar_lethal).astype(np.uint8)
+    share = [footprint_lethal_share(lethal, *grid.origin_xy, grid.resolution_m, model.offsets, model.n_cells, *s)
+             for s in states]
+    assert share[0] > 0.1
+    on_lethal = [r for r, sh in zip(results, share) if sh > 0]  # steps taken from a pose overlapping lethal
+    assert len(on_lethal) >= 5
+    if ignore:  # the samples that stay clear of new lethal cells win: some sample and the optimal rollout are clear
+        assert any(not r.all_samples_lethal and not r.rollout_lethal.any() for r in on_lethal[:5])
+    else:
+        assert all(r.all_samples_lethal for r in on_lethal)
+    assert max(share) <= share[0] + 1e-12 and share[-1] == 0.0  # out, never deeper in
+    for k, v in before.items():  # the grid is not changed
+        np.testing.assert_array_equal(np.asarray(grid[k]), v)
+
+
+def test_speed_count_slows_the_robot_where_it_says_nothing_was_observed():
+    # the grid's count is 20 everywhere (labelled ground); speed_count says a band 1.0-2.0 m ahead holds
+    # no observation (hole filling lent it the count around). The speed factor then reads 0 there:
+    # the robot crosses the band at f(0) of the path's speed and speeds up again after it. The lethal
+    # cells still come from the grid: a speed_count of 0 does not make low-CVaR cells valid.
+    grid = _open_grid()
+    path = _straight(0.0, 4.0)
+    band = np.array(grid["count"])
+    xs = grid.origin_xy[0] + (np.arange(grid.shape[1]) + 0.5) * grid.resolution_m
+    band[:, (xs > 1.0) & (xs < 2.0)] = 0.0
+    speeds = {}
+    for name, kw in (("grid", {}), ("band", {"speed_count": band})):
+        ctrl = MPPI(MPPIConfig(**SMALL), seed=3)
+        st, v = np.array([0.0, 0.0, 0.0]), []
+        for _ in range(120):
+            r = ctrl.step(st, grid, path, **kw)
+            v.append((st[0], r.command[0]))
+            st = unicycle_rollout(st, [r.command], ctrl.config.dt_s)[-1]
+        speeds[name] = np.array(v)
+    def mean_v(name, lo, hi):  # noqa: E306
+        a = speeds[name]
+        sel = (a[:, 0] > lo) & (a[:, 0] < hi)
+        assert sel.sum() >= 3
+        return a[sel, 1].mean()
+    assert mean_v("band", 1.2, 1.8) < 0.75 * mean_v("grid", 1.2, 1.8)
+    assert mean_v("band", 0.3, 0.7) == pytest.approx(mean_v("grid", 0.3, 0.7), rel=0.2)
+    # lethality still from the grid's own count and CVaR
+    cv = np.array(grid["cvar"])
+    cv[:, (xs > 1.0) & (xs < 2.0)] = 0.0
+    wall = grid.with_layers(cvar=cv)
+    r = MPPI(MPPIConfig(**SMALL), seed=3).step([0.9, 0.0, 0.0], wall, path, speed_count=band)
+    assert r.all_samples_lethal
+    with pytest.raises(InputError, match="speed_count"):
+        MPPI(MPPIConfig(**SMALL)).step([0.0, 0.0, 0.0], grid, path, speed_count=band[:-1])
+    with pytest.raises(InputError, match="speed_count"):
+        MPPI(MPPIConfig(**SMALL)).step([0.0, 0.0, 0.0], grid, path, speed_count=-band)

@@ -2089,3 +2089,34 @@ def test_escape_avoid_unseen_blocks_the_cells_no_ray_and_no_answer_reached(avoid
     expect = np.zeros(g.shape, dtype=bool)
     expect[ford] = True  # never seen, never labelled: before the shadow lent them its water
     np.testing.assert_array_equal(blocked, expect)
+
+
+@pytest.mark.parametrize("on", [False, True])
+def test_speed_count_from_answers_reads_no_count_where_hole_filling_lent_it(on):
+    # answers end at x = 1.2 m; hole filling lends the planning grid their count up to 1.5 m. With
+    # speed_count_from_answers, MPPI's speed factor reads 0 there (and on the unlabelled ground beyond),
+    # the labelled count elsewhere; the driven grid itself is unchanged
+    nav, state = _unseen_ahead_navigator(unseen_check_m=0.0, speed_count_from_answers=on)
+    seen = []
+
+    class _Recording(_StraightOn):
+        def step(self, state, grid, path, **kw):
+            seen.append((grid, kw))
+            return super().step(state, grid, path)
+
+    nav.mppi = _Recording()
+    nav.step(0.0, state)
+    grid, kw = seen[-1]
+    assert grid is nav.grid
+    lent = nav.grid.world_to_cell([1.35, 1.05])
+    assert np.asarray(nav.grid["count"])[lent] > 0  # hole filling lent a count
+    if not on:
+        assert kw == {}
+        return
+    n = kw["speed_count"]
+    assert n.shape == nav.grid.shape and n[lent] == 0.0
+    labelled = nav.grid.world_to_cell([0.8, 1.05])
+    assert n[labelled] == np.asarray(nav.grid["count"])[labelled] > 0
+    # cached for the same grid
+    nav.step(0.1, state)
+    assert seen[-1][1]["speed_count"] is n

@@ -69,6 +69,29 @@ def test_means_edges_and_lethal_corner():
     assert st.lethal.tolist() == [True, False, True]
 
 
+
+def test_cells_at_are_the_cells_the_statistics_read():
+    m = FootprintModel.from_size(0.5, 0.3, 0.1, n_heading_bins=4)  # 5 x 3 cells
+    iy, ix = m.cells_at([1.55, 1.05, 0.0], (0.0, 0.0), (20, 30))  # pose in cell [10, 15]
+    assert sorted(zip(iy.tolist(), ix.tolist())) == [(r, c) for r in (9, 10, 11) for c in range(13, 18)]
+    iy, ix = m.cells_at([1.55, 1.05, math.pi / 2], (0.0, 0.0), (20, 30))
+    assert sorted(zip(iy.tolist(), ix.tolist())) == [(r, c) for r in range(8, 13) for c in (14, 15, 16)]
+    # swept: the union over the heading bins, whatever the heading; cells off the grid are left out
+    iy, ix = m.cells_at([1.55, 1.05, 2.0], (0.0, 0.0), (20, 30), swept=True)
+    assert len(iy) == len(m.swept_offsets) and {(10, 13), (8, 15)} <= set(zip(iy.tolist(), ix.tolist()))
+    iy, ix = m.cells_at([0.05, 0.05, 0.0], (0.0, 0.0), (20, 30))
+    assert sorted(zip(iy.tolist(), ix.tolist())) == [(r, c) for r in (0, 1) for c in (0, 1, 2)]
+    # the cells agree with footprint_stats' lethal test: a lethal cell among them is found, one beside is not
+    iy, ix = m.cells_at([1.55, 1.05, 0.0], (0.0, 0.0), (20, 30))
+    cells = set(zip(iy.tolist(), ix.tolist()))
+    for cell in ((11, 17), (12, 17), (9, 13), (9, 12)):
+        occ = np.zeros((20, 30))
+        occ[cell] = 1.0
+        g = GridMap.from_arrays(0.1, cvar=np.full((20, 30), 0.8), count=np.ones((20, 30)), occupancy=occ)
+        assert bool(evaluate_footprints(g, [[1.55, 1.05, 0.0]], m, cvar_lethal=0.0).lethal[0]) == (cell in cells)
+    with pytest.raises(InputError, match="pose"):
+        m.cells_at([1.0, np.nan, 0.0], (0.0, 0.0), (20, 30))
+
 def test_footprint_stats_callable_from_njit(maps):
     g = maps.make_grid(10, 10, cvar=0.7, count=2.0)
     m = FootprintModel.from_size(0.3, 0.1, 0.1, n_heading_bins=4)

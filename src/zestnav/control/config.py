@@ -92,6 +92,14 @@ class MPPIConfig(ConfigModel):
         "(out of the overlap) when every sample starts on lethal cells",
         ge=0,
     )
+    ignore_start_lethal: bool = field(
+        False,
+        "Lethal cells under the footprint at the current state do not count for this step's rollouts "
+        "(the collision monitor's rule: the robot may back out of, or turn within, what it already "
+        "touches; a lethal cell a rollout newly covers still costs lethal_penalty). False = the paper's "
+        "rule: a robot whose footprint overlaps a lethal cell makes every sample lethal, and MPPI cannot "
+        "tell backing out from driving on",
+    )
 
     # --- reference ------------------------------------------------------------------------
     reference_speed_mps: float = field(

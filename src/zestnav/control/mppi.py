@@ -331,6 +331,7 @@ class MPPI:
         path: ArrayLike,
         *,
         u_prev: ArrayLike | None = None,
+        speed_count: ArrayLike | None = None,
     ) -> ControlResult:
         """One MPPI iteration: the command to apply now and the predicted optimal rollout.
 
@@ -346,6 +347,11 @@ class MPPI:
         u_prev : (2,) array_like, optional
             Command actually applied last, if it differs from the one this controller
             returned (e.g. an emergency stop); the rate limits start from it.
+        speed_count : (H, W) array_like, optional
+            The count ``n`` the speed factor ``f(n)`` reads (in the rollouts and the reference),
+            instead of the grid's ``count`` layer, which still decides the lethal cells (a
+            never-observed cell is not lethal by its CVaR). E.g. the count the answers gave, where
+            the grid's count also holds values lent to unobserved cells. Finite, ``>= 0``.
 
         Returns
         -------
@@ -354,8 +360,9 @@ class MPPI:
         Raises
         ------
         InputError
-            Non-finite or mis-shaped ``state``/``path``/``u_prev``, an empty path, or a grid
-            without the needed layers or with NaN in them.
+            Non-finite or mis-shaped ``state``/``path``/``u_prev``, an empty path, a grid
+            without the needed layers or with NaN in them, or a ``speed_count`` not of the grid's
+            shape, not finite or negative.
         """
         t0 = time.perf_counter()
         c = self.config
@@ -371,6 +378,17 @@ class MPPI:
         else:
             u_last = self._u_last.copy()
         cvar, count, lethal, fp = self._grid_arrays(grid)
+        if speed_count is not None:
+            count = as_float_array(speed_count, "speed_count", shape=count.shape)
+            if np.any(count < 0):
+                raise InputError("speed_count: must be >= 0 (a count of observations)")
+            count = np.ascontiguousarray(count, dtype=np.float64)
+        if c.ignore_start_lethal:
+            # the cells a turn in place here covers are not lethal for these rollouts (a copy: the grid is not changed)
+            iy0, ix0 = fp.cells_at(x0, grid.origin_xy, lethal.shape, swept=True)
+            if np.any(lethal[iy0, ix0]):
+                lethal = lethal.copy()
+                lethal[iy0, ix0] = 0
         prm = self._params(grid)
         n_steps = c.horizon
         n_samples = c.num_samples

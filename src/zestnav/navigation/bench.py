@@ -141,8 +141,8 @@ def run_benchmark(
             on_result(r)
         ok = sum(x.success for x in out)
         if bar is not None:
-            bar.update(tid, advance=1, description=f"{r.scenario}/{r.method}#{r.episode}: {r.outcome}  "
-                                                    f"({ok}/{len(out)} ok)")
+            bar.update(tid, advance=1,
+                       description=f"{r.scenario}/{r.method}#{r.episode}: {r.outcome}  ({ok}/{len(out)} ok)")
         elif lines:
             print(f"bench nav {len(out)}/{len(tasks)} [{time.monotonic() - t0:.0f} s] {r.scenario}/{r.method}"
                   f"#{r.episode}: {r.outcome} at {r.time_s:.1f} s ({ok}/{len(out)} ok)", flush=True)

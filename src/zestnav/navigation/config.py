@@ -132,6 +132,13 @@ class NavigatorConfig(ConfigModel):
         "CVaR and lowest count (sparse points at range leave holes in mud patches that would otherwise be valid), "
         "metres; 0 = off", ge=0,
     )
+    speed_count_from_answers: bool = field(
+        False, "Map-based methods: MPPI's speed factor f(n) reads the count of the grid before hole filling (what the "
+        "answers observed), not the driven grid's, to whose unobserved cells hole filling (fill_unobserved_m) lent "
+        "the lowest count around: the robot slows to f(0) on the unlabelled rim of a mud patch or a stream "
+        "instead of crossing it at the speed of labelled ground (the paper's n counts observations); the lethal "
+        "cells and the planner's count cost still read the driven grid. false = the driven grid's count",
+    )
     fill_lethal_enclosed_only: bool = field(
         False, "Map-based methods: hole filling (fill_unobserved_m) gives a hole a lethal value only where lethal "
         "cells enclose it (inside the morphological closing of the lethal cells by the fill disc: the gaps between "

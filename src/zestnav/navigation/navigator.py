@@ -466,6 +466,7 @@ class ZestNavigator:
         self._escape_move_start: tuple[float, NDArray[np.float64]] | None = None
         self._escape_until_s = -np.inf
         self._unseen_cache: tuple[GridMap, NDArray[np.bool_]] | None = None
+        self._speed_count_cache: tuple[GridMap, NDArray[np.float64]] | None = None
         self._unseen_hold_since_s: float | None = None  # when the current look-before-entering hold began
         self._unseen_off_until_s = -np.inf  # the check is off until then (after a release)
         self._scan_sites: list[NDArray[np.float64]] = []  # where the looks along a bank (bank_scan_m) started
@@ -1609,7 +1610,11 @@ class ZestNavigator:
                 self.stats.n_rotations += 1
                 self._command = turn
                 return NavStep(self._command.copy(), self.path, None, replanned, "rotating")
-        res = self._tier_controller().step(s, self._tier_setup()[0], self.path)
+        tier_grid = self._tier_setup()[0]
+        speed_count = self._speed_count(tier_grid)
+        # the keyword only when set: a controller without it (step(state, grid, path)) still drives
+        kw = {} if speed_count is None else {"speed_count": speed_count}
+        res = self._tier_controller().step(s, tier_grid, self.path, **kw)
         self._command = np.asarray(res.command, dtype=np.float64).reshape(2).copy()
         self._rollout = None if getattr(res, "rollout", None) is None else np.asarray(res.rollout)
         if self._monitor_s() > 0 and self._command_enters_lethal(s, self._command):
@@ -1630,6 +1635,26 @@ class ZestNavigator:
             self._command = self._look_command(s)
             return NavStep(self._command.copy(), self.path, self._rollout, replanned, "looking")
         return NavStep(self._command.copy(), self.path, self._rollout, replanned, "tracking")
+
+    def _speed_count(self, g: GridMap | None) -> NDArray[np.float64] | None:
+        """The count MPPI's speed factor reads on the driven grid ``g`` (``speed_count_from_answers``), or None.
+
+        ``g``'s count where the grid before hole filling and margins (the base grid) holds a count too, 0
+        where it holds none: the lowest count hole filling lent to unobserved cells is not an observation.
+        None (the driven grid's own count) when the rule is off, for the other methods' grids, or when
+        the base grid does not match ``g``'s geometry. Cached per driven grid.
+        """
+        b = self._base_grid
+        if (not self.nav.speed_count_from_answers or g is None or b is None or self.method.grid != "zest"
+                or "count" not in g or "count" not in b or b.shape != g.shape
+                or not np.allclose(b.origin_xy, g.origin_xy) or b.resolution_m != g.resolution_m):
+            return None
+        if self._speed_count_cache is not None and self._speed_count_cache[0] is g:
+            return self._speed_count_cache[1]
+        count = np.asarray(g["count"], dtype=np.float64)
+        out = np.where(np.asarray(b["count"]) > 0, count, 0.0)
+        self._speed_count_cache = (g, out)
+        return out
 
     def _unseen_cells(self) -> tuple[GridMap, NDArray[np.bool_]] | None:
         """The planning grid and its flat, unoccupied, range-sensed cells that hold no answer (count 0).

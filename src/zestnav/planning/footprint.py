@@ -48,7 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 from zestnav.errors import InputError
 from zestnav.mapping.grid import GridMap
 from zestnav.robot import RobotConfig
-from zestnav.validation import as_float_array
+from zestnav.validation import as_float_array, as_pose2d
 
 __all__ = [
     "FootprintModel",
@@ -97,6 +97,47 @@ class FootprintModel:
     def n_bins(self) -> int:
         """Number of heading bins."""
         return int(self.offsets.shape[0])
+
+    def cells_at(self, pose: ArrayLike, origin_xy: ArrayLike, shape: tuple[int, int], *,
+                 swept: bool = False) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """Grid cells ``(iy, ix)`` the footprint covers at ``pose``, those inside a grid of ``shape``.
+
+        The cells :func:`footprint_stats` reads at that pose (the pose's cell plus the offsets of its
+        heading bin), or with ``swept`` those of every heading bin (``swept_offsets``: what a turn in
+        place at the pose's position covers; the heading is then ignored).
+
+        Parameters
+        ----------
+        pose : (3,) array_like
+            ``(x, y, psi)`` in the grid's frame.
+        origin_xy : (2,) array_like
+            Outer corner of cell ``[0, 0]``, metres.
+        shape : (int, int)
+            Grid shape ``(H, W)``.
+        swept : bool, default False
+            Every heading's cells instead of the pose's heading bin's.
+
+        Returns
+        -------
+        iy, ix : (n,) intp
+            Row and column indices (cells outside the grid left out).
+
+        Raises
+        ------
+        InputError
+            A pose or origin of the wrong shape or not finite.
+        """
+        x, y, psi = as_pose2d(pose, "pose")
+        ox, oy = as_float_array(origin_xy, "origin_xy", shape=(2,))
+        if swept:
+            off = self.swept_offsets
+        else:
+            k = heading_bin(float(psi), self.n_bins)
+            off = self.offsets[k, : int(self.n_cells[k])]
+        iy = int(math.floor((y - oy) / self.resolution_m)) + off[:, 0].astype(np.intp)
+        ix = int(math.floor((x - ox) / self.resolution_m)) + off[:, 1].astype(np.intp)
+        keep = (iy >= 0) & (iy < shape[0]) & (ix >= 0) & (ix < shape[1])
+        return iy[keep], ix[keep]
 
     @classmethod
     def from_robot(
@@ -154,7 +195,6 @@ class FootprintModel:
             raise InputError(f"coverage: expected one of {list(COVERAGE_RULES)}, got {coverage!r}")
         return _build_model(cls, float(length_m), float(width_m), float(resolution_m), int(n_heading_bins),
                             str(coverage))
-
 
 
 #: Footprint rasterization rules (:class:`FootprintModel`).
