@@ -37,6 +37,30 @@ def test_bench_nav_tiny_run_writes_documented_json(tmp_path, capsys):
     assert "easy/geometric#0: " in lines[0] and lines[1].endswith("ok)")
 
 
+def test_bench_nav_noise_replicate_plays_the_same_world_with_other_noise(tmp_path):
+    # the geometric baseline on the easy world: replicate 1 redraws the LiDAR and planner noise (other
+    # replans, another path), on the same world; the episodes carry the replicate and compare pairs them
+    runs = {}
+    for rep in (0, 1):
+        jp = tmp_path / f"r{rep}.json"
+        args = ["bench", "nav", "--scenarios", "easy", "--methods", "geometric", "--episodes", "1", "--seed", "3",
+                "--json", str(jp), "--no-progress"] + (["--noise-replicate", "1"] if rep else [])
+        res = CliRunner().invoke(app, args)
+        assert res.exit_code == 0, res.output
+        runs[rep] = json.loads(jp.read_text())
+    e0, e1 = runs[0]["episodes"][0], runs[1]["episodes"][0]
+    assert "noise_replicate" not in e0 and "noise_replicate" not in runs[0]["config"]
+    assert e1["noise_replicate"] == 1 and runs[1]["config"]["noise_replicate"] == 1
+    assert (e0["scenario"], e0["episode"], e0["seed"]) == (e1["scenario"], e1["episode"], e1["seed"])
+    assert e0["path_length_m"] != e1["path_length_m"]  # other noise, another drive
+    res = CliRunner().invoke(app, ["bench", "compare", "-b", str(tmp_path / "r0.json"),
+                                   "-n", str(tmp_path / "r1.json")])
+    assert res.exit_code == 0, res.output
+    assert "| easy | geometric | 1 |" in res.output
+    res = CliRunner().invoke(app, ["bench", "nav", "--scenarios", "easy", "--episodes", "1", "--noise-replicate", "-1",
+                                   "--no-progress"])
+    assert res.exit_code == 2
+
 def test_bench_nav_rejects_unknown_method(tmp_path):
     res = CliRunner().invoke(app, ["bench", "nav", "--scenarios", "easy", "--methods", "nomad", "--episodes", "1",
                                    "--no-progress"])

@@ -77,6 +77,22 @@ def test_episode_seeds_are_stable_and_distinct():
     assert a["world"] == 2967417547 and a["nav"] == 2450088685
 
 
+
+def test_noise_replicate_keeps_the_world_and_redraws_every_other_stream():
+    a = episode_seeds(0, "outdoor", 0)
+    assert episode_seeds(0, "outdoor", 0, 0) == a  # 0: the seeds of every earlier run
+    r1, r2 = episode_seeds(0, "outdoor", 0, 1), episode_seeds(0, "outdoor", 0, 2)
+    assert r1["world"] == r2["world"] == a["world"]
+    for k in ("lidar", "oracle", "path_oracle", "nav"):
+        assert len({a[k], r1[k], r2[k]}) == 3, k
+    assert r1 == episode_seeds(0, "outdoor", 0, 1)  # stable
+    assert r1["nav"] != episode_seeds(0, "outdoor", 1, 1)["nav"]  # and distinct per episode
+    for bad in (-1, 1.5, True):
+        with pytest.raises(InputError, match="noise_replicate"):
+            episode_seeds(0, "outdoor", 0, bad)
+    with pytest.raises(InputError, match="noise_replicate"):
+        run_benchmark(["easy"], ["zest"], 1, noise_replicate=-1)
+
 def test_methods_registry():
     assert method_names()[:4] == ["zest", "geometric", "convoi", "ground_truth"]
     assert not get_method("zest_no_count").count_cost

@@ -68,6 +68,9 @@ def register(app: typer.Typer) -> None:
                                            "paths to it too (no replay)."),
         no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar; one line per episode "
                                          "on stderr."),
+        noise_replicate: int = typer.Option(0, "--noise-replicate", min=0, help="0: the seed's random streams; "
+                                            "R > 0: the same worlds with independent sensor, oracle and planner "
+                                            "noise (compare with the run at 0 to see what chance alone changes)."),
     ) -> None:
         """Run seeded episodes of every scenario x method and print the paper's Table I (successes/runs)."""
         from zestnav.config import load_config
@@ -86,9 +89,12 @@ def register(app: typer.Typer) -> None:
 
             results = run_benchmark(sc, me, episodes, seed, workers=workers, config=cfg, oracle_backend=backend,
                                     progress=not no_progress, on_result=log if no_progress else None,
-                                    journal=None if out is None else out / "episodes.jsonl")
+                                    journal=None if out is None else out / "episodes.jsonl",
+                                    noise_replicate=noise_replicate)
             meta = {"scenarios": sc, "methods": me, "episodes": episodes, "seed": seed, "workers": workers,
                     "backend": backend or cfg.oracle.backend, "query_policy": cfg.navigation.query_policy.kind}
+            if noise_replicate:
+                meta["noise_replicate"] = noise_replicate
             _, md = write_outputs(results, cfg, meta, out, json_path)
         except (ConfigError, ZestError, ValueError) as exc:
             typer.echo(f"error: {exc}", err=True)

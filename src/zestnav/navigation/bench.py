@@ -45,6 +45,7 @@ class BenchTask:
     method: str
     episode: int
     seed: int
+    noise_replicate: int = 0
 
 
 def _run_task(task: BenchTask, config_data: dict[str, Any], oracle_backend: str | None) -> dict[str, Any]:
@@ -52,7 +53,7 @@ def _run_task(task: BenchTask, config_data: dict[str, Any], oracle_backend: str 
 
     cfg = config_from_dict(config_data)
     res, _ = run_episode(task.scenario, task.method, seed=task.seed, episode=task.episode, config=cfg,
-                         oracle_backend=oracle_backend)
+                         oracle_backend=oracle_backend, noise_replicate=task.noise_replicate)
     d = res.to_dict(include_wall=True)
     return d
 
@@ -74,8 +75,13 @@ def run_benchmark(
     progress: bool = True,
     on_result: Callable[[EpisodeResult], None] | None = None,
     journal: Path | None = None,
+    noise_replicate: int = 0,
 ) -> list[EpisodeResult]:
     """Run ``episodes`` episodes of each scenario x method; returns results sorted by (scenario, method, episode).
+
+    ``noise_replicate`` > 0 plays the same worlds with independent sensor, oracle and planner noise
+    (:func:`~zestnav.navigation.episode.episode_seeds`): compared with ``zest bench compare`` against the
+    run with 0, the changed outcomes are what chance alone changes.
 
     Tasks are submitted episode-major. With ``progress``, a live bar on a terminal, or one plain line per
     finished episode when stdout is not one (a log file). With ``journal``, each finished episode is appended to that
@@ -85,7 +91,7 @@ def run_benchmark(
     Raises
     ------
     InputError
-        Unknown scenario or method, ``episodes < 1`` or ``workers < 1``.
+        Unknown scenario or method, ``episodes < 1``, ``workers < 1`` or ``noise_replicate < 0``.
     ConfigError
         The oracle backend cannot serve a method (``convoi`` with ``replay``); checked before any episode runs.
     """
@@ -101,12 +107,15 @@ def run_benchmark(
         raise InputError(f"episodes: need at least 1, got {episodes}")
     if workers < 1:
         raise InputError(f"workers: need at least 1, got {workers}")
+    if isinstance(noise_replicate, bool) or int(noise_replicate) != noise_replicate or noise_replicate < 0:
+        raise InputError(f"noise_replicate: expected an integer >= 0, got {noise_replicate!r}")
     cfg = config if config is not None else ZestConfig()
     if any(get_method(m).grid == "convoi" for m in methods):
         check_path_choice_backend(oracle_backend or cfg.oracle.backend)
     data = cfg.model_dump(mode="json")
     # episode-major order: a run stopped early still covers every (scenario, method) cell evenly
-    tasks = [BenchTask(s, m, e, int(seed)) for e in range(episodes) for s in scenarios for m in methods]
+    tasks = [BenchTask(s, m, e, int(seed), int(noise_replicate))
+             for e in range(episodes) for s in scenarios for m in methods]
     out: list[EpisodeResult] = []
 
     bar = None

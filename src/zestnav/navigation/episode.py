@@ -31,15 +31,30 @@ SCENARIOS = ("outdoor", "indoor", "mud_trap", "grass_passage", "easy")
 Outcome = Literal["success", "collision", "hazard", "timeout"]
 
 
-def episode_seeds(seed: int, scenario: str, episode: int) -> dict[str, int]:
+def episode_seeds(seed: int, scenario: str, episode: int, noise_replicate: int = 0) -> dict[str, int]:
     """Independent seeds for one episode, derived from ``(seed, scenario, episode)`` only.
 
     ``world`` picks the world; ``lidar``, ``oracle``, ``path_oracle`` and ``nav`` seed the
     sensor noise, the oracle noise and the planner/controller. The scenario enters through a
     CRC32 of its name (stable across machines and Python runs, unlike ``hash``).
+
+    ``noise_replicate`` > 0 keeps the world and draws every other stream afresh from
+    ``(seed, scenario, episode, noise_replicate)``: the same world with independent noise (how much of
+    a comparison between two runs is chance). 0 gives the seeds of every earlier run.
+
+    Raises
+    ------
+    InputError
+        A negative ``noise_replicate``.
     """
+    if isinstance(noise_replicate, bool) or int(noise_replicate) != noise_replicate or noise_replicate < 0:
+        raise InputError(f"noise_replicate: expected an integer >= 0, got {noise_replicate!r}")
     ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, zlib.crc32(scenario.encode()), int(episode)])
     w, lidar, oracle, path_oracle, nav = (int(x) for x in ss.generate_state(5, dtype=np.uint32))
+    if noise_replicate:
+        rs = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, zlib.crc32(scenario.encode()), int(episode),
+                                     int(noise_replicate)])
+        lidar, oracle, path_oracle, nav = (int(x) for x in rs.generate_state(4, dtype=np.uint32))
     return {"world": w, "lidar": lidar, "oracle": oracle, "path_oracle": path_oracle, "nav": nav}
 
 
@@ -94,6 +109,7 @@ class EpisodeResult:
     min_goal_distance_m: float
     wall_s: float
     message: str = ""
+    noise_replicate: int = 0
 
     @property
     def success(self) -> bool:
@@ -108,6 +124,8 @@ class EpisodeResult:
         d["time_s"] = round(float(d["time_s"]), 6)
         d["path_length_m"] = round(float(d["path_length_m"]), 6)
         d["min_goal_distance_m"] = round(float(d["min_goal_distance_m"]), 6)
+        if self.noise_replicate:
+            d["noise_replicate"] = int(self.noise_replicate)
         if include_wall:
             d["wall_s"] = round(float(self.wall_s), 3)
         return d
@@ -156,6 +174,7 @@ def run_episode(
     record: bool = False,
     frame_period_s: float | None = None,
     on_step: Callable[[float, NDArray[np.float64], Any, Any], None] | None = None,
+    noise_replicate: int = 0,
 ) -> tuple[EpisodeResult, EpisodeRecord | None]:
     """Run one closed-loop episode on a simulation clock.
 
@@ -184,6 +203,9 @@ def run_episode(
         the navigator itself (read its ``grid``, ``relaxed_grid``, ``tier``, ``plan_status`` and
         ``stats``; do not change it). For traces and diagnostics; an exception it raises ends
         the episode and propagates.
+    noise_replicate : int
+        0 (default): the random streams of ``(seed, scenario, episode)``; > 0: the same world with
+        independent sensor, oracle and planner noise (:func:`episode_seeds`).
 
     Returns
     -------
@@ -193,6 +215,8 @@ def run_episode(
     ------
     ConfigError
         The oracle backend cannot serve the method (``convoi`` with ``replay``), or is not configured.
+    InputError
+        A negative ``noise_replicate``.
     """
     from zestnav.config import ZestConfig
     from zestnav.navigation.convoi import make_path_choice_oracle
@@ -204,7 +228,7 @@ def run_episode(
     t_wall = time.perf_counter()
     cfg = config if config is not None else ZestConfig()
     spec = get_method(method)
-    seeds = episode_seeds(seed, scenario, episode)
+    seeds = episode_seeds(seed, scenario, episode, noise_replicate)
     if world is None:
         world = make_scenario_world(scenario, seeds["world"], cfg)
     sim = cfg.sim
@@ -334,7 +358,8 @@ def run_episode(
         scenario=scenario, method=spec.name, episode=int(episode), seed=int(seed), outcome=outcome,
         time_s=float(t_end), path_length_m=float(length), n_queries=st.n_queries, n_answers=st.n_answers,
         tokens=st.tokens, n_replans=st.n_replans, n_plan_failures=st.n_plan_failures,
-        min_goal_distance_m=min_goal, wall_s=time.perf_counter() - t_wall, message=message)
+        min_goal_distance_m=min_goal, wall_s=time.perf_counter() - t_wall, message=message,
+        noise_replicate=int(noise_replicate))
     if rec is not None:
         if rec.camera_rgb is None:
             rec.camera_rgb = renderer.render(world, pose_to_T(state) @ T_base_optical).rgb
