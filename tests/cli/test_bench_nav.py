@@ -61,6 +61,7 @@ def test_bench_nav_noise_replicate_plays_the_same_world_with_other_noise(tmp_pat
                                    "--no-progress"])
     assert res.exit_code == 2
 
+
 def test_bench_nav_rejects_unknown_method(tmp_path):
     res = CliRunner().invoke(app, ["bench", "nav", "--scenarios", "easy", "--methods", "nomad", "--episodes", "1",
                                    "--no-progress"])

@@ -77,7 +77,6 @@ def test_episode_seeds_are_stable_and_distinct():
     assert a["world"] == 2967417547 and a["nav"] == 2450088685
 
 
-
 def test_noise_replicate_keeps_the_world_and_redraws_every_other_stream():
     a = episode_seeds(0, "outdoor", 0)
     assert episode_seeds(0, "outdoor", 0, 0) == a  # 0: the seeds of every earlier run
@@ -92,6 +91,7 @@ def test_noise_replicate_keeps_the_world_and_redraws_every_other_stream():
             episode_seeds(0, "outdoor", 0, bad)
     with pytest.raises(InputError, match="noise_replicate"):
         run_benchmark(["easy"], ["zest"], 1, noise_replicate=-1)
+
 
 def test_methods_registry():
     assert method_names()[:4] == ["zest", "geometric", "convoi", "ground_truth"]
