@@ -116,3 +116,21 @@ def test_bench_table_pools_seeds_and_compare_pairs_episodes(tmp_path):
     assert res.exit_code == 0 and "| easy | zest → zest_gt_masks | 3 |" in res.output, res.output
     res = CliRunner().invoke(app, ["bench", "compare", "--base", str(a0), "--new", str(c0), "--pair-methods", "zest"])
     assert res.exit_code == 2 and "expected NEW=BASE" in res.output
+
+
+def test_bench_replicates_reports_always_never_and_chance(tmp_path):
+    r0, r1 = tmp_path / "r0.json", tmp_path / "r1.json"
+    r0.write_text(_doc(["success", "timeout", "hazard"]))
+    doc = json.loads(_doc(["success", "success", "timeout"]))
+    for e in doc["episodes"]:
+        e["noise_replicate"] = 1
+    r1.write_text(json.dumps(doc))
+    jp = tmp_path / "rep.json"
+    res = CliRunner().invoke(app, ["bench", "replicates", str(tmp_path / "r*.json"), "--json", str(jp)])
+    assert res.exit_code == 0, res.output
+    # #0 always, #1 mixed, #2 never; two runs disagree on 1 of 3 worlds
+    assert "| easy | zest | 3 | 2 | 3/6 (19-81 %) | 1 | 1 | 1 | 33.3 % |" in res.output
+    assert "- easy/zest seed 0 #1: 0: timeout, 1: success" in res.output
+    assert json.loads(jp.read_text())["rows"][0]["mixed"] == 1
+    res = CliRunner().invoke(app, ["bench", "replicates", str(r0), str(r0)])
+    assert res.exit_code == 2 and "also appears" in res.output

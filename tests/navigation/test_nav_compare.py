@@ -12,6 +12,8 @@ from zestnav.navigation.compare import (
     load_episodes,
     mcnemar_exact_p,
     pair_episodes,
+    replicate_summary,
+    replicates_markdown,
     wilson_interval,
 )
 
@@ -130,3 +132,53 @@ def test_compare_runs_pairs_two_methods_on_the_same_worlds():
     swapped = compare_runs(base, [_ep("outdoor", "geometric", 0, 0, "success"), _ep("outdoor", "zest", 0, 0, "hazard")],
                            methods={"geometric": "zest", "zest": "geometric"})
     assert {(r["method"], r["new_method"]) for r in swapped["rows"]} == {("zest", "geometric"), ("geometric", "zest")}
+
+
+def _rep(scn, ep, outcome, rep, seed=0):
+    d = _ep(scn, "zest", seed, ep, outcome)
+    if rep:
+        d["noise_replicate"] = rep
+    return d
+
+
+def test_replicate_summary_splits_systematic_failures_from_chance(tmp_path):
+    # three replicates of four outdoor worlds: #0 always succeeds, #1 never, #2 two of three, #3 one of three;
+    # and one indoor world run once
+    outs = {0: ["success"] * 3, 1: ["timeout", "hazard", "timeout"], 2: ["success", "timeout", "success"],
+            3: ["hazard", "hazard", "success"]}
+    eps = [_rep("outdoor", ep, o[r], r) for ep, o in outs.items() for r in range(3)] + [_rep("indoor", 0, "success", 0)]
+    # the replicates load from separate files although they share (scenario, method, seed, episode)
+    files = []
+    for r in range(3):
+        f = tmp_path / f"rep{r}.json"
+        f.write_text(json.dumps({"episodes": [d for d in eps if d.get("noise_replicate", 0) == r]}))
+        files.append(f)
+    loaded = load_episodes(files)
+    assert len(loaded) == len(eps)
+    out = replicate_summary(loaded)
+    row = next(r for r in out["rows"] if r["scenario"] == "outdoor")
+    assert (row["worlds"], row["episodes"], row["successes"]) == (4, 12, 6)
+    assert (row["always"], row["never"], row["mixed"]) == (1, 1, 2)
+    assert row["min_replicates"] == row["max_replicates"] == 3 and row["replicated_worlds"] == 4
+    # 2 s (k - s) / (k (k - 1)) per world: 0, 0, 2/3, 2/3 -> mean 1/3
+    assert row["chance_discordance"] == pytest.approx(1 / 3, abs=1e-4)
+    ind = next(r for r in out["rows"] if r["scenario"] == "indoor")
+    assert ind["chance_discordance"] is None and ind["always"] == 1 and ind["replicated_worlds"] == 0
+    assert out["total"]["worlds"] == 5 and out["total"]["chance_discordance"] == pytest.approx(1 / 3, abs=1e-4)
+    assert [w["episode"] for w in out["worlds"]] == [1, 2, 3]
+    assert out["worlds"][0]["outcomes"] == {"0": "timeout", "1": "hazard", "2": "timeout"}
+    md = replicates_markdown(out)
+    assert "| outdoor | zest | 4 | 3 | 6/12 (25-75 %) | 1 | 1 | 2 | 33.3 % |" in md
+    assert "- outdoor/zest seed 0 #1: 0: timeout, 1: hazard, 2: timeout" in md
+    # the same world and replicate twice is an error, in one file or across files
+    with pytest.raises(InputError, match="noise replicate 1 appears more than once"):
+        replicate_summary(eps + [_rep("outdoor", 0, "success", 1)])
+    with pytest.raises(InputError, match="also appears"):
+        load_episodes([files[1], files[1]])
+    with pytest.raises(InputError, match="noise_replicate"):
+        f = tmp_path / "bad.json"
+        f.write_text(json.dumps({"episodes": [{**_rep("outdoor", 0, "success", 0), "noise_replicate": -2}]}))
+        load_episodes([f])
+    with pytest.raises(InputError, match="no episodes"):
+        replicate_summary([])
+

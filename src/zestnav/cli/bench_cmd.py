@@ -162,4 +162,29 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(2) from None
         typer.echo(comparison_markdown(cmp, max_changed=max_changed), nl=False)
 
+    @group.command("replicates")
+    def replicates(
+        files: list[Path] = typer.Argument(..., help="JSON documents written by `zest bench nav --json` on the same "
+                                           "seeds with different --noise-replicate values (a quoted glob pattern "
+                                           "takes every file it matches)."),
+        json_path: Path | None = typer.Option(None, "--json", help="Also write the summary as JSON here."),
+        max_worlds: int = typer.Option(50, "--max-worlds", min=0, help="Worlds listed in the Markdown (all of "
+                                       "them are in --json)."),
+    ) -> None:
+        """Which failures are the world's and which are chance: each world's outcomes over its noise replicates
+        (always, never or sometimes a success), and the share of episodes two runs that differ only by noise
+        disagree on (the yardstick of `zest bench compare`)."""
+        from zestnav.errors import ZestError
+        from zestnav.io import atomic_write_text
+        from zestnav.navigation.compare import load_episodes, replicate_summary, replicates_markdown
+
+        try:
+            summary = replicate_summary(load_episodes(_expand(files)))
+            if json_path is not None:
+                atomic_write_text(json_path, json.dumps(summary, indent=2) + "\n")
+        except (ZestError, OSError) as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2) from None
+        typer.echo(replicates_markdown(summary, max_worlds=max_worlds), nl=False)
+
     app.add_typer(group, name="bench")

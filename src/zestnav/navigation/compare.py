@@ -21,7 +21,7 @@ from typing import Any
 from zestnav.errors import InputError
 
 __all__ = ["wilson_interval", "mcnemar_exact_p", "load_episodes", "pair_episodes", "compare_runs",
-           "comparison_markdown", "interval_text", "OUTCOMES"]
+           "comparison_markdown", "interval_text", "replicate_summary", "replicates_markdown", "OUTCOMES"]
 
 #: Episode outcomes, in the order the tables list them.
 OUTCOMES = ("success", "collision", "hazard", "timeout")
@@ -97,18 +97,29 @@ def _check_episode(d: Any, where: str) -> dict[str, Any]:
     for k in ("seed", "episode"):
         if isinstance(d[k], bool) or not isinstance(d[k], int):
             raise InputError(f"{where}: {k} must be an integer, got {d[k]!r}")
+    rep = d.get("noise_replicate", 0)
+    if isinstance(rep, bool) or not isinstance(rep, int) or rep < 0:
+        raise InputError(f"{where}: noise_replicate must be an integer >= 0, got {rep!r}")
     return d
+
+
+def _replicate(d: dict[str, Any]) -> int:
+    """An episode's noise replicate (``zest bench nav --noise-replicate``; 0 when the record has none)."""
+    return int(d.get("noise_replicate", 0))
 
 
 def load_episodes(paths: Iterable[str | Path]) -> list[dict[str, Any]]:
     """The ``episodes`` of one or more ``zest bench nav --json`` documents, concatenated.
+
+    Episodes of the same world with different noise replicates (``noise_replicate``) are different
+    episodes.
 
     Raises
     ------
     InputError
         A file that cannot be read or is not JSON, a document with no ``episodes`` list, an
         episode lacking ``scenario``, ``method``, ``seed``, ``episode`` or ``outcome`` or with an
-        unknown outcome, or the same episode twice.
+        unknown outcome or a bad ``noise_replicate``, or the same episode twice.
     """
     out: list[dict[str, Any]] = []
     seen: dict[tuple[Any, ...], str] = {}
@@ -125,9 +136,10 @@ def load_episodes(paths: Iterable[str | Path]) -> list[dict[str, Any]]:
             raise InputError(f"{p}: no 'episodes' list (expected the output of `zest bench nav --json`)")
         for i, d in enumerate(eps):
             d = _check_episode(d, f"{p}: episodes[{i}]")
-            key = tuple(d[k] for k in _KEY)
+            key = (*(d[k] for k in _KEY), _replicate(d))
             if key in seen:
-                raise InputError(f"{p}: episodes[{i}] ({_label(key)}) also appears in {seen[key]}")
+                rep = f", noise replicate {key[-1]}" if key[-1] else ""
+                raise InputError(f"{p}: episodes[{i}] ({_label(key[:-1])}{rep}) also appears in {seen[key]}")
             seen[key] = str(p)
             out.append(d)
     return out
@@ -293,4 +305,99 @@ def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
             lines.append(f"- {c['scenario']}/{m} seed {c['seed']} #{c['episode']}: {c['base']} → {c['new']}")
         if len(ch) > max_changed:
             lines.append(f"- ... and {len(ch) - max_changed} more (see --json)")
+    return "\n".join(lines) + "\n"
+
+
+def replicate_summary(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """How much of the outcome is the world and how much chance: runs of the same worlds with other noise.
+
+    The episodes of one world (``scenario``, ``method``, ``seed``, ``episode``) in different noise
+    replicates (``zest bench nav --noise-replicate R``) differ only by sensor, oracle and planner noise. A
+    world that fails in every replicate is a systematic failure; one that both succeeds and fails is
+    decided by chance. For a world with ``s`` successes in ``k >= 2`` replicates,
+    ``2 s (k - s) / (k (k - 1))`` is an unbiased estimate of the probability that two independent runs
+    disagree on its success; its mean over the worlds is the share of discordant pairs that
+    ``zest bench compare`` shows between two runs that differ by chance alone (the yardstick of any
+    other comparison of those scenarios).
+
+    Parameters
+    ----------
+    episodes : sequence of dict
+        Episode records (:func:`load_episodes`), e.g. the same seeds run with ``--noise-replicate`` 0, 1, 2.
+
+    Returns
+    -------
+    dict
+        ``{"rows": [...], "total": {...}, "worlds": [...]}``. Each row (one per (scenario, method); the
+        total over every world, both ``"all"``) holds ``worlds``, ``episodes``, ``successes``, its
+        Wilson 95 % interval ``success_ci95``, ``min_replicates`` / ``max_replicates`` per world,
+        ``always`` / ``never`` / ``mixed`` (worlds that succeeded in every, no, or some of their
+        replicates; worlds with one replicate count in ``always`` or ``never``),
+        ``replicated_worlds`` (those with >= 2) and ``chance_discordance`` (the mean disagreement
+        estimate over them; None without any). ``worlds`` lists every world that is not ``always``:
+        ``scenario``, ``method``, ``seed``, ``episode`` and its outcomes by replicate.
+
+    Raises
+    ------
+    InputError
+        No episode, or the same world and replicate twice.
+    """
+    if not episodes:
+        raise InputError("no episodes to summarise")
+    worlds: dict[tuple[Any, ...], dict[int, str]] = {}
+    for d in episodes:
+        key = tuple(d[k] for k in _KEY)
+        rep = _replicate(d)
+        got = worlds.setdefault(key, {})
+        if rep in got:
+            raise InputError(f"{_label(key)}: noise replicate {rep} appears more than once")
+        got[rep] = d["outcome"]
+
+    def summary(scenario: str, method: str, keys: list[tuple[Any, ...]]) -> dict[str, Any]:
+        ks = [len(worlds[k]) for k in keys]
+        succ = [sum(o == "success" for o in worlds[k].values()) for k in keys]
+        n_ep = sum(ks)
+        dis = [2.0 * s * (k - s) / (k * (k - 1)) for s, k in zip(succ, ks) if k >= 2]
+        return {"scenario": scenario, "method": method, "worlds": len(keys), "episodes": n_ep,
+                "successes": sum(succ), "success_ci95": [round(x, 4) for x in wilson_interval(sum(succ), n_ep)],
+                "min_replicates": min(ks), "max_replicates": max(ks),
+                "always": sum(s == k for s, k in zip(succ, ks)), "never": sum(s == 0 for s in succ),
+                "mixed": sum(0 < s < k for s, k in zip(succ, ks)), "replicated_worlds": len(dis),
+                "chance_discordance": round(sum(dis) / len(dis), 4) if dis else None}
+
+    groups: dict[tuple[str, str], list[tuple[Any, ...]]] = {}
+    for key in worlds:
+        groups.setdefault((key[0], key[1]), []).append(key)
+    rows = [summary(s, m, ks) for (s, m), ks in groups.items()]
+    listed = [{"scenario": k[0], "method": k[1], "seed": k[2], "episode": k[3],
+               "outcomes": {str(r): worlds[k][r] for r in sorted(worlds[k])}}
+              for k in worlds if any(o != "success" for o in worlds[k].values())]
+    return {"rows": rows, "total": summary("all", "all", list(worlds)), "worlds": listed}
+
+
+def replicates_markdown(summary: dict[str, Any], max_worlds: int = 50) -> str:
+    """Markdown of :func:`replicate_summary`: the per-row table and the worlds that failed at least once."""
+    lines = ["| scenario | method | worlds | replicates per world | successes | always | never | mixed | "
+             "chance discordance |", "|---|---|---|---|---|---|---|---|---|"]
+    rows = [*summary["rows"], *([summary["total"]] if len(summary["rows"]) > 1 else [])]
+    for r in rows:
+        reps = (str(r["min_replicates"]) if r["min_replicates"] == r["max_replicates"]
+                else f"{r['min_replicates']}-{r['max_replicates']}")
+        dis = "n/a" if r["chance_discordance"] is None else f"{100 * r['chance_discordance']:.1f} %"
+        name = ("**all**", "**all**") if r["scenario"] == "all" else (r["scenario"], r["method"])
+        lines.append(f"| {name[0]} | {name[1]} | {r['worlds']} | {reps} | {r['successes']}/{r['episodes']} "
+                     f"({interval_text(r['success_ci95'])}) | {r['always']} | {r['never']} | {r['mixed']} | {dis} |")
+    lines.append("")
+    lines.append("always / never / mixed = worlds that succeeded in every, none or some of their noise replicates; "
+                 "chance discordance = the share of episodes on which two runs that differ only by noise disagree "
+                 "about success (mean over the worlds with >= 2 replicates).")
+    ws = summary["worlds"]
+    if ws:
+        lines.append("")
+        lines.append(f"Worlds that failed at least once ({len(ws)}):")
+        for w in ws[:max_worlds]:
+            outs = ", ".join(f"{r}: {o}" for r, o in w["outcomes"].items())
+            lines.append(f"- {w['scenario']}/{w['method']} seed {w['seed']} #{w['episode']}: {outs}")
+        if len(ws) > max_worlds:
+            lines.append(f"- ... and {len(ws) - max_worlds} more (see --json)")
     return "\n".join(lines) + "\n"
