@@ -181,4 +181,3 @@ def test_replicate_summary_splits_systematic_failures_from_chance(tmp_path):
         load_episodes([f])
     with pytest.raises(InputError, match="no episodes"):
         replicate_summary([])
-

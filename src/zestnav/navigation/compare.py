@@ -359,7 +359,8 @@ def replicate_summary(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
         n_ep = sum(ks)
         dis = [2.0 * s * (k - s) / (k * (k - 1)) for s, k in zip(succ, ks) if k >= 2]
         return {"scenario": scenario, "method": method, "worlds": len(keys), "episodes": n_ep,
-                "successes": sum(succ), "success_ci95": [round(x, 4) for x in wilson_interval(sum(succ), n_ep)],
+                "successes": sum(succ),
+                "success_ci95": [round(x, 4) for x in wilson_interval(sum(succ), n_ep)],
                 "min_replicates": min(ks), "max_replicates": max(ks),
                 "always": sum(s == k for s, k in zip(succ, ks)), "never": sum(s == 0 for s in succ),
                 "mixed": sum(0 < s < k for s, k in zip(succ, ks)), "replicated_worlds": len(dis),
