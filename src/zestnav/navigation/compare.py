@@ -286,7 +286,8 @@ def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
         name = (f"**{r['scenario']}**", "**every method**" if r["method"] == "all" else f"**{m}**") \
             if r["scenario"] == "all" else (r["scenario"], m)
         lines.append(
-            f"| {name[0]} | {name[1]} | {r['pairs']} | {r['base_successes']} ({interval_text(r['base_success_ci95'])}) | "
+            f"| {name[0]} | {name[1]} | {r['pairs']} | "
+            f"{r['base_successes']} ({interval_text(r['base_success_ci95'])}) | "
             f"{r['new_successes']} ({interval_text(r['new_success_ci95'])}) | {r['gained']} | {r['lost']} | "
             f"{r['mcnemar_p']:.3f} | {r['base_collision']} → {r['new_collision']} | "
             f"{r['base_hazard']} → {r['new_hazard']} | {r['base_timeout']} → {r['new_timeout']} |")
