@@ -333,7 +333,7 @@ control:
   lethal_penalty: 10000.0
   # Graded lethal cost: a lethal state costs lethal_penalty * (1 + gain * s), s the share of its footprint cells that are lethal or outside the map. 0 = the binary penalty; > 0 still steers (out of the overlap) when every sample starts on lethal cells
   lethal_overlap_gain: 0.0
-  # Lethal cells under the footprint at the current state do not count for this step's rollouts (the collision monitor's rule: the robot may back out of, or turn within, what it already touches; a lethal cell a rollout newly covers still costs lethal_penalty). False = the paper's rule: a robot whose footprint overlaps a lethal cell makes every sample lethal, and MPPI cannot tell backing out from driving on
+  # The lethal cells a turn in place at the current position covers (the footprint at every heading) do not count for this step's rollouts (as the collision monitor, the robot may back out of, or turn within, what it already touches; a lethal cell a rollout covers beyond them still costs lethal_penalty). False = the paper's rule: a robot whose footprint overlaps a lethal cell makes every sample lethal, and MPPI cannot tell backing out from driving on
   ignore_start_lethal: false
   # Reference speed along the planner's path, m/s (capped at the speed limit)
   reference_speed_mps: 0.6

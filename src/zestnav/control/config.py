@@ -94,11 +94,11 @@ class MPPIConfig(ConfigModel):
     )
     ignore_start_lethal: bool = field(
         False,
-        "Lethal cells under the footprint at the current state do not count for this step's rollouts "
-        "(the collision monitor's rule: the robot may back out of, or turn within, what it already "
-        "touches; a lethal cell a rollout newly covers still costs lethal_penalty). False = the paper's "
-        "rule: a robot whose footprint overlaps a lethal cell makes every sample lethal, and MPPI cannot "
-        "tell backing out from driving on",
+        "The lethal cells a turn in place at the current position covers (the footprint at every heading) "
+        "do not count for this step's rollouts (as the collision monitor, the robot may back out of, or "
+        "turn within, what it already touches; a lethal cell a rollout covers beyond them still costs "
+        "lethal_penalty). False = the paper's rule: a robot whose footprint overlaps a lethal cell makes "
+        "every sample lethal, and MPPI cannot tell backing out from driving on",
     )
 
     # --- reference ------------------------------------------------------------------------

@@ -1,13 +1,15 @@
 """Comparing benchmark runs: success intervals, and paired episode-by-episode comparison of two runs.
 
 Two runs of ``zest bench nav`` on the same seeds play the same worlds episode by episode
-(``(scenario, seed, episode)`` fixes the world and every random stream), so a change is best judged
+(``(scenario, seed, episode)`` fixes the world and, with the same ``--noise-replicate``, every random
+stream), so a change is best judged
 on the *pairs*: how many episodes it turned from failure into success and back. With ``b`` episodes
 gained and ``c`` lost, the exact McNemar test asks how likely a split at least that uneven is if the
 change did nothing (each discordant pair equally likely to go either way): the two-sided binomial
 tail of ``min(b, c)`` in ``b + c`` fair trials. The closed loop is chaotic (a change of timing
 changes many outcomes both ways), so the discordant pairs, not the totals, are what carry the
-evidence.
+evidence, and :func:`replicate_summary` measures how many of them chance alone makes (runs of the same
+worlds with other noise).
 """
 
 from __future__ import annotations

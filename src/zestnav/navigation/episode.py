@@ -91,7 +91,8 @@ class EpisodeResult:
 
     ``time_s`` and ``path_length_m`` are simulated time and driven distance until the episode
     ended; ``wall_s`` is the CPU wall time it took (reported separately, never in results that
-    must be reproducible).
+    must be reproducible); ``noise_replicate`` the noise replicate it was run with
+    (:func:`episode_seeds`; in :meth:`to_dict` only when not 0).
     """
 
     scenario: str
