@@ -57,6 +57,13 @@ def test_bench_nav_noise_replicate_plays_the_same_world_with_other_noise(tmp_pat
                                    "-n", str(tmp_path / "r1.json")])
     assert res.exit_code == 0, res.output
     assert "| easy | geometric | 1 |" in res.output
+    # both replicates as the base: one world with two episodes, paired with the new run's one (sign-flip test)
+    res = CliRunner().invoke(app, ["bench", "compare", "-b", str(tmp_path / "r*.json"), "-n", str(tmp_path / "r1.json"),
+                                   "--json", str(tmp_path / "cmp.json")])
+    assert res.exit_code == 0, res.output
+    assert "| scenario | method | worlds |" in res.output and "| easy | geometric | 1 |" in res.output
+    cmp = json.loads((tmp_path / "cmp.json").read_text())
+    assert cmp["replicated"] is True and cmp["total"]["base_episodes"] == 2 and cmp["total"]["new_episodes"] == 1
     res = CliRunner().invoke(app, ["bench", "nav", "--scenarios", "easy", "--episodes", "1", "--noise-replicate", "-1",
                                    "--no-progress"])
     assert res.exit_code == 2

@@ -1,7 +1,9 @@
 """Success intervals and the paired comparison of two benchmark runs (``zest bench compare``)."""
 
+import itertools
 import json
 import math
+from fractions import Fraction
 
 import pytest
 
@@ -14,6 +16,7 @@ from zestnav.navigation.compare import (
     pair_episodes,
     replicate_summary,
     replicates_markdown,
+    sign_flip_exact_p,
     wilson_interval,
 )
 
@@ -181,3 +184,66 @@ def test_replicate_summary_splits_systematic_failures_from_chance(tmp_path):
         load_episodes([f])
     with pytest.raises(InputError, match="no episodes"):
         replicate_summary([])
+
+
+def test_sign_flip_exact_p_enumerates_the_sign_vectors_and_is_mcnemar_on_single_episodes():
+    # brute force over the 2^n sign vectors of a few rational differences
+    diffs = [Fraction(2, 3), Fraction(1, 3), Fraction(-1, 3), Fraction(1), Fraction(1, 2), Fraction(0)]
+    t = abs(sum(diffs))
+    flips = [abs(sum(e * abs(d) for e, d in zip(signs, diffs))) >= t
+             for signs in itertools.product((-1, 1), repeat=len(diffs))]
+    assert sign_flip_exact_p(diffs) == pytest.approx(sum(flips) / len(flips))
+    # with one episode per world the differences are -1, 0, +1: McNemar's exact test
+    for gained, lost in ((5, 0), (9, 4), (3, 3), (12, 1), (0, 7)):
+        d = [1] * gained + [-1] * lost + [0] * 4
+        assert sign_flip_exact_p(d) == pytest.approx(mcnemar_exact_p(gained, lost))
+    assert sign_flip_exact_p([]) == 1.0 and sign_flip_exact_p([0, Fraction(0)]) == 1.0
+    assert sign_flip_exact_p([Fraction(1, 3), Fraction(-1, 3)]) == 1.0
+    for bad in (0.5, True, "1"):
+        with pytest.raises(InputError, match="rational"):
+            sign_flip_exact_p([1, bad])
+
+
+def test_compare_runs_with_replicates_pairs_worlds_and_tests_their_rates(tmp_path):
+    # base: three replicates of four outdoor worlds; new: two replicates of the same worlds and one more
+    base_out = {0: ["success", "success", "success"], 1: ["timeout", "timeout", "hazard"],
+                2: ["success", "timeout", "success"], 3: ["hazard", "success", "hazard"]}
+    new_out = {0: ["success", "success"], 1: ["success", "timeout"], 2: ["success", "success"],
+               3: ["hazard", "success"], 4: ["success", "success"]}
+    base = [_rep("outdoor", ep, o[r], r) for ep, o in base_out.items() for r in range(3)]
+    new = [_rep("outdoor", ep, o[r], r) for ep, o in new_out.items() for r in range(2)]
+    cmp = compare_runs(base, new)
+    assert cmp["replicated"] is True
+    (row,) = cmp["rows"]
+    assert (row["pairs"], row["base_episodes"], row["new_episodes"]) == (4, 12, 8)
+    assert (row["base_successes"], row["new_successes"]) == (6, 6)
+    # rate changes per world: 0, +1/2, +1/3, +1/6 -> three worlds gained, none lost
+    assert (row["gained"], row["lost"], row["test"]) == (3, 0, "sign-flip")
+    assert row["rate_change"] == pytest.approx((0 + 1 / 2 + 1 / 3 + 1 / 6) / 4, abs=1e-4)
+    assert row["p"] == pytest.approx(sign_flip_exact_p([Fraction(1, 2), Fraction(1, 3), Fraction(1, 6)]), abs=1e-4)
+    assert row["p"] == pytest.approx(0.25, abs=1e-4)  # three positive differences: 2 / 2^3
+    assert "mcnemar_p" not in row
+    assert (cmp["only_base"], cmp["only_new"]) == (0, 2)  # world #4's two episodes
+    assert [c["episode"] for c in cmp["changed"]] == [1, 2, 3]
+    assert cmp["changed"][0]["base"] == "0/3 (timeout, timeout, hazard)"
+    assert cmp["changed"][0]["new_outcomes"] == ["success", "timeout"]
+    md = comparison_markdown(cmp)
+    assert "| scenario | method | worlds | base | new | gained | lost | p |" in md
+    assert "| outdoor | zest | 4 | 6/12 (" in md and "0.250 (sign-flip)" in md
+    assert "sign-flip test on the per-world rate changes" in md
+    # the same world and replicate twice in one run is an error naming both
+    with pytest.raises(InputError,
+                       match=r"new run: outdoor/zest seed 0 #0 \(noise replicate 1\) appears more than once"):
+        compare_runs(base, [*new, _rep("outdoor", 0, "timeout", 1)])
+    # replicates loaded from files, one run per replicate, pair the same way
+    for name, run, reps in (("b", base, 3), ("n", new, 2)):
+        for r in range(reps):
+            (tmp_path / f"{name}{r}.json").write_text(
+                json.dumps({"episodes": [d for d in run if d.get("noise_replicate", 0) == r]}))
+    loaded = compare_runs(load_episodes(sorted(tmp_path.glob("b*.json"))),
+                          load_episodes(sorted(tmp_path.glob("n*.json"))))
+    assert loaded["total"]["p"] == cmp["total"]["p"] and loaded["total"]["gained"] == 3
+    # one episode per world in each run (different replicate numbers) is the episode-paired McNemar comparison
+    single = compare_runs([_rep("outdoor", 0, "success", 0)], [_rep("outdoor", 0, "timeout", 2)])
+    assert single["replicated"] is False and single["total"]["test"] == "mcnemar"
+    assert single["total"]["mcnemar_p"] == single["total"]["p"] == 1.0 and single["total"]["lost"] == 1

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any, NoReturn
 
 import typer
 
@@ -43,6 +44,20 @@ def _expand(paths: list[Path]) -> list[Path]:
     return out
 
 
+def _fail(exc: Exception) -> NoReturn:
+    """Print ``error: <exc>`` on stderr and exit with code 2 (bad input, not a crash)."""
+    typer.echo(f"error: {exc}", err=True)
+    raise typer.Exit(2) from None
+
+
+def _write_json(path: Path | None, doc: Any) -> None:
+    """Write ``doc`` as indented JSON to ``path`` (atomically), when a path is given."""
+    if path is not None:
+        from zestnav.io import atomic_write_text
+
+        atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
+
+
 def register(app: typer.Typer) -> None:
     """Attach the ``bench`` command group to ``app``."""
     group = typer.Typer(help="Benchmarks (closed-loop navigation).", no_args_is_help=True)
@@ -52,7 +67,8 @@ def register(app: typer.Typer) -> None:
         scenarios: str = typer.Option(_DEFAULT_SCENARIOS, "--scenarios", help="Comma-separated world kinds: "
                                       "outdoor, indoor, mud_trap, grass_passage, easy."),
         methods: str = typer.Option(_DEFAULT_METHODS, "--methods", help="Comma-separated methods: zest, geometric, "
-                                    "convoi, ground_truth, zest_last_value, zest_no_count, zest_no_speed, zest_gt_masks."),
+                                    "convoi, ground_truth, zest_last_value, zest_no_count, zest_no_speed, "
+                                    "zest_gt_masks."),
         episodes: int = typer.Option(20, "--episodes", "-n", min=1, help="Episodes per scenario and method."),
         seed: int = typer.Option(0, "--seed", help="Picks the worlds and every random stream (same seed, "
                                  "same results)."),
@@ -83,6 +99,7 @@ def register(app: typer.Typer) -> None:
                 qp = cfg.navigation.query_policy.replace(kind=query_policy)
                 cfg = cfg.replace(navigation=cfg.navigation.replace(query_policy=qp))
             sc, me = _split(scenarios), _split(methods)
+
             def log(r) -> None:
                 typer.echo(f"{r.scenario}/{r.method}#{r.episode}: {r.outcome} t={r.time_s:.1f}s "
                            f"q={r.n_queries} wall={r.wall_s:.1f}s {r.message}", err=True)
@@ -97,8 +114,7 @@ def register(app: typer.Typer) -> None:
                 meta["noise_replicate"] = noise_replicate
             _, md = write_outputs(results, cfg, meta, out, json_path)
         except (ConfigError, ZestError, ValueError) as exc:
-            typer.echo(f"error: {exc}", err=True)
-            raise typer.Exit(2) from None
+            _fail(exc)
         typer.echo(md, nl=False)
         wall = sum(r.wall_s for r in results)
         typer.echo(f"{len(results)} episodes, {wall:.1f} s of episode CPU time"
@@ -123,15 +139,14 @@ def register(app: typer.Typer) -> None:
             if out is not None:
                 atomic_write_text(out, md)
         except (ZestError, OSError) as exc:
-            typer.echo(f"error: {exc}", err=True)
-            raise typer.Exit(2) from None
+            _fail(exc)
         typer.echo(md, nl=False)
 
     @group.command("compare")
     def compare(
         base: list[Path] = typer.Option(..., "--base", "-b", help="JSON of the base run (`zest bench nav "
-                                        "--json`); repeat for several seeds, or give a quoted glob pattern "
-                                        "('old/seed*.json')."),
+                                        "--json`); repeat for several seeds or noise replicates, or give a "
+                                        "quoted glob pattern ('old/seed*.json')."),
         new: list[Path] = typer.Option(..., "--new", "-n", help="JSON of the run to compare; repeat for "
                                        "several seeds, or give a quoted glob pattern."),
         json_path: Path | None = typer.Option(None, "--json", help="Also write the comparison as JSON here."),
@@ -141,10 +156,11 @@ def register(app: typer.Typer) -> None:
                                                "NEW with the base run's BASE on the same worlds (e.g. "
                                                "zest_gt_masks=zest); repeatable."),
     ) -> None:
-        """Compare two runs episode by episode: the same (scenario, method, seed, episode) plays the same world
-        in both, so each row counts the episodes a change gained and lost, with the exact McNemar p-value."""
+        """Compare two runs world by world: the same (scenario, method, seed, episode) plays the same world
+        in both, so each row counts the episodes a change gained and lost, with the exact McNemar p-value.
+        Runs with noise replicates (`--noise-replicate`, several files per seed) pair each world's success
+        rate over its replicates and test the changes with the exact paired sign-flip test."""
         from zestnav.errors import InputError, ZestError
-        from zestnav.io import atomic_write_text
         from zestnav.navigation.compare import compare_runs, comparison_markdown, load_episodes
 
         try:
@@ -155,11 +171,9 @@ def register(app: typer.Typer) -> None:
                     raise InputError(f"--pair-methods: expected NEW=BASE (e.g. zest_gt_masks=zest), got {item!r}")
                 methods[k.strip()] = v.strip()
             cmp = compare_runs(load_episodes(_expand(base)), load_episodes(_expand(new)), methods=methods)
-            if json_path is not None:
-                atomic_write_text(json_path, json.dumps(cmp, indent=2) + "\n")
+            _write_json(json_path, cmp)
         except (ZestError, OSError) as exc:
-            typer.echo(f"error: {exc}", err=True)
-            raise typer.Exit(2) from None
+            _fail(exc)
         typer.echo(comparison_markdown(cmp, max_changed=max_changed), nl=False)
 
     @group.command("replicates")
@@ -175,16 +189,13 @@ def register(app: typer.Typer) -> None:
         (always, never or sometimes a success), and the share of episodes two runs that differ only by noise
         disagree on (the yardstick of `zest bench compare`)."""
         from zestnav.errors import ZestError
-        from zestnav.io import atomic_write_text
         from zestnav.navigation.compare import load_episodes, replicate_summary, replicates_markdown
 
         try:
             summary = replicate_summary(load_episodes(_expand(files)))
-            if json_path is not None:
-                atomic_write_text(json_path, json.dumps(summary, indent=2) + "\n")
+            _write_json(json_path, summary)
         except (ZestError, OSError) as exc:
-            typer.echo(f"error: {exc}", err=True)
-            raise typer.Exit(2) from None
+            _fail(exc)
         typer.echo(replicates_markdown(summary, max_worlds=max_worlds), nl=False)
 
     app.add_typer(group, name="bench")

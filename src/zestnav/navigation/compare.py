@@ -10,6 +10,13 @@ tail of ``min(b, c)`` in ``b + c`` fair trials. The closed loop is chaotic (a ch
 changes many outcomes both ways), so the discordant pairs, not the totals, are what carry the
 evidence, and :func:`replicate_summary` measures how many of them chance alone makes (runs of the same
 worlds with other noise).
+
+With noise replicates (``--noise-replicate``) in either run, :func:`compare_runs` pairs *worlds*: each
+world's success rate over its replicates in one run against the other, tested by the exact paired
+sign-flip (permutation) test on the per-world differences (:func:`sign_flip_exact_p`). The world is
+the unit that the two runs share; its replicates are not independent of each other (a world that is
+hard stays hard), so pooling them into McNemar's pairs would overstate the evidence. With one episode
+per world in each run the sign-flip test is McNemar's test exactly.
 """
 
 from __future__ import annotations
@@ -17,13 +24,18 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
+from fractions import Fraction
+from numbers import Rational
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from zestnav.errors import InputError
 
-__all__ = ["wilson_interval", "mcnemar_exact_p", "load_episodes", "pair_episodes", "compare_runs",
-           "comparison_markdown", "interval_text", "replicate_summary", "replicates_markdown", "OUTCOMES"]
+__all__ = ["wilson_interval", "mcnemar_exact_p", "sign_flip_exact_p", "load_episodes", "pair_episodes",
+           "compare_runs", "comparison_markdown", "interval_text", "replicate_summary", "replicates_markdown",
+           "OUTCOMES"]
 
 #: Episode outcomes, in the order the tables list them.
 OUTCOMES = ("success", "collision", "hazard", "timeout")
@@ -86,6 +98,57 @@ def mcnemar_exact_p(gained: int, lost: int) -> float:
     k = int(min(gained, lost))
     tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0 ** n
     return min(1.0, 2.0 * tail)
+
+
+def sign_flip_exact_p(differences: Sequence[Rational]) -> float:
+    """Two-sided exact p-value of the paired sign-flip (permutation) test on per-world differences.
+
+    Under the null hypothesis that a change does nothing, each world's difference ``d_i`` (its success
+    rate in the new run minus that in the base run) is as likely to have either sign, so the observed
+    sum ``T = sum d_i`` is compared with the distribution of ``S = sum e_i |d_i|`` over the ``2^n``
+    equally likely sign vectors ``e``: ``p = P(|S| >= |T|)``, computed exactly (the differences are
+    scaled to integers by the least common multiple of their denominators and the distribution of
+    ``S`` is built by convolution). With every ``d_i`` in ``{-1, 0, 1}`` (one episode per world in each
+    run) this is the exact McNemar test (:func:`mcnemar_exact_p`).
+
+    Parameters
+    ----------
+    differences : sequence of rational numbers
+        Per-world differences, e.g. ``Fraction(2, 3) - Fraction(1, 3)`` or integers; floats are
+        refused (their rounding would make the exact test inexact).
+
+    Returns
+    -------
+    float
+        In (0, 1]; 1.0 when every difference is 0 or the sequence is empty.
+
+    Raises
+    ------
+    InputError
+        A difference that is not a rational number (a float, a bool, a string).
+    """
+    vals: list[Fraction] = []
+    for d in differences:
+        if isinstance(d, bool) or not isinstance(d, Rational):
+            raise InputError(f"differences: expected rational numbers (int or Fraction), got {d!r}")
+        if d != 0:
+            vals.append(Fraction(d))
+    if not vals:
+        return 1.0
+    scale = math.lcm(*(v.denominator for v in vals))
+    a = [abs(int(v * scale)) for v in vals]
+    t = abs(sum(int(v * scale) for v in vals))
+    if t == 0:
+        return 1.0
+    total = sum(a)
+    dist = np.zeros(2 * total + 1)  # P(S = s) at index s + total
+    dist[total] = 1.0
+    for ai in a:
+        nxt = np.zeros_like(dist)
+        nxt[ai:] += 0.5 * dist[:dist.size - ai]
+        nxt[:dist.size - ai] += 0.5 * dist[ai:]
+        dist = nxt
+    return float(min(1.0, 2.0 * dist[total + t:].sum()))
 
 
 def _check_episode(d: Any, where: str) -> dict[str, Any]:
@@ -196,9 +259,49 @@ def _renamed(new: Sequence[dict[str, Any]], methods: Mapping[str, str]) -> list[
     return [{**d, "method": methods.get(d["method"], d["method"]), "new_method": d["method"]} for d in new]
 
 
+def _worlds(run: Sequence[dict[str, Any]], name: str) -> dict[tuple[Any, ...], list[dict[str, Any]]]:
+    """``run``'s episodes grouped by world ``(scenario, method, seed, episode)`` in first-seen order, each
+    world's episodes sorted by noise replicate.
+
+    Raises
+    ------
+    InputError
+        The same world and noise replicate twice.
+    """
+    worlds: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for d in run:
+        key = tuple(d[k] for k in _KEY)
+        got = worlds.setdefault(key, [])
+        if any(_replicate(e) == _replicate(d) for e in got):
+            rep = f" (noise replicate {_replicate(d)})" if _replicate(d) else ""
+            raise InputError(f"{name} run: {_label(key)}{rep} appears more than once")
+        got.append(d)
+    for eps in worlds.values():
+        eps.sort(key=_replicate)
+    return worlds
+
+
+def _rate(eps: Sequence[dict[str, Any]]) -> Fraction:
+    return Fraction(sum(e["outcome"] == "success" for e in eps), len(eps))
+
+
+def _shares(eps: Sequence[dict[str, Any]]) -> dict[str, Fraction]:
+    """The share of each outcome among a world's episodes (two runs with different numbers of replicates
+    changed a world when these differ)."""
+    return {o: Fraction(sum(e["outcome"] == o for e in eps), len(eps)) for o in OUTCOMES}
+
+
 def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]],
                  methods: Mapping[str, str] | None = None) -> dict[str, Any]:
-    """Paired comparison of two runs, per (scenario, method) and over all pairs.
+    """Paired comparison of two runs, world by world, per (scenario, method) and over all pairs.
+
+    A world is ``(scenario, method, seed, episode)``. Without noise replicates each run holds one
+    episode of it and a pair is two episodes: ``gained`` / ``lost`` count the episodes a change turned
+    from failure into success and back, tested by the exact McNemar test. With noise replicates
+    (``zest bench nav --noise-replicate``, any number per world in either run) a pair is a world:
+    ``gained`` / ``lost`` count the worlds whose success rate over their replicates rose or fell, tested by
+    the exact paired sign-flip test on the rate differences (:func:`sign_flip_exact_p`), which reduces to
+    McNemar's with one episode each.
 
     Parameters
     ----------
@@ -213,57 +316,87 @@ def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]],
     -------
     dict
         ``{"rows": [...], "method_totals": [...], "total": {...}, "changed": [...], "only_base": int,
-        "only_new": int}``. ``rows``: one per (scenario, method); ``method_totals``: one per method over
-        its scenarios (``scenario`` = ``"all"``); ``total``: every pair (both ``"all"``). Each holds
-        ``scenario``, ``method`` (the base run's), ``new_method`` (the new run's), ``pairs``,
-        ``base_successes``, ``new_successes``, their Wilson 95 % intervals, ``gained`` (failure to
-        success), ``lost`` (success to failure), ``mcnemar_p``, and ``base_<outcome>`` /
-        ``new_<outcome>`` counts of every outcome. ``changed`` lists every pair whose outcome
-        differs (``scenario``, ``method``, ``new_method``, ``seed``, ``episode``, ``base``, ``new``).
+        "only_new": int, "replicated": bool}``. ``rows``: one per (scenario, method); ``method_totals``:
+        one per method over its scenarios (``scenario`` = ``"all"``); ``total``: every pair (both
+        ``"all"``). Each holds ``scenario``, ``method`` (the base run's), ``new_method`` (the new
+        run's), ``pairs`` (worlds in both runs), ``base_episodes`` / ``new_episodes``,
+        ``base_successes`` / ``new_successes`` (episodes) with their Wilson 95 % intervals,
+        ``gained`` / ``lost`` (worlds whose success rate rose / fell), ``rate_change`` (the mean
+        per-world change of the success rate), ``p`` with ``test`` (``"mcnemar"`` when every pair is
+        one episode each, also given as ``mcnemar_p``; else ``"sign-flip"``), and ``base_<outcome>``
+        / ``new_<outcome>`` episode counts of every outcome. ``changed`` lists every world whose
+        outcomes differ, i.e. the share of some outcome among its episodes (``scenario``, ``method``,
+        ``new_method``, ``seed``, ``episode``, ``base`` and ``new`` as text, ``base_outcomes`` /
+        ``new_outcomes`` by replicate). ``only_base`` / ``only_new`` count the episodes of worlds the
+        other run lacks; ``replicated`` says whether any paired world has more than one episode in a
+        run.
 
     Raises
     ------
     InputError
-        No episode of ``base`` has a partner in ``new``, the same episode twice in one run, or
+        No world of ``base`` is in ``new``, the same world and replicate twice in one run, or
         ``methods`` pairs a method with one the new run also holds.
     """
     if methods:
         new = _renamed(new, methods)
-    pairs, only_base, only_new = pair_episodes(base, new)
+    wb, wn = _worlds(base, "base"), _worlds(new, "new")
+    pairs = [(wb[k], wn[k]) for k in wb if k in wn]
     if not pairs:
         raise InputError("no episode of the base run is in the new run (compare runs of the same seeds, "
                          "scenarios and methods)")
-    groups: dict[tuple[str, str], list[tuple[dict[str, Any], dict[str, Any]]]] = {}
+    only_base = sum(len(v) for k, v in wb.items() if k not in wn)
+    only_new = sum(len(v) for k, v in wn.items() if k not in wb)
+    replicated = any(len(b) > 1 or len(n) > 1 for b, n in pairs)
+    Pair = tuple[list[dict[str, Any]], list[dict[str, Any]]]
+    groups: dict[tuple[str, str], list[Pair]] = {}
     for b, n in pairs:
-        groups.setdefault((b["scenario"], b["method"]), []).append((b, n))
+        groups.setdefault((b[0]["scenario"], b[0]["method"]), []).append((b, n))
 
-    def summary(scenario: str, method: str, ps: list[tuple[dict[str, Any], dict[str, Any]]]) -> dict[str, Any]:
-        bs = sum(b["outcome"] == "success" for b, _ in ps)
-        ns = sum(n["outcome"] == "success" for _, n in ps)
-        gained = sum(b["outcome"] != "success" and n["outcome"] == "success" for b, n in ps)
-        lost = sum(b["outcome"] == "success" and n["outcome"] != "success" for b, n in ps)
+    def summary(scenario: str, method: str, ps: list[Pair]) -> dict[str, Any]:
+        be = [e for b, _ in ps for e in b]
+        ne = [e for _, n in ps for e in n]
+        bs = sum(e["outcome"] == "success" for e in be)
+        ns = sum(e["outcome"] == "success" for e in ne)
+        diffs = [_rate(n) - _rate(b) for b, n in ps]
+        gained, lost = sum(d > 0 for d in diffs), sum(d < 0 for d in diffs)
+        single = all(len(b) == 1 and len(n) == 1 for b, n in ps)
+        p = mcnemar_exact_p(gained, lost) if single else sign_flip_exact_p(diffs)
         row: dict[str, Any] = {"scenario": scenario, "method": method,
-                               "new_method": "/".join(sorted({n.get("new_method", n["method"]) for _, n in ps})),
-                               "pairs": len(ps),
+                               "new_method": "/".join(sorted({e.get("new_method", e["method"]) for e in ne})),
+                               "pairs": len(ps), "base_episodes": len(be), "new_episodes": len(ne),
                                "base_successes": bs, "new_successes": ns,
-                               "base_success_ci95": [round(x, 4) for x in wilson_interval(bs, len(ps))],
-                               "new_success_ci95": [round(x, 4) for x in wilson_interval(ns, len(ps))],
-                               "gained": gained, "lost": lost, "mcnemar_p": round(mcnemar_exact_p(gained, lost), 4)}
+                               "base_success_ci95": [round(x, 4) for x in wilson_interval(bs, len(be))],
+                               "new_success_ci95": [round(x, 4) for x in wilson_interval(ns, len(ne))],
+                               "gained": gained, "lost": lost,
+                               "rate_change": round(float(sum(diffs) / len(diffs)), 4),
+                               "test": "mcnemar" if single else "sign-flip", "p": round(p, 4)}
+        if single:
+            row["mcnemar_p"] = row["p"]
         for o in OUTCOMES[1:]:
-            row[f"base_{o}"] = sum(b["outcome"] == o for b, _ in ps)
-            row[f"new_{o}"] = sum(n["outcome"] == o for _, n in ps)
+            row[f"base_{o}"] = sum(e["outcome"] == o for e in be)
+            row[f"new_{o}"] = sum(e["outcome"] == o for e in ne)
         return row
 
     rows = [summary(s, m, ps) for (s, m), ps in groups.items()]
-    by_method: dict[str, list[tuple[dict[str, Any], dict[str, Any]]]] = {}
+    by_method: dict[str, list[Pair]] = {}
     for b, n in pairs:
-        by_method.setdefault(b["method"], []).append((b, n))
+        by_method.setdefault(b[0]["method"], []).append((b, n))
     method_totals = [summary("all", m, ps) for m, ps in by_method.items()]
-    changed = [{"scenario": b["scenario"], "method": b["method"], "new_method": n.get("new_method", n["method"]),
-                "seed": b["seed"], "episode": b["episode"], "base": b["outcome"], "new": n["outcome"]}
-               for b, n in pairs if b["outcome"] != n["outcome"]]
+
+    def text(eps: list[dict[str, Any]]) -> str:
+        if len(eps) == 1:
+            return eps[0]["outcome"]
+        succ = sum(e["outcome"] == "success" for e in eps)
+        return f"{succ}/{len(eps)} ({', '.join(e['outcome'] for e in eps)})"
+
+    changed = [{"scenario": b[0]["scenario"], "method": b[0]["method"],
+                "new_method": n[0].get("new_method", n[0]["method"]), "seed": b[0]["seed"],
+                "episode": b[0]["episode"], "base": text(b), "new": text(n),
+                "base_outcomes": [e["outcome"] for e in b], "new_outcomes": [e["outcome"] for e in n]}
+               for b, n in pairs
+               if _shares(b) != _shares(n)]
     return {"rows": rows, "method_totals": method_totals, "total": summary("all", "all", pairs),
-            "changed": changed, "only_base": only_base, "only_new": only_new}
+            "changed": changed, "only_base": only_base, "only_new": only_new, "replicated": replicated}
 
 
 def interval_text(ci: Sequence[float]) -> str:
@@ -279,23 +412,35 @@ def _method_label(row: dict[str, Any]) -> str:
 
 def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
     """Markdown of :func:`compare_runs`: the per-row table, the total, and the changed episodes."""
-    head = ("| scenario | method | pairs | base | new | gained | lost | McNemar p | collisions | hazards | "
-            "timeouts |")
+    rep = bool(cmp.get("replicated"))
+    head = (f"| scenario | method | {'worlds' if rep else 'pairs'} | base | new | gained | lost | "
+            f"{'p' if rep else 'McNemar p'} | collisions | hazards | timeouts |")
     lines = [head, "|---|---|---|---|---|---|---|---|---|---|---|"]
     totals = [*cmp["method_totals"], *([cmp["total"]] if len(cmp["method_totals"]) > 1 else [])]
+
+    def succ(r: dict[str, Any], run: str) -> str:
+        n = f"/{r[f'{run}_episodes']}" if rep else ""
+        return f"{r[f'{run}_successes']}{n} ({interval_text(r[f'{run}_success_ci95'])})"
+
     for r in [*cmp["rows"], *totals]:
         m = _method_label(r)
         name = (f"**{r['scenario']}**", "**every method**" if r["method"] == "all" else f"**{m}**") \
             if r["scenario"] == "all" else (r["scenario"], m)
         lines.append(
             f"| {name[0]} | {name[1]} | {r['pairs']} | "
-            f"{r['base_successes']} ({interval_text(r['base_success_ci95'])}) | "
-            f"{r['new_successes']} ({interval_text(r['new_success_ci95'])}) | {r['gained']} | {r['lost']} | "
-            f"{r['mcnemar_p']:.3f} | {r['base_collision']} → {r['new_collision']} | "
+            f"{succ(r, 'base')} | {succ(r, 'new')} | {r['gained']} | {r['lost']} | "
+            f"{r['p']:.3f}{'' if r['test'] == 'mcnemar' or not rep else ' (sign-flip)'} | "
+            f"{r['base_collision']} → {r['new_collision']} | "
             f"{r['base_hazard']} → {r['new_hazard']} | {r['base_timeout']} → {r['new_timeout']} |")
     lines.append("")
-    lines.append("Successes with their Wilson 95 % intervals; gained = failure → success, lost = success → "
-                 "failure; McNemar p = exact two-sided test on the gained and lost pairs.")
+    if rep:
+        lines.append("Worlds = (scenario, method, seed, episode) in both runs; successes/episodes over every noise "
+                     "replicate, with their Wilson 95 % intervals; gained / lost = worlds whose success rate over "
+                     "their replicates rose / fell; p = exact two-sided paired sign-flip test on the per-world rate "
+                     "changes (McNemar's where each world has one episode in each run).")
+    else:
+        lines.append("Successes with their Wilson 95 % intervals; gained = failure → success, lost = success → "
+                     "failure; McNemar p = exact two-sided test on the gained and lost pairs.")
     if cmp["only_base"] or cmp["only_new"]:
         lines.append(f"Unpaired episodes left out: {cmp['only_base']} only in the base run, "
                      f"{cmp['only_new']} only in the new run.")
@@ -381,8 +526,8 @@ def replicate_summary(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 def replicates_markdown(summary: dict[str, Any], max_worlds: int = 50) -> str:
     """Markdown of :func:`replicate_summary`: the per-row table and the worlds that failed at least once."""
-    lines = ["| scenario | method | worlds | replicates per world | successes | always | never | mixed | "
-             "chance discordance |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = [("| scenario | method | worlds | replicates per world | successes | always | never | mixed | "
+              "chance discordance |"), "|---|---|---|---|---|---|---|---|---|"]
     rows = [*summary["rows"], *([summary["total"]] if len(summary["rows"]) > 1 else [])]
     for r in rows:
         reps = (str(r["min_replicates"]) if r["min_replicates"] == r["max_replicates"]
