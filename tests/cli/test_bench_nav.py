@@ -141,3 +141,30 @@ def test_bench_replicates_reports_always_never_and_chance(tmp_path):
     assert json.loads(jp.read_text())["rows"][0]["mixed"] == 1
     res = CliRunner().invoke(app, ["bench", "replicates", str(r0), str(r0)])
     assert res.exit_code == 2 and "also appears" in res.output
+
+
+def test_bench_budget_reads_shorter_budgets_from_a_long_run(tmp_path):
+    # a real run of the easy world with a 60 s limit: the 60 s budget gives its outcome, a shorter one
+    # before its success time none, and budgets beyond the limit are refused
+    cfg = tmp_path / "long.yaml"
+    cfg.write_text("sim:\n  episode_timeout_s: 60.0\n")
+    jp = tmp_path / "run.json"
+    res = CliRunner().invoke(app, ["bench", "nav", "--scenarios", "easy", "--methods", "ground_truth",
+                                   "--episodes", "1", "--seed", "0", "--config", str(cfg), "--json", str(jp),
+                                   "--no-progress"])
+    assert res.exit_code == 0, res.output
+    (ep,) = json.loads(jp.read_text())["episodes"]
+    assert ep["outcome"] == "success" and ep["time_s"] < 60.0
+    early = max(1.0, round(ep["time_s"] - 2.0))
+    res = CliRunner().invoke(app, ["bench", "budget", str(jp), "--budgets", f"{early},60", "--figure",
+                                   str(tmp_path / "budget.png"), "--json", str(tmp_path / "budget.json")])
+    assert res.exit_code == 0, res.output
+    assert "| easy | ground_truth | 0/1 (0 %) | 1/1 (100 %) |" in res.output
+    assert (tmp_path / "budget.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert json.loads((tmp_path / "budget.json").read_text())["timeout_s"] == 60.0
+    res = CliRunner().invoke(app, ["bench", "budget", str(jp)])  # default budgets: 30 s steps up to the limit
+    assert res.exit_code == 0 and "| 30 s | 60 s |" in res.output
+    res = CliRunner().invoke(app, ["bench", "budget", str(jp), "--budgets", "90"])
+    assert res.exit_code == 2 and "outside (0, 60] s" in res.output
+    res = CliRunner().invoke(app, ["bench", "budget", str(jp), "--budgets", "soon"])
+    assert res.exit_code == 2 and "--budgets" in res.output

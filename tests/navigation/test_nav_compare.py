@@ -16,7 +16,10 @@ from zestnav.navigation.compare import (
     pair_episodes,
     replicate_summary,
     replicates_markdown,
+    budget_markdown,
+    run_timeout_s,
     sign_flip_exact_p,
+    success_by_budget,
     wilson_interval,
 )
 
@@ -247,3 +250,40 @@ def test_compare_runs_with_replicates_pairs_worlds_and_tests_their_rates(tmp_pat
     single = compare_runs([_rep("outdoor", 0, "success", 0)], [_rep("outdoor", 0, "timeout", 2)])
     assert single["replicated"] is False and single["total"]["test"] == "mcnemar"
     assert single["total"]["mcnemar_p"] == single["total"]["p"] == 1.0 and single["total"]["lost"] == 1
+
+
+def _timed(scn, ep, outcome, t):
+    return {**_ep(scn, "zest", 0, ep, outcome), "time_s": t}
+
+
+def test_success_by_budget_counts_successes_reached_within_each_budget(tmp_path):
+    eps = [_timed("outdoor", 0, "success", 45.0), _timed("outdoor", 1, "success", 130.0),
+           _timed("outdoor", 2, "timeout", 300.0), _timed("outdoor", 3, "hazard", 20.0),
+           _timed("outdoor", 4, "success", 90.0), _timed("indoor", 0, "success", 60.0)]
+    out = success_by_budget(eps, [120, 60, 300, 90, 120], timeout_s=300.0)
+    assert out["budgets_s"] == [60.0, 90.0, 120.0, 300.0]   # sorted, deduplicated
+    row = next(r for r in out["rows"] if r["scenario"] == "outdoor")
+    # a success counts from its time on (90 s counts at a 90 s budget); hazards and stalls never do
+    assert row["episodes"] == 5 and row["successes"] == [1, 2, 2, 3]
+    assert row["success_times_s"] == [45.0, 90.0, 130.0]
+    assert out["total"]["successes"] == [2, 3, 3, 4]
+    md = budget_markdown(out)
+    assert "| outdoor | zest | 1/5 (20 %) | 2/5 (40 %) | 2/5 (40 %) | 3/5 (60 %) |" in md
+    assert "| **all** | **all** | 2/6 (33 %) |" in md and "300 s episode limit" in md
+    # a budget the runs did not reach cannot be read from them
+    with pytest.raises(InputError, match="outside"):
+        success_by_budget(eps, [400], timeout_s=300.0)
+    with pytest.raises(InputError, match="outside"):
+        success_by_budget(eps, [0], timeout_s=300.0)
+    with pytest.raises(InputError, match="time_s"):
+        success_by_budget([{**eps[0], "time_s": math.nan}], [60], timeout_s=300.0)
+    with pytest.raises(InputError, match="no episodes"):
+        success_by_budget([], [60], timeout_s=300.0)
+    # the limit comes from the documents' config; the smallest one bounds the budgets
+    for name, t in (("a.json", 300.0), ("b.json", 240.0)):
+        doc = {"episodes": [], "config": {"zest": {"sim": {"episode_timeout_s": t}}}}
+        (tmp_path / name).write_text(json.dumps(doc))
+    assert run_timeout_s([tmp_path / "a.json", tmp_path / "b.json"]) == 240.0
+    (tmp_path / "c.json").write_text(json.dumps({"episodes": [], "config": {}}))
+    with pytest.raises(InputError, match="episode_timeout_s"):
+        run_timeout_s([tmp_path / "c.json"])

@@ -198,4 +198,42 @@ def register(app: typer.Typer) -> None:
             _fail(exc)
         typer.echo(replicates_markdown(summary, max_worlds=max_worlds), nl=False)
 
+    @group.command("budget")
+    def budget(
+        files: list[Path] = typer.Argument(..., help="JSON documents written by `zest bench nav --json`, best run "
+                                           "with a long limit (`sim: {episode_timeout_s: 300}` in --config); a "
+                                           "quoted glob pattern takes every file it matches."),
+        budgets: str = typer.Option("", "--budgets", help="Comma-separated budgets in seconds (default: every "
+                                    "30 s up to the runs' episode limit); none may exceed that limit."),
+        figure: Path | None = typer.Option(None, "--figure", help="Also write the success-by-budget curves "
+                                           "as PNG here."),
+        json_path: Path | None = typer.Option(None, "--json", help="Also write the summary as JSON here."),
+    ) -> None:
+        """How many episodes each time budget would have let reach the goal: the episode limit only ends
+        the loop, so one run with a long limit gives every shorter budget's successes exactly."""
+        from zestnav.errors import InputError, ZestError
+        from zestnav.navigation.compare import budget_markdown, load_episodes, run_timeout_s, success_by_budget
+        from zestnav.navigation.figures import budget_figure
+
+        try:
+            paths = _expand(files)
+            limit = run_timeout_s(paths)
+            try:
+                bs = [float(b) for b in _split(budgets)]
+            except ValueError:
+                raise InputError(f"--budgets: expected comma-separated seconds, got {budgets!r}") from None
+            if not bs:
+                bs = [30.0 * k for k in range(1, int(limit // 30) + 1)] or [limit]
+                if bs[-1] < limit:
+                    bs.append(limit)
+            summary = success_by_budget(load_episodes(paths), bs, limit)
+            _write_json(json_path, summary)
+            if figure is not None:
+                budget_figure(summary, figure)
+        except (ZestError, OSError) as exc:
+            _fail(exc)
+        typer.echo(budget_markdown(summary), nl=False)
+        if figure is not None:
+            typer.echo(f"figure: {figure}")
+
     app.add_typer(group, name="bench")

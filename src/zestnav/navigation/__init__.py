@@ -8,7 +8,8 @@ Public API (imported lazily, so that ``zestnav.config`` can import this package'
 - :data:`METHODS`, :func:`get_method` — zest, geometric, convoi, ground_truth and the ablations.
 - :class:`EveryImagePolicy`, :class:`InformationPolicy` — query policies.
 - :class:`SimulatedPathChoiceOracle`, :class:`OpenAIPathChoiceOracle` — the CoNVOI-style path choice.
-- :func:`episode_figure`, :func:`episode_animation` — per-episode figures.
+- :func:`episode_figure`, :func:`episode_animation` — per-episode figures; :func:`budget_figure` — success
+  by time budget (``zest bench budget``).
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ _LAZY = {
     "PathChoiceAnswer": "zestnav.navigation.convoi",
     "episode_figure": "zestnav.navigation.figures",
     "episode_animation": "zestnav.navigation.figures",
+    "budget_figure": "zestnav.navigation.figures",
     "run_demo": "zestnav.navigation.demo",
 }
 

@@ -35,7 +35,7 @@ from zestnav.errors import InputError
 
 __all__ = ["wilson_interval", "mcnemar_exact_p", "sign_flip_exact_p", "load_episodes", "pair_episodes",
            "compare_runs", "comparison_markdown", "interval_text", "replicate_summary", "replicates_markdown",
-           "OUTCOMES"]
+           "run_timeout_s", "success_by_budget", "budget_markdown", "OUTCOMES"]
 
 #: Episode outcomes, in the order the tables list them.
 OUTCOMES = ("success", "collision", "hazard", "timeout")
@@ -549,4 +549,112 @@ def replicates_markdown(summary: dict[str, Any], max_worlds: int = 50) -> str:
             lines.append(f"- {w['scenario']}/{w['method']} seed {w['seed']} #{w['episode']}: {outs}")
         if len(ws) > max_worlds:
             lines.append(f"- ... and {len(ws) - max_worlds} more (see --json)")
+    return "\n".join(lines) + "\n"
+
+
+def run_timeout_s(paths: Iterable[str | Path]) -> float:
+    """The episode time limit the ``zest bench nav --json`` documents ran with: the smallest
+    ``config.zest.sim.episode_timeout_s`` among them, seconds.
+
+    Raises
+    ------
+    InputError
+        No path, a file that cannot be read or is not JSON, or a document without that key (not
+        written by ``zest bench nav``).
+    """
+    out: list[float] = []
+    for path in paths:
+        p = Path(path)
+        try:
+            doc = json.loads(p.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise InputError(f"{p}: not a JSON document ({exc})") from None
+        try:
+            t = doc["config"]["zest"]["sim"]["episode_timeout_s"]
+        except (KeyError, TypeError):
+            raise InputError(f"{p}: no config.zest.sim.episode_timeout_s (expected the output of "
+                             "`zest bench nav --json`)") from None
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or t <= 0:
+            raise InputError(f"{p}: config.zest.sim.episode_timeout_s must be a positive number, got {t!r}")
+        out.append(float(t))
+    if not out:
+        raise InputError("no documents given")
+    return min(out)
+
+
+def success_by_budget(episodes: Sequence[dict[str, Any]], budgets_s: Sequence[float],
+                      timeout_s: float) -> dict[str, Any]:
+    """Successes each time budget would have given, from runs with a longer episode time limit.
+
+    The time limit (``sim.episode_timeout_s``) only ends the loop: nothing the navigator does depends
+    on it. So a run with limit ``timeout_s`` tells exactly what any budget ``B <= timeout_s`` gives:
+    an episode succeeds within ``B`` when it succeeded at ``time_s <= B``; every other episode
+    (collision, hazard entry, a no-progress stall, a success after ``B``) is a failure at ``B``.
+
+    Parameters
+    ----------
+    episodes : sequence of dict
+        Episode records (:func:`load_episodes`) with ``time_s``.
+    budgets_s : sequence of float
+        Budgets, seconds, each in ``(0, timeout_s]``; sorted and deduplicated.
+    timeout_s : float
+        The runs' episode time limit (:func:`run_timeout_s`).
+
+    Returns
+    -------
+    dict
+        ``{"budgets_s": [...], "timeout_s": float, "rows": [...], "total": {...}}``; each row (per
+        (scenario, method); ``total`` over every episode, both ``"all"``) holds ``episodes``,
+        ``successes`` (one count per budget) and ``success_times_s`` (sorted).
+
+    Raises
+    ------
+    InputError
+        No episode, an episode without a finite ``time_s``, or a budget outside ``(0, timeout_s]``
+        (a longer budget needs a run with a longer limit).
+    """
+    if not episodes:
+        raise InputError("no episodes to summarise")
+    if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
+        raise InputError(f"timeout_s: expected a positive number, got {timeout_s!r}")
+    bs = sorted({float(b) for b in budgets_s})
+    if not bs:
+        raise InputError("budgets_s: give at least one budget")
+    for b in bs:
+        if not (math.isfinite(b) and 0 < b <= timeout_s + 1e-9):
+            raise InputError(f"budget {b:g} s: outside (0, {timeout_s:g}] s, the runs' episode time limit "
+                             f"(a longer budget needs runs with sim.episode_timeout_s >= {b:g})")
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for d in episodes:
+        t = d.get("time_s")
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t):
+            raise InputError(f"{_label(tuple(d[k] for k in _KEY))}: time_s must be a finite number, got {t!r}")
+        groups.setdefault((d["scenario"], d["method"]), []).append(d)
+
+    def row(scenario: str, method: str, eps: list[dict[str, Any]]) -> dict[str, Any]:
+        times = sorted(float(d["time_s"]) for d in eps if d["outcome"] == "success")
+        return {"scenario": scenario, "method": method, "episodes": len(eps),
+                "successes": [sum(t <= b + 1e-9 for t in times) for b in bs], "success_times_s": times}
+
+    return {"budgets_s": bs, "timeout_s": float(timeout_s),
+            "rows": [row(s, m, eps) for (s, m), eps in groups.items()],
+            "total": row("all", "all", list(episodes))}
+
+
+def budget_markdown(summary: dict[str, Any]) -> str:
+    """Markdown of :func:`success_by_budget`: successes/episodes (and %) per budget."""
+    bs = summary["budgets_s"]
+    lines = ["| scenario | method | " + " | ".join(f"{b:g} s" for b in bs) + " |",
+             "|---|---|" + "---|" * len(bs)]
+    rows = [*summary["rows"], *([summary["total"]] if len(summary["rows"]) > 1 else [])]
+    for r in rows:
+        n = r["episodes"]
+        cells = " | ".join(f"{s}/{n} ({100 * s / n:.0f} %)" for s in r["successes"])
+        name = ("**all**", "**all**") if r["scenario"] == "all" else (r["scenario"], r["method"])
+        lines.append(f"| {name[0]} | {name[1]} | {cells} |")
+    lines.append("")
+    lines.append(f"Successes within each time budget, read from runs with a {summary['timeout_s']:g} s episode "
+                 "limit: an episode counts when it reached the goal by then (the limit only ends the loop).")
     return "\n".join(lines) + "\n"

@@ -1,5 +1,6 @@
 """Per-episode figures: the marked camera image, CVaR and count layers with the planned path and
-the driven trajectory, and the true terrain map (matplotlib, Agg backend; no display needed)."""
+the driven trajectory, and the true terrain map; and the success-by-time-budget curve of a benchmark
+(matplotlib, Agg backend; no display needed)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import numpy as np
 
 from zestnav.navigation.episode import EpisodeRecord, EpisodeResult
 
-__all__ = ["episode_figure", "episode_animation"]
+__all__ = ["episode_figure", "episode_animation", "budget_figure"]
 
 _OUTCOME_COLOUR = {"success": "#1a9850", "collision": "#d73027", "hazard": "#f46d43", "timeout": "#fdae61"}
 
@@ -172,5 +173,49 @@ def episode_animation(result: EpisodeResult, rec: EpisodeRecord, path: str | Pat
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     anim.save(out, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return out
+
+
+def budget_figure(summary: dict[str, Any], path: str | Path, *, dpi: int = 110) -> Path:
+    """Write the success rate against the time budget (one step curve per scenario and method) as PNG.
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`~zestnav.navigation.compare.success_by_budget`'s result; the curves run from 0 to its
+        ``timeout_s``, with its ``budgets_s`` marked.
+    path : str or Path
+        PNG to write (parent directories are created).
+
+    Returns
+    -------
+    Path
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    t_max = float(summary["timeout_s"])
+    fig, ax = plt.subplots(figsize=(7.5, 4.6))
+    for r in summary["rows"]:
+        n = r["episodes"]
+        ts = np.asarray(r["success_times_s"], dtype=np.float64)
+        xs = np.concatenate([[0.0], ts, [t_max]])
+        ys = np.concatenate([[0.0], np.arange(1, ts.size + 1), [ts.size]]) / n
+        line, = ax.step(xs, 100 * ys, where="post", lw=1.6, label=f"{r['scenario']} / {r['method']} (n={n})")
+        ax.plot(summary["budgets_s"], [100 * s / n for s in r["successes"]], "o", ms=4, color=line.get_color())
+    ax.set_xlim(0, t_max)
+    ax.set_ylim(0, 102)
+    ax.set_xlabel("time budget [s]")
+    ax.set_ylabel("episodes at the goal within the budget [%]")
+    ax.set_title(f"Success by time budget (runs with a {t_max:g} s episode limit)", fontsize=11)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
     plt.close(fig)
     return out
