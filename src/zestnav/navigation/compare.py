@@ -173,6 +173,22 @@ def _replicate(d: dict[str, Any]) -> int:
     return int(d.get("noise_replicate", 0))
 
 
+def _read_json(p: Path) -> Any:
+    """The JSON document in ``p``.
+
+    Raises
+    ------
+    InputError
+        The file cannot be read or is not JSON.
+    """
+    try:
+        return json.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{p}: not a JSON document ({exc})") from None
+
+
 def load_episodes(paths: Iterable[str | Path]) -> list[dict[str, Any]]:
     """The ``episodes`` of one or more ``zest bench nav --json`` documents, concatenated.
 
@@ -190,12 +206,7 @@ def load_episodes(paths: Iterable[str | Path]) -> list[dict[str, Any]]:
     seen: dict[tuple[Any, ...], str] = {}
     for path in paths:
         p = Path(path)
-        try:
-            doc = json.loads(p.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise InputError(f"{p}: not a JSON document ({exc})") from None
+        doc = _read_json(p)
         eps = doc.get("episodes") if isinstance(doc, dict) else None
         if not isinstance(eps, list):
             raise InputError(f"{p}: no 'episodes' list (expected the output of `zest bench nav --json`)")
@@ -565,12 +576,7 @@ def run_timeout_s(paths: Iterable[str | Path]) -> float:
     out: list[float] = []
     for path in paths:
         p = Path(path)
-        try:
-            doc = json.loads(p.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise InputError(f"{p}: not a JSON document ({exc})") from None
+        doc = _read_json(p)
         try:
             t = doc["config"]["zest"]["sim"]["episode_timeout_s"]
         except (KeyError, TypeError):

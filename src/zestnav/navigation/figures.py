@@ -39,6 +39,18 @@ def _overlay(ax: Any, rec: EpisodeRecord, world: Any) -> None:
     ax.plot(g[0], g[1], "*", color="gold", mec="black", ms=12, zorder=6, label="goal")
 
 
+def _save(fig: Any, path: str | Path, dpi: int) -> Path:
+    """Lay out ``fig``, write it as PNG to ``path`` (creating its parent directories), close it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out
+
+
 def _circle(x: float, y: float, r: float) -> Any:
     from matplotlib.patches import Circle
 
@@ -120,12 +132,7 @@ def episode_figure(result: EpisodeResult, rec: EpisodeRecord, path: str | Path, 
                  f"{result.outcome.upper()}   t = {result.time_s:.1f} s, driven {result.path_length_m:.1f} m, "
                  f"{result.n_queries} oracle queries" + (f"  ({result.message})" if result.message else ""),
                  color=colour, fontsize=12, fontweight="bold")
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
-    plt.close(fig)
-    return out
+    return _save(fig, path, dpi)
 
 
 def episode_animation(result: EpisodeResult, rec: EpisodeRecord, path: str | Path, *, fps: int = 5) -> Path:
@@ -213,9 +220,4 @@ def budget_figure(summary: dict[str, Any], path: str | Path, *, dpi: int = 110) 
     ax.set_title(f"Success by time budget (runs with a {t_max:g} s episode limit)", fontsize=11)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
-    plt.close(fig)
-    return out
+    return _save(fig, path, dpi)
