@@ -643,7 +643,7 @@ def test_hazard_shadow_extends_observed_water_behind_vegetation_only(nearest):
     cfg = ZestConfig()
     cfg = cfg.replace(navigation=cfg.navigation.replace(
         occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0,
-        hazard_shadow_nearest=nearest))
+        hazard_shadow_nearest=nearest, hazard_prior_m=0.0))
     nav = ZestNavigator(cfg, method="geometric", seed=0)
     nav.method = dataclasses.replace(nav.method, grid="zest")
     h, w = 20, 40
@@ -1994,10 +1994,12 @@ def _ford_navigator(open_end=True, **navigation):
 
 
 def _zest_grid_navigator(grid, **navigation):
-    """A map-based navigator on ``grid`` with only the hazard shadow among the vegetation rules, goal (7, 4)."""
+    """A map-based navigator on ``grid`` with only the hazard shadow among the vegetation rules (no relaxed
+    shortcut, no hazard prior), goal (7, 4)."""
     cfg = ZestConfig()
     keys = dict(occluded_solid_height_m=0.0, obstacle_shadow_m=0.0, release_vegetation_veto=False, hazard_shadow_m=1.0,
-                hazard_shadow_nearest=False, unshadowed_shortcut_ratio=0.0, clear_own_footprint=False)
+                hazard_shadow_nearest=False, unshadowed_shortcut_ratio=0.0, clear_own_footprint=False,
+                relaxed_shortcut_ratio=0.0, hazard_prior_m=0.0)
     cfg = cfg.replace(navigation=cfg.navigation.replace(**{**keys, **navigation}))
     nav = _GridNavigator(cfg, grid, method="geometric", goal_xy=[7.0, 4.0], seed=0)
     nav.method = dataclasses.replace(nav.method, grid="zest")

@@ -214,11 +214,12 @@ class NavigatorConfig(ConfigModel):
         "hazard_shadow_nearest, the default since session 35); 0 = off", ge=0
     )
     relaxed_shortcut_ratio: float = field(
-        0.0, "With relaxed_fallback, map-based methods (the others' grids carry no margins): when the normal plan is "
+        1.3, "With relaxed_fallback, map-based methods (the others' grids carry no margins): when the normal plan is "
         "longer than this many times the straight distance to the goal, plan on the relaxed grid too and drive its "
         "path if it is shorter by that factor (a detour round the margins of a narrow ford or gap; 0 = the relaxed "
-        "grid only when no normal plan exists). That test plan draws its own seed (NavigatorStats.n_shortcut_probes), so "
-        "one whose path is not taken leaves every later plan as it was (docs/navigation.md, session 27)", ge=0
+        "grid only when no normal plan exists). That test plan draws its own seed (NavigatorStats.n_shortcut_probes), "
+        "so one whose path is not taken leaves every later plan as it was (docs/navigation.md, session 27; 1.3, with "
+        "hazard_prior_m 2.5, the default since session 37)", ge=0
     )
     relaxed_replan_period_s: float = field(
         1.0, "While driving a relaxed path, try a normal plan at least this often, seconds", gt=0
@@ -324,11 +325,12 @@ class NavigatorConfig(ConfigModel):
         "session 35, with unshadowed_shortcut_ratio 1.3); false = the worst hazard within hazard_shadow_m"
     )
     hazard_prior_m: float = field(
-        0.0, "Map-based methods: never-seen cells (no ray, no label) within this distance of flat ground labelled "
+        2.5, "Map-based methods: never-seen cells (no ray, no label) within this distance of flat ground labelled "
         "lethal (mud, water; after the hazard shadow) take the CVaR hazard_prior_cvar, keeping count 0: they stay "
         "valid for the planner (no wall), but a path through them costs more than one over ground the sensors have "
         "seen, so that a stream is crossed where a crossing was seen rather than through the unseen ground in tall "
-        "grass beside it (docs/navigation.md, session 27); metres, 0 = off. The uninferred tier plans without it",
+        "grass beside it (docs/navigation.md, session 27; 2.5, with relaxed_shortcut_ratio 1.3, the default since "
+        "session 37); metres, 0 = off. The uninferred tier plans without it",
         ge=0,
     )
     hazard_prior_cvar: float = field(
