@@ -101,8 +101,8 @@ def register(app: typer.Typer) -> None:
         kind: str = typer.Option("nav", "--kind", help="Which demo: 'nav' (a simulated episode of the full loop) "
                                  "or 'map' (synthetic scene -> voxel map -> grid PNG)."),
         seed: int = typer.Option(0, "--seed", help="Seed: picks the world and every random stream."),
-        episode: int = typer.Option(3, "--episode", min=0, help="nav demo: episode index under the seed (the "
-                                    "default, seed 0 episode 3, is an outdoor world with a stream and a ford; "
+        episode: int = typer.Option(2, "--episode", min=0, help="nav demo: episode index under the seed (the "
+                                    "default, seed 0 episode 2, is an outdoor world with a stream and a ford; "
                                     "`zest bench nav` reports the success rate over many)."),
         scenario: str = typer.Option("outdoor", "--scenario", help="nav demo: world kind (outdoor, indoor, "
                                      "mud_trap, grass_passage, easy)."),
