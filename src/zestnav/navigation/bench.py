@@ -26,7 +26,7 @@ import numpy as np
 
 from zestnav.errors import InputError
 from zestnav.navigation.compare import interval_text, load_episodes, wilson_interval
-from zestnav.navigation.episode import SCENARIOS, EpisodeResult, run_episode
+from zestnav.navigation.episode import SCENARIOS, EpisodeResult, check_noise_replicate, run_episode
 from zestnav.navigation.methods import get_method
 
 __all__ = ["BenchTask", "run_benchmark", "aggregate", "table_markdown", "rows_csv", "episodes_csv",
@@ -107,8 +107,7 @@ def run_benchmark(
         raise InputError(f"episodes: need at least 1, got {episodes}")
     if workers < 1:
         raise InputError(f"workers: need at least 1, got {workers}")
-    if isinstance(noise_replicate, bool) or int(noise_replicate) != noise_replicate or noise_replicate < 0:
-        raise InputError(f"noise_replicate: expected an integer >= 0, got {noise_replicate!r}")
+    noise_replicate = check_noise_replicate(noise_replicate)
     cfg = config if config is not None else ZestConfig()
     if any(get_method(m).grid == "convoi" for m in methods):
         check_path_choice_backend(oracle_backend or cfg.oracle.backend)

@@ -22,13 +22,26 @@ from numpy.typing import NDArray
 from zestnav.errors import InputError
 from zestnav.navigation.methods import get_method
 
-__all__ = ["EpisodeResult", "EpisodeRecord", "episode_seeds", "run_episode", "SCENARIOS", "make_scenario_world",
-           "pose_to_T", "Outcome"]
+__all__ = ["EpisodeResult", "EpisodeRecord", "episode_seeds", "check_noise_replicate", "run_episode", "SCENARIOS",
+           "make_scenario_world", "pose_to_T", "Outcome"]
 
 #: Scenario names accepted by ``zest bench nav`` (the world generator kinds of zestnav.sim).
 SCENARIOS = ("outdoor", "indoor", "mud_trap", "grass_passage", "easy")
 
 Outcome = Literal["success", "collision", "hazard", "timeout"]
+
+
+def check_noise_replicate(noise_replicate: Any) -> int:
+    """``noise_replicate`` as an ``int`` (:func:`episode_seeds`).
+
+    Raises
+    ------
+    InputError
+        Not an integer >= 0 (a bool, a fraction, a negative number).
+    """
+    if isinstance(noise_replicate, bool) or int(noise_replicate) != noise_replicate or noise_replicate < 0:
+        raise InputError(f"noise_replicate: expected an integer >= 0, got {noise_replicate!r}")
+    return int(noise_replicate)
 
 
 def episode_seeds(seed: int, scenario: str, episode: int, noise_replicate: int = 0) -> dict[str, int]:
@@ -47,8 +60,7 @@ def episode_seeds(seed: int, scenario: str, episode: int, noise_replicate: int =
     InputError
         A negative ``noise_replicate``.
     """
-    if isinstance(noise_replicate, bool) or int(noise_replicate) != noise_replicate or noise_replicate < 0:
-        raise InputError(f"noise_replicate: expected an integer >= 0, got {noise_replicate!r}")
+    noise_replicate = check_noise_replicate(noise_replicate)
     ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, zlib.crc32(scenario.encode()), int(episode)])
     w, lidar, oracle, path_oracle, nav = (int(x) for x in ss.generate_state(5, dtype=np.uint32))
     if noise_replicate:
