@@ -234,6 +234,20 @@ def test_compare_runs_with_replicates_pairs_worlds_and_tests_their_rates(tmp_pat
     assert "| scenario | method | worlds | base | new | gained | lost | p |" in md
     assert "| outdoor | zest | 4 | 6/12 (" in md and "0.250 (sign-flip)" in md
     assert "sign-flip test on the per-world rate changes" in md
+    assert [c["rate_change"] for c in cmp["changed"]] == pytest.approx([1 / 2, 1 / 3, 1 / 6], abs=1e-4)
+    # the markdown lists the worlds whose success rate moved, largest change first
+    listed = [ln for ln in md.splitlines() if ln.startswith("- outdoor/zest seed 0 #")]
+    assert [ln.split("#")[1].split(":")[0] for ln in listed] == ["1", "2", "3"]
+    assert "Changed success rates (3 worlds):" in md and "only changed kind" not in md
+    # a world whose failures only change kind is counted, not listed
+    kind = compare_runs([_rep("outdoor", 0, "timeout", r) for r in range(2)] + [_rep("outdoor", 1, "success", 0)],
+                        [_rep("outdoor", 0, o, r) for r, o in enumerate(("hazard", "timeout"))]
+                        + [_rep("outdoor", 1, "timeout", 0)])
+    assert [(c["episode"], c["rate_change"]) for c in kind["changed"]] == [(0, 0.0), (1, -1.0)]
+    kind_md = comparison_markdown(kind)
+    assert "Changed success rates (1 world):" in kind_md and "- outdoor/zest seed 0 #1: success → timeout" in kind_md
+    assert "- and 1 world whose failures only changed kind, at the same success rate (see --json)" in kind_md
+    assert "#0:" not in kind_md
     # the same world and replicate twice in one run is an error naming both
     with pytest.raises(InputError,
                        match=r"new run: outdoor/zest seed 0 #0 \(noise replicate 1\) appears more than once"):

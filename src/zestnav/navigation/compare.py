@@ -338,7 +338,8 @@ def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]],
         / ``new_<outcome>`` episode counts of every outcome. ``changed`` lists every world whose
         outcomes differ, i.e. the share of some outcome among its episodes (``scenario``, ``method``,
         ``new_method``, ``seed``, ``episode``, ``base`` and ``new`` as text, ``base_outcomes`` /
-        ``new_outcomes`` by replicate). ``only_base`` / ``only_new`` count the episodes of worlds the
+        ``new_outcomes`` by replicate, ``rate_change``: the change of its success rate, 0 when only the
+        kind of failure changed). ``only_base`` / ``only_new`` count the episodes of worlds the
         other run lacks; ``replicated`` says whether any paired world has more than one episode in a
         run.
 
@@ -403,7 +404,8 @@ def compare_runs(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]],
     changed = [{"scenario": b[0]["scenario"], "method": b[0]["method"],
                 "new_method": n[0].get("new_method", n[0]["method"]), "seed": b[0]["seed"],
                 "episode": b[0]["episode"], "base": text(b), "new": text(n),
-                "base_outcomes": [e["outcome"] for e in b], "new_outcomes": [e["outcome"] for e in n]}
+                "base_outcomes": [e["outcome"] for e in b], "new_outcomes": [e["outcome"] for e in n],
+                "rate_change": round(float(_rate(n) - _rate(b)), 4)}
                for b, n in pairs
                if _shares(b) != _shares(n)]
     return {"rows": rows, "method_totals": method_totals, "total": summary("all", "all", pairs),
@@ -419,6 +421,10 @@ def _method_label(row: dict[str, Any]) -> str:
     """A row's method as printed: ``base`` alone, or ``base → new`` when ``--pair-methods`` paired two."""
     new = row.get("new_method", row["method"])
     return row["method"] if new == row["method"] else f"{row['method']} → {new}"
+
+
+def _worlds_text(n: int) -> str:
+    return f"{n} world" if n == 1 else f"{n} worlds"
 
 
 def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
@@ -456,14 +462,24 @@ def comparison_markdown(cmp: dict[str, Any], max_changed: int = 50) -> str:
         lines.append(f"Unpaired episodes left out: {cmp['only_base']} only in the base run, "
                      f"{cmp['only_new']} only in the new run.")
     ch = cmp["changed"]
-    if ch:
+    kind_only = 0
+    if rep:
+        # with replicates, the worlds whose success rate moved, largest change first; a world whose failures
+        # only changed kind (a timeout for a hazard entry) is counted, not listed
+        moved = [c for c in ch if c.get("rate_change", 1.0) != 0]
+        kind_only = len(ch) - len(moved)
+        ch = sorted(moved, key=lambda c: -abs(c.get("rate_change", 0.0)))
+    if ch or kind_only:
         lines.append("")
-        lines.append(f"Changed outcomes ({len(ch)}):")
+        lines.append(f"Changed success rates ({_worlds_text(len(ch))}):" if rep else f"Changed outcomes ({len(ch)}):")
         for c in ch[:max_changed]:
             m = _method_label(c)
             lines.append(f"- {c['scenario']}/{m} seed {c['seed']} #{c['episode']}: {c['base']} → {c['new']}")
         if len(ch) > max_changed:
             lines.append(f"- ... and {len(ch) - max_changed} more (see --json)")
+        if kind_only:
+            lines.append(f"- and {_worlds_text(kind_only)} whose failures only changed kind, at the same success rate "
+                         "(see --json)")
     return "\n".join(lines) + "\n"
 
 
