@@ -146,7 +146,8 @@ def part_overhead() -> dict:
     if "pil_jpeg_ref" in summary:
         summary["jpeg_ratio_pil_over_cv2"] = summary["pil_jpeg_ref"] / summary["encode_jpeg"]
     summary["parse_ratio_ours_over_json_loads"] = summary["parse_fenced"] / summary["json_loads_ref"]
-    print_table("Median over the images of the best-of times (ms)", ["step", "ms"], [[k, v] for k, v in summary.items()])
+    print_table("Median over the images of the best-of times (ms)", ["step", "ms"],
+                [[k, v] for k, v in summary.items()])
     return {"per_image_ms": per_image, "median_ms": summary, "repeats": REPEATS, "pil_available": have_pil}
 
 
@@ -167,7 +168,8 @@ def part_latency() -> dict:
         ["mean", f"{stats['mean_s']:.2f} s", "-"],
         ["p95", f"{stats['p95_s']:.2f} s", "-"],
     ]
-    print_table("Simulated latency model (20 000 draws) vs the paper's GPT-4o histogram", ["statistic", "simulated", "paper"], rows)
+    print_table("Simulated latency model (20 000 draws) vs the paper's GPT-4o histogram",
+                ["statistic", "simulated", "paper"], rows)
     print(f"\nwrote {fig_path}")
     return {"latency_stats": stats, "share_gt_2p5_s": share_gt_2p5, "share_gt_4_s": share_gt_4,
             "histogram_png": str(fig_path.relative_to(RESULTS_DIR.parent.parent))}

@@ -63,7 +63,7 @@ def run_ours(grid: GridMap, seed: int, cfg: PlannerConfig) -> dict:
     out = {}
     c0 = time.process_time()
     first = plan(grid, START, GOAL, cfg.replace(stop_at_first_solution=True, max_iterations=10**7,
-                                                 time_budget_s=5.0, smoothing_iterations=0), seed=seed)
+                                                time_budget_s=5.0, smoothing_iterations=0), seed=seed)
     out["first_cpu_s"] = time.process_time() - c0 if first.ok else float("nan")
     out["first_s"] = first.time_s if first.ok else float("nan")
     out["first_iterations"] = first.iterations
@@ -265,19 +265,21 @@ def main() -> None:
     print_table(f"RRT* on {n_maps} cluttered 200x200 maps x {n_seeds} seeds (cost / 16-connected A* optimum, "
                 "median)", ["planner", "first path wall ms (median / max)", "first path CPU ms (median / max)"]
                 + [f"cost ratio @ {b} s" for b in BUDGETS], rows)
-    print(f"\nload average at start (1/5/15 min): {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} on {os.cpu_count()} cores")
+    print(f"\nload average at start (1/5/15 min): {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} "
+          f"on {os.cpu_count()} cores")
     print(f"\ngrid-search reference: A*, 16-connected, same footprint cost; median time "
           f"{med([r['grid_time_s'] for r in rows_raw]) * 1e3:.1f} ms")
     if both:
         print("runs where our smoothed cost <= OMPL's: "
               + ", ".join(f"{b} s: {v}" for b, v in summary["ours_not_worse_than_ompl"].items())
-              + "; raw tree path: " + ", ".join(f"{b} s: {v}" for b, v in summary["ours_raw_not_worse_than_ompl"].items())
+              + "; raw tree path: "
+              + ", ".join(f"{b} s: {v}" for b, v in summary["ours_raw_not_worse_than_ompl"].items())
               + f"; first-path speed-up (median of OMPL/ours): {summary['first_path_speedup_median']:.0f}x")
     if ompl_note:
         print(f"\nOMPL: {ompl_note}")
     write_json("bench_planning", {"config": cfg.model_dump(), "budgets_s": BUDGETS, "start": START, "goal": GOAL,
-                                  "grid_connectivity": 16, "ompl_note": ompl_note, "load_average": load, "summary": summary,
-                                  "runs": rows_raw})
+                                  "grid_connectivity": 16, "ompl_note": ompl_note, "load_average": load,
+                                  "summary": summary, "runs": rows_raw})
 
 
 if __name__ == "__main__":

@@ -161,7 +161,9 @@ def make_methods(n_seg: int) -> dict[str, tuple[str, object]]:
             m[f"zest slic numba {_res_name(px)}, {it} it"] = (
                 "ours", make_segmenter(cfg(max_working_pixels=px, iterations=it)).segment
             )
-    m[f"zest slic opencv {_res_name(default.max_working_pixels)}"] = ("ours", make_segmenter(cfg(backend="opencv")).segment)
+    m[f"zest slic opencv {_res_name(default.max_working_pixels)}"] = (
+        "ours", make_segmenter(cfg(backend="opencv")).segment
+    )
     m[f"zest felzenszwalb {_res_name(default.max_working_pixels)}"] = (
         "ours", make_segmenter(SegmentationConfig(method="felzenszwalb", max_regions=n_seg)).segment
     )

@@ -30,7 +30,8 @@ def _time(fn: Any, repeats: int) -> dict[str, float]:
             "best_cpu_ms": 1e3 * min(cpu)}
 
 
-def run(repeats: int = 20, kinds: tuple[str, ...] = ("outdoor", "indoor", "mud_trap", "grass_passage")) -> dict[str, Any]:
+def run(repeats: int = 20,
+        kinds: tuple[str, ...] = ("outdoor", "indoor", "mud_trap", "grass_passage")) -> dict[str, Any]:
     """Measure renderer and LiDAR speed; returns a JSON-able dict of rows."""
     from zestnav.perception.camera import PinholeCamera, optical_from_camera_link
     from zestnav.sim.config import LidarConfig, SimCameraConfig

@@ -175,5 +175,3 @@ def dump_config_yaml(cfg: ZestConfig | None = None) -> str:
         _dump_model(section, 1, out)
         out.append("")
     return "\n".join(out)
-
-

@@ -12,4 +12,3 @@ def test_demo_nav_writes_its_figure_and_exits_zero(tmp_path):
     assert "success" in res.output
     png = out / "episode.png"
     assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-

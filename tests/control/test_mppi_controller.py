@@ -284,7 +284,10 @@ def test_graded_lethal_cost_steers_out_when_every_sample_starts_lethal(gain):
 
     grid = _open_grid()
     occ = np.array(grid["occupancy"])
-    row = lambda y: int(round((y - grid.origin_xy[1]) / grid.resolution_m))  # noqa: E731
+
+    def row(y):
+        return int(round((y - grid.origin_xy[1]) / grid.resolution_m))
+
     occ[: row(1.1), :] = 1.0
     occ[row(1.5):, :] = 1.0
     grid = grid.with_layers(occupancy=occ)
@@ -356,7 +359,8 @@ def test_speed_count_slows_the_robot_where_it_says_nothing_was_observed():
             v.append((st[0], r.command[0]))
             st = unicycle_rollout(st, [r.command], ctrl.config.dt_s)[-1]
         speeds[name] = np.array(v)
-    def mean_v(name, lo, hi):  # noqa: E306
+
+    def mean_v(name, lo, hi):
         a = speeds[name]
         sel = (a[:, 0] > lo) & (a[:, 0] < hi)
         assert sel.sum() >= 3

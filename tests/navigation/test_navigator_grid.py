@@ -64,7 +64,6 @@ def test_soft_cvar_margin_is_a_lower_envelope_of_cones():
     np.testing.assert_allclose(np.delete(out2[0], 20), 0.8)
 
 
-
 def test_fill_unobserved_lethal_below_fills_gaps_between_lethal_stripes_not_the_outer_edge():
     """Mud seen as two stripes (rows 4 and 6) with a gap (row 5); unobserved ground around; grass at row 12."""
     cvar = np.full((15, 11), -0.23)  # the prior
@@ -93,6 +92,7 @@ def test_fill_unobserved_lethal_below_fills_gaps_between_lethal_stripes_not_the_
     cv2, cn2 = fill_unobserved(cvar2, count2, radius_m=0.2, resolution_m=0.1, lethal_below=0.1)
     assert cv2[7, 5] == pytest.approx(0.6) and cn2[7, 5] == 2.0  # plain would give -0.3
     assert fill_unobserved(cvar2, count2, radius_m=0.2, resolution_m=0.1)[0][7, 5] == pytest.approx(-0.3)
+
 
 def _corridor_grid():
     """A 6 m x 3 m grid: a corridor 0.9 m wide between two walls of low, observed CVaR."""
@@ -159,7 +159,6 @@ def test_margins_apply_to_flat_label_only_ground_not_to_solid_obstacles():
     assert nav.method.grid == "zest"
 
 
-
 def _flat_grid(cvar, count, occupancy=None):
     """A 0.1 m grid of flat ground (no elevation; no occupancy unless given) with the given CVaR and count layers."""
     h, w = cvar.shape
@@ -170,7 +169,8 @@ def _flat_grid(cvar, count, occupancy=None):
 
 
 def _margins_navigator(**navigation):
-    """A navigator whose ``_with_margins`` acts as the map-based methods' (any navigator will do: it is method-gated)."""
+    """A navigator whose ``_with_margins`` acts as the map-based methods' \
+(any navigator will do: it is method-gated)."""
     cfg = ZestConfig()
     cfg = cfg.replace(navigation=cfg.navigation.replace(**navigation))
     nav = ZestNavigator(cfg, method="geometric", seed=0)
@@ -320,6 +320,7 @@ def test_margins_from_inferred_decides_whether_the_hazard_shadow_spreads_the_mar
     nav.nav = hard_only
     out = np.asarray(nav._with_margins(refined, inferred=None if from_inferred else mask)["cvar"])
     np.testing.assert_allclose(out[10, col], -0.45 if from_inferred else 0.8)
+
 
 def _densified(path_xy):
     """The (M, 2) waypoints with 20 points per segment (to test where a path runs between waypoints)."""

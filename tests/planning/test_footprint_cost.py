@@ -69,7 +69,6 @@ def test_means_edges_and_lethal_corner():
     assert st.lethal.tolist() == [True, False, True]
 
 
-
 def test_cells_at_are_the_cells_the_statistics_read():
     m = FootprintModel.from_size(0.5, 0.3, 0.1, n_heading_bins=4)  # 5 x 3 cells
     iy, ix = m.cells_at([1.55, 1.05, 0.0], (0.0, 0.0), (20, 30))  # pose in cell [10, 15]
@@ -91,6 +90,7 @@ def test_cells_at_are_the_cells_the_statistics_read():
         assert bool(evaluate_footprints(g, [[1.55, 1.05, 0.0]], m, cvar_lethal=0.0).lethal[0]) == (cell in cells)
     with pytest.raises(InputError, match="pose"):
         m.cells_at([1.0, np.nan, 0.0], (0.0, 0.0), (20, 30))
+
 
 def test_footprint_stats_callable_from_njit(maps):
     g = maps.make_grid(10, 10, cvar=0.7, count=2.0)

@@ -43,7 +43,7 @@ from zestnav.mapping.grid import GridMap
 from zestnav.mapping.nig import prior as nig_prior
 from zestnav.mapping.nig import update as nig_update
 from zestnav.mapping.pillar import (above_band_top, assemble_grid, band_indices, labelled_threshold,
-                                   with_above_band_layers)
+                                    with_above_band_layers)
 from zestnav.risk.config import RiskConfig
 from zestnav.robot import RobotConfig
 from zestnav.validation import as_float_array, as_points, as_transform, check_unit_interval

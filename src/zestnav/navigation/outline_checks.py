@@ -140,7 +140,7 @@ def command_sweeps_onto_lethal(lethal: NDArray[np.bool_], origin_xy: NDArray[np.
 
 def body_window(poses: NDArray[np.float64], half_l: float, half_w: float, origin_xy: ArrayLike,
                 resolution_m: float, shape: tuple[int, ...]
-                 ) -> tuple[tuple[int, int, int, int], NDArray[np.float64], NDArray[np.float64]] | None:
+                ) -> tuple[tuple[int, int, int, int], NDArray[np.float64], NDArray[np.float64]] | None:
     """The grid window a ``half_l x half_w`` body at ``poses`` (K, 2+) can touch, with its cells' centres.
 
     Returns ``((iy0, iy1, ix0, ix1), cx (ix1 - ix0,), cy (iy1 - iy0,))`` in map metres, or None when the window

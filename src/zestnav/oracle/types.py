@@ -204,7 +204,7 @@ class Oracle(Protocol):
 
 
 def answer_from_text(text: str, n: int, strict: bool, model: str, latency_s: float, k: int,
-                      **extra: Any) -> OracleAnswer:
+                     **extra: Any) -> OracleAnswer:
     """Build an answer by parsing ``text`` under the parse policy.
 
     Lenient: the parsed values, with ``error`` describing any repair ("partial answer: ...")

@@ -61,7 +61,6 @@ KIND_CVAR = 0
 KIND_VAR = 1
 
 
-
 @dataclass(frozen=True)
 class FastTable:
     """Spline tables for one confidence level.
@@ -269,8 +268,8 @@ def risk_kernel(gamma, kappa, a, b, coef, kind, predictive, out):
     ss = np.empty(_BLOCK)
     for start in range(0, n, _BLOCK):
         m = min(_BLOCK, n - start)
-        for l in range(m):
-            i = start + l
+        for li in range(m):
+            i = start + li
             g = gamma[i]
             k = kappa[i]
             aa = a[i]
@@ -284,20 +283,18 @@ def risk_kernel(gamma, kappa, a, b, coef, kind, predictive, out):
             r = 1.0 / (aa * k * d * d)
             x = half_nk * k * d * d * r
             x = x if x < top else top
-            xs[l] = x if x > 0.0 else 0.0
+            xs[li] = x if x > 0.0 else 0.0
             kp = k + 1.0 if predictive else 1.0
             if kind == 0:
-                ss[l] = math.sqrt(bb * kp * aa * aa * r)
+                ss[li] = math.sqrt(bb * kp * aa * aa * r)
             else:
-                ss[l] = math.sqrt(bb * kp * d * d * r)
-        for l in range(m):
-            x = xs[l]
+                ss[li] = math.sqrt(bb * kp * d * d * r)
+        for li in range(m):
+            x = xs[li]
             j = min(int(x), nk - 1)
             t = x - j
             jj = 4 * j
-            out[start + l] = gamma[start + l] - ss[l] * (
+            out[start + li] = gamma[start + li] - ss[li] * (
                 ((coef[jj] * t + coef[jj + 1]) * t + coef[jj + 2]) * t + coef[jj + 3]
             )
     return bad
-
-

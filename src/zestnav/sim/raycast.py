@@ -31,8 +31,8 @@ _EPS = 1e-9
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def cast_ray_simple(ox: float, oy: float, oz: float, dx: float, dy: float, dz: float,
-             heights: NDArray[np.float64], x0: float, y0: float, res: float,
-             max_t: float, hmax: float) -> tuple[float, int, int, int]:
+                    heights: NDArray[np.float64], x0: float, y0: float, res: float,
+                    max_t: float, hmax: float) -> tuple[float, int, int, int]:
     """Cast one ray ``o + t d`` (``d`` unit) against the heightfield, cell by cell.
 
     The reference implementation; :func:`cast_ray` gives the same answers faster.
@@ -77,7 +77,7 @@ def cast_rays(origin: NDArray[np.float64], dirs: NDArray[np.float64], heights: N
     face = np.empty(n, np.int64)
     for k in range(n):
         t[k], iy[k], ix[k], face[k] = cast_ray(origin[0], origin[1], origin[2], dirs[k, 0], dirs[k, 1],
-                                              dirs[k, 2], heights, coarse, x0, y0, res, max_t, hmax)
+                                               dirs[k, 2], heights, coarse, x0, y0, res, max_t, hmax)
     return t, iy, ix, face
 
 

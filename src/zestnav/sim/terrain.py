@@ -357,4 +357,3 @@ def default_terrains() -> TerrainSet:
     """The built-in terrain classes (``zestnav/data/terrains.yaml``), cached (immutable)."""
     text = resources.files("zestnav").joinpath("data/terrains.yaml").read_text(encoding="utf-8")
     return parse_terrains(yaml.safe_load(text), "zestnav/data/terrains.yaml")
-
