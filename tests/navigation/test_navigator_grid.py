@@ -169,8 +169,10 @@ def _flat_grid(cvar, count, occupancy=None):
 
 
 def _margins_navigator(**navigation):
-    """A navigator whose ``_with_margins`` acts as the map-based methods' \
-(any navigator will do: it is method-gated)."""
+    """A navigator whose ``_with_margins`` acts as the map-based methods'.
+
+    Any navigator will do: it is method-gated.
+    """
     cfg = ZestConfig()
     cfg = cfg.replace(navigation=cfg.navigation.replace(**navigation))
     nav = ZestNavigator(cfg, method="geometric", seed=0)

@@ -664,8 +664,10 @@ class ZestNavigator:
 
     def _split_by_height(self, labels: NDArray[np.int32], image: NDArray[Any], depth: NDArray[Any],
                          T_mb: NDArray[np.float64], T_mo: NDArray[np.float64]) -> NDArray[np.int32]:
-        """``split_regions_height_m``: cut every region at that height above the base \
-(zestnav.perception.geometry_split)."""
+        """``split_regions_height_m``: cut every region at that height above the base.
+
+        See zestnav.perception.geometry_split.
+        """
         from zestnav.perception.geometry_split import pixel_heights_m, split_regions_by_height
 
         heights = pixel_heights_m(depth, T_mo, self.camera) - T_mb[2, 3]
@@ -805,8 +807,10 @@ class ZestNavigator:
 
     @property
     def uninferred_grid(self) -> GridMap | None:
-        """The grid without the margins and without inferred values (``uninferred_after_s``; map-based methods), \
-or None."""
+        """The grid without the margins and without inferred values, or None.
+
+        ``uninferred_after_s``; map-based methods.
+        """
         if (self._uninferred_grid is None and self.nav.uninferred_after_s is not None
                 and self._uninferred_base is not None and self.method.grid == "zest"):
             self._uninferred_grid = self._with_monitor_cells(self._finish_grid(self._uninferred_base, self._base_state))
@@ -814,8 +818,7 @@ or None."""
 
     @property
     def unshadowed_grid(self) -> GridMap | None:
-        """The planning grid built without the hazard shadow (``unshadowed_shortcut_ratio``; map-based methods), \
-or None.
+        """The planning grid built without the hazard shadow, or None (``unshadowed_shortcut_ratio``; map-based).
 
         Everything the strict grid has (hole filling, the margins, the own-footprint clearing) on the grid
         before the hazard shadow: a way closed only by the water the shadow guessed behind tall grass is open
@@ -833,8 +836,9 @@ or None.
 
     @property
     def far_label_grid(self) -> GridMap | None:
-        """The uninferred grid with flat ground labelled lethal only from afar made unobserved \
-(``far_label_after_s``), or None.
+        """The uninferred grid with flat ground labelled lethal only from afar made unobserved, or None.
+
+        ``far_label_after_s``.
 
         A cell is made unobserved (count 0, the prior's CVaR) when it is flat, not occupied, lethal
         by CVaR, and the voxel that sets its CVaR was never labelled from within
@@ -953,8 +957,8 @@ or None.
 
         ``inferred`` (H, W) bool: cells that are no source of the margins (``margins_from_inferred``).
         With ``margin_source_support``, lethal cells without that support (:func:`supported_lethal`)
-        are no source either. ``soft`` overrides whether the soft margin is applied (default: ``margins``); \
-the hard margin
+        are no source either. ``soft`` overrides whether the soft margin is applied (default: ``margins``);
+        the hard margin
         follows ``margins`` alone.
         """
         slope = self.nav.cvar_slope_per_m if (margins if soft is None else soft) else 0.0
@@ -1704,8 +1708,7 @@ the hard margin
         return within_m(hazard, radius_m, b.resolution_m) & (np.asarray(b["count"]) <= 0)
 
     def _holds_for_unseen(self, time_s: float, state: NDArray[np.float64], command: NDArray[np.float64]) -> bool:
-        """Look before entering (``unseen_check_m``): whether ``command`` drives the outline onto \
-unlabelled flat ground.
+        """Look before entering (``unseen_check_m``): whether ``command`` drives onto unlabelled flat ground.
 
         Only forward commands are held (a turn in place is how the camera looks; backing off is the collision
         monitor's business). The swept outline is rolled out over ``unseen_check_m`` of travel at the command
