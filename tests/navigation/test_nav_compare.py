@@ -90,6 +90,10 @@ def test_pairing_needs_the_same_seed_and_episode():
     twice = [_ep("easy", "zest", 0, 0, "success"), _ep("easy", "zest", 0, 0, "timeout")]
     with pytest.raises(InputError, match="new run: easy/zest seed 0 #0 appears more than once"):
         pair_episodes(twice[:1], twice)
+    with pytest.raises(InputError, match="base run: easy/zest seed 0 #0 appears more than once"):
+        pair_episodes([twice[0], {**twice[1], "noise_replicate": 1}], twice[:1])
+    pairs, ob, on = pair_episodes(twice[:1], [twice[1], _ep("easy", "zest", 0, 1, "success")])
+    assert pairs == [(twice[0], twice[1])] and (ob, on) == (0, 1)
     with pytest.raises(InputError, match="no episode of the base run"):
         compare_runs([_ep("easy", "zest", 0, 0, "success")], [_ep("easy", "zest", 1, 0, "success")])
 

@@ -239,24 +239,15 @@ def pair_episodes(base: Sequence[dict[str, Any]], new: Sequence[dict[str, Any]]
     Raises
     ------
     InputError
-        The same episode twice in one run.
+        The same world twice in one run (two noise replicates of it included: :func:`compare_runs` pairs those).
     """
-    for name, run in (("base", base), ("new", new)):
-        keys = [tuple(d[k] for k in _KEY) for d in run]
-        if len(set(keys)) != len(keys):
-            dup = next(k for k in keys if keys.count(k) > 1)
+    wb, wn = _worlds(base, "base"), _worlds(new, "new")
+    for name, worlds in (("base", wb), ("new", wn)):
+        dup = next((k for k, eps in worlds.items() if len(eps) > 1), None)
+        if dup is not None:  # two replicates of one world: not one episode per world
             raise InputError(f"{name} run: {_label(dup)} appears more than once")
-    by_new = {tuple(d[k] for k in _KEY): d for d in new}
-    pairs, only_base = [], 0
-    matched = set()
-    for d in base:
-        key = tuple(d[k] for k in _KEY)
-        if key in by_new:
-            pairs.append((d, by_new[key]))
-            matched.add(key)
-        else:
-            only_base += 1
-    return pairs, only_base, len(by_new) - len(matched)
+    pairs = [(eps[0], wn[k][0]) for k, eps in wb.items() if k in wn]
+    return pairs, len(wb) - len(pairs), len(wn) - len(pairs)
 
 
 def _renamed(new: Sequence[dict[str, Any]], methods: Mapping[str, str]) -> list[dict[str, Any]]:
