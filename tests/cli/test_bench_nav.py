@@ -143,6 +143,28 @@ def test_bench_replicates_reports_always_never_and_chance(tmp_path):
     assert res.exit_code == 2 and "also appears" in res.output
 
 
+def test_bench_failures_splits_the_failures_by_cause(tmp_path):
+    doc = json.loads(_doc(["success", "hazard", "timeout", "timeout"]))
+    eps = doc["episodes"]
+    eps[1]["message"] = "stuck in mud at (3.00, 1.00), t=9.0s"
+    eps[2]["message"], eps[2]["min_goal_distance_m"] = "no progress for 40s at t=60.0s", 4.0
+    eps[3]["message"], eps[3]["min_goal_distance_m"] = "goal not reached in 120s", 2.0
+    f, jp = tmp_path / "run.json", tmp_path / "failures.json"
+    f.write_text(json.dumps(doc))
+    res = CliRunner().invoke(app, ["bench", "failures", str(f), "--json", str(jp)])
+    assert res.exit_code == 0, res.output
+    assert "| easy | zest | 4 | 1 | 1 | 1 | 1 |" in res.output
+    assert json.loads(jp.read_text())["total"]["failures"] == {"hazard: mud": 1, "stall": 1,
+                                                               "time limit, near the goal": 1}
+    # with --near-m 1 the last one ran out of time far from the goal
+    res = CliRunner().invoke(app, ["bench", "failures", str(f), "--near-m", "1"])
+    assert res.exit_code == 0 and "time limit, far from the goal" in res.output
+    res = CliRunner().invoke(app, ["bench", "failures", str(f), "--near-m", "0"])
+    assert res.exit_code == 2 and "near_m" in res.output
+    res = CliRunner().invoke(app, ["bench", "failures", str(tmp_path / "none.json")])
+    assert res.exit_code == 2 and "cannot read" in res.output
+
+
 def test_bench_budget_reads_shorter_budgets_from_a_long_run(tmp_path):
     # a real run of the easy world with a 60 s limit: the 60 s budget gives its outcome, a shorter one
     # before its success time none, and budgets beyond the limit are refused

@@ -17,6 +17,9 @@ from zestnav.navigation.compare import (
     replicate_summary,
     replicates_markdown,
     budget_markdown,
+    failure_cause,
+    failure_summary,
+    failures_markdown,
     run_timeout_s,
     sign_flip_exact_p,
     success_by_budget,
@@ -305,3 +308,54 @@ def test_success_by_budget_counts_successes_reached_within_each_budget(tmp_path)
     (tmp_path / "c.json").write_text(json.dumps({"episodes": [], "config": {}}))
     with pytest.raises(InputError, match="episode_timeout_s"):
         run_timeout_s([tmp_path / "c.json"])
+
+
+def _failed(scn, ep, outcome, message, d_goal=10.0, m="zest"):
+    return {**_ep(scn, m, 0, ep, outcome), "message": message, "min_goal_distance_m": d_goal}
+
+
+def test_failure_cause_names_the_terrain_the_stall_and_how_near_the_goal_time_ran_out():
+    assert failure_cause(_failed("outdoor", 0, "success", "", 0.2)) is None
+    assert failure_cause(_failed("outdoor", 0, "collision", "collision at (1.00, 2.00), t=3.0s")) == "collision"
+    assert failure_cause(_failed("outdoor", 0, "hazard", "stuck in water at (11.06, 7.43), t=39.2s")) == \
+        "hazard: water"
+    assert failure_cause(_failed("outdoor", 0, "hazard", "stuck in mud/water at (1.00, 2.00), t=3.0s")) == \
+        "hazard: mud/water"
+    assert failure_cause(_failed("outdoor", 0, "hazard", "")) == "hazard: unknown"
+    assert failure_cause(_failed("outdoor", 0, "timeout", "no progress for 40s at t=69.7s", 1.0)) == "stall"
+    # the episode limit: near the goal when the robot ever came within near_m of it
+    assert failure_cause(_failed("outdoor", 0, "timeout", "goal not reached in 120s", 2.9)) == \
+        "time limit, near the goal"
+    assert failure_cause(_failed("outdoor", 0, "timeout", "goal not reached in 120s", 3.1)) == \
+        "time limit, far from the goal"
+    assert failure_cause(_failed("outdoor", 0, "timeout", "goal not reached in 120s", 3.1), near_m=5.0) == \
+        "time limit, near the goal"
+    no_distance = {k: v for k, v in _failed("outdoor", 0, "timeout", "").items() if k != "min_goal_distance_m"}
+    assert failure_cause(no_distance) == "time limit, far from the goal"
+    with pytest.raises(InputError, match="near_m"):
+        failure_cause(_failed("outdoor", 0, "timeout", ""), near_m=0.0)
+    with pytest.raises(InputError, match="outcome"):
+        failure_cause(_failed("outdoor", 0, "lost", ""))
+
+
+def test_failure_summary_counts_each_cause_per_row_and_in_total():
+    eps = [_failed("outdoor", 0, "success", "", 0.1), _failed("outdoor", 1, "hazard", "stuck in water at (1, 2)"),
+           _failed("outdoor", 2, "hazard", "stuck in mud at (1, 2)"),
+           _failed("outdoor", 3, "timeout", "goal not reached in 120s", 0.9),
+           _failed("indoor", 0, "timeout", "no progress for 40s at t=50.0s"),
+           _failed("indoor", 1, "hazard", "stuck in water at (1, 2)")]
+    out = failure_summary(eps)
+    # hazards by terrain after the collision column, then the timeouts; absent causes are not columns
+    assert out["causes"] == ["hazard: mud", "hazard: water", "stall", "time limit, near the goal"]
+    outdoor, indoor = out["rows"]
+    assert (outdoor["episodes"], outdoor["successes"]) == (4, 1)
+    assert outdoor["failures"] == {"hazard: mud": 1, "hazard: water": 1, "stall": 0, "time limit, near the goal": 1}
+    assert indoor["failures"] == {"hazard: mud": 0, "hazard: water": 1, "stall": 1, "time limit, near the goal": 0}
+    assert out["total"]["failures"]["hazard: water"] == 2 and out["total"]["episodes"] == 6
+    md = failures_markdown(out)
+    assert "| scenario | method | episodes | success | hazard: mud | hazard: water | stall | " \
+        "time limit, near the goal |" in md
+    assert "| outdoor | zest | 4 | 1 | 1 | 1 | 0 | 1 |" in md and "| **all** | **all** | 6 | 1 | 1 | 2 | 1 | 1 |" in md
+    assert "within 3 m of the goal" in md
+    with pytest.raises(InputError, match="no episodes"):
+        failure_summary([])

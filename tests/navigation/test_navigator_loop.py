@@ -9,6 +9,7 @@ import pytest
 
 from zestnav.config import ZestConfig
 from zestnav.errors import InputError
+from zestnav.navigation.compare import failure_cause
 from zestnav.navigation.episode import episode_seeds, make_scenario_world, pose_to_T, run_episode
 from zestnav.navigation.navigator import ZestNavigator
 
@@ -191,8 +192,12 @@ def test_zest_handles_the_semantic_trap_where_geometry_fails(scenario, episode):
     assert g.outcome != "success"
     if scenario == "mud_trap":
         assert g.outcome == "hazard"  # geometry calls the flat mud/water free and drives in
+        # `zest bench failures` reads the terrain from the episode's own message
+        assert failure_cause(g.to_dict()) in ("hazard: mud", "hazard: water")
     else:
         assert g.outcome == "timeout"  # geometry calls the tall grass an obstacle: no way through
+        assert failure_cause(g.to_dict()) in ("stall", "time limit, far from the goal")
+    assert failure_cause(z.to_dict()) is None
 
 
 def test_navigator_rejects_missing_collaborators():

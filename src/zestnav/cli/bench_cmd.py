@@ -236,4 +236,24 @@ def register(app: typer.Typer) -> None:
         if figure is not None:
             typer.echo(f"figure: {figure}")
 
+    @group.command("failures")
+    def failures(
+        files: list[Path] = typer.Argument(..., help="JSON documents written by `zest bench nav --json` (a quoted "
+                                           "glob pattern takes every file it matches)."),
+        near_m: float = typer.Option(3.0, "--near-m", help="A time-limit failure that came within this many "
+                                     "metres of the goal counts as 'near the goal'."),
+        json_path: Path | None = typer.Option(None, "--json", help="Also write the summary as JSON here."),
+    ) -> None:
+        """Why the episodes failed, per scenario and method: collisions, hazard entries by terrain, no-progress
+        stalls, and the episode time limit reached near the goal or far from it."""
+        from zestnav.errors import ZestError
+        from zestnav.navigation.compare import failure_summary, failures_markdown, load_episodes
+
+        try:
+            summary = failure_summary(load_episodes(_expand(files)), near_m=near_m)
+            _write_json(json_path, summary)
+        except (ZestError, OSError) as exc:
+            _fail(exc)
+        typer.echo(failures_markdown(summary), nl=False)
+
     app.add_typer(group, name="bench")

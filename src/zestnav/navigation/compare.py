@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from fractions import Fraction
 from numbers import Rational
@@ -35,11 +36,16 @@ from zestnav.errors import InputError
 
 __all__ = ["wilson_interval", "mcnemar_exact_p", "sign_flip_exact_p", "load_episodes", "pair_episodes",
            "compare_runs", "comparison_markdown", "interval_text", "replicate_summary", "replicates_markdown",
-           "run_timeout_s", "success_by_budget", "budget_markdown", "OUTCOMES"]
+           "run_timeout_s", "success_by_budget", "budget_markdown", "failure_cause", "failure_summary",
+           "failures_markdown", "FAILURE_CAUSES", "OUTCOMES"]
 
 #: Episode outcomes, in the order the tables list them.
 OUTCOMES = ("success", "collision", "hazard", "timeout")
 _KEY = ("scenario", "method", "seed", "episode")
+#: Failure causes of :func:`failure_cause`, in the order :func:`failures_markdown` lists them (a hazard entry
+#: is ``"hazard"`` plus the terrain, e.g. ``"hazard: water"``, listed after ``"collision"``).
+FAILURE_CAUSES = ("collision", "stall", "time limit, near the goal", "time limit, far from the goal")
+_HAZARD_RE = re.compile(r"^stuck in (?P<terrain>[\w/ -]+?) at \(")
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -670,4 +676,95 @@ def budget_markdown(summary: dict[str, Any]) -> str:
     lines.append("")
     lines.append(f"Successes within each time budget, read from runs with a {summary['timeout_s']:g} s episode "
                  "limit: an episode counts when it reached the goal by then (the limit only ends the loop).")
+    return "\n".join(lines) + "\n"
+
+
+def failure_cause(episode: dict[str, Any], near_m: float = 3.0) -> str | None:
+    """Why an episode failed, from its record: None for a success.
+
+    ``"collision"``; ``"hazard: <terrain>"`` (the terrain named in the episode's message, e.g.
+    ``"stuck in water at (...)"``; ``"hazard: unknown"`` without one); for a timeout, ``"stall"`` when the
+    navigator gave up on no progress (``"no progress for ..."``), else the episode's time limit, split by
+    whether the robot ever came within ``near_m`` of the goal (``min_goal_distance_m``): ``"time limit,
+    near the goal"`` (it was on its way and ran out of time) or ``"time limit, far from the goal"`` (it
+    never got there: a search, a detour). A timeout record without ``min_goal_distance_m`` counts as far.
+
+    Raises
+    ------
+    InputError
+        An unknown outcome, or ``near_m`` not a positive number.
+    """
+    if not (isinstance(near_m, (int, float)) and math.isfinite(near_m) and near_m > 0):
+        raise InputError(f"near_m: expected a positive number of metres, got {near_m!r}")
+    outcome = episode.get("outcome")
+    if outcome not in OUTCOMES:
+        raise InputError(f"outcome: expected one of {', '.join(OUTCOMES)}, got {outcome!r}")
+    message = str(episode.get("message") or "")
+    if outcome == "success":
+        return None
+    if outcome == "collision":
+        return "collision"
+    if outcome == "hazard":
+        m = _HAZARD_RE.match(message)
+        return f"hazard: {m.group('terrain') if m else 'unknown'}"
+    if message.startswith("no progress"):
+        return "stall"
+    d = episode.get("min_goal_distance_m")
+    near = isinstance(d, (int, float)) and not isinstance(d, bool) and math.isfinite(d) and d <= near_m
+    return FAILURE_CAUSES[2] if near else FAILURE_CAUSES[3]
+
+
+def failure_summary(episodes: Sequence[dict[str, Any]], near_m: float = 3.0) -> dict[str, Any]:
+    """Failures by cause (:func:`failure_cause`) per (scenario, method) and over all episodes.
+
+    Parameters
+    ----------
+    episodes : sequence of dict
+        Episode records (:func:`load_episodes`).
+    near_m : float
+        The distance to the goal that splits the time-limit failures, metres.
+
+    Returns
+    -------
+    dict
+        ``{"near_m": float, "causes": [...], "rows": [...], "total": {...}}``. ``causes``: every cause
+        present, in :data:`FAILURE_CAUSES` order with the hazard terrains after ``"collision"``; each row
+        (``total``: scenario and method ``"all"``) holds ``episodes``, ``successes`` and ``failures``
+        (cause → count, every cause of ``causes``, zeros included).
+
+    Raises
+    ------
+    InputError
+        No episode, an unknown outcome or a bad ``near_m``.
+    """
+    if not episodes:
+        raise InputError("no episodes to summarise")
+    causes = [failure_cause(d, near_m) for d in episodes]
+    hazards = sorted({c for c in causes if c is not None and c.startswith("hazard: ")})
+    present = {c for c in causes if c is not None}
+    order = [c for c in (FAILURE_CAUSES[0], *hazards, *FAILURE_CAUSES[1:]) if c in present]
+    groups: dict[tuple[str, str], list[str | None]] = {}
+    for d, c in zip(episodes, causes):
+        groups.setdefault((d["scenario"], d["method"]), []).append(c)
+
+    def row(scenario: str, method: str, cs: list[str | None]) -> dict[str, Any]:
+        return {"scenario": scenario, "method": method, "episodes": len(cs),
+                "successes": sum(c is None for c in cs), "failures": {k: cs.count(k) for k in order}}
+
+    return {"near_m": float(near_m), "causes": order,
+            "rows": [row(s, m, cs) for (s, m), cs in groups.items()], "total": row("all", "all", causes)}
+
+
+def failures_markdown(summary: dict[str, Any]) -> str:
+    """Markdown of :func:`failure_summary`: successes and each failure cause per (scenario, method)."""
+    causes = summary["causes"]
+    lines = ["| scenario | method | episodes | success | " + " | ".join(causes) + " |",
+             "|---|---|---|---|" + "---|" * len(causes)]
+    for r in [*summary["rows"], *([summary["total"]] if len(summary["rows"]) > 1 else [])]:
+        name = ("**all**", "**all**") if r["scenario"] == "all" else (r["scenario"], r["method"])
+        cells = "".join(f" {r['failures'][c]} |" for c in causes)
+        lines.append(f"| {name[0]} | {name[1]} | {r['episodes']} | {r['successes']} |{cells}")
+    lines.append("")
+    lines.append("stall = the navigator's no-progress limit; time limit = the episode limit, split by whether the "
+                 f"robot ever came within {summary['near_m']:g} m of the goal.")
     return "\n".join(lines) + "\n"
