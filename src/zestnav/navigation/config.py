@@ -109,22 +109,21 @@ class NavigatorConfig(ConfigModel):
     )
     rotation_footprint_scale: Optional[float] = field(
         None, "Inside the loop, every tier's planner checks turning in place at its nodes "
-        "(planning.node_footprint_scale) "
-        "with the smaller of this and the tier's footprint scale, instead of the tier's scale (x robot length, width): "
-        "a turn on the spot needs less tracking margin than driving; null = the tier's scale", gt=0,
+        "(planning.node_footprint_scale) with the smaller of this and the tier's footprint scale, instead of the "
+        "tier's scale (x robot length, width): a turn on the spot needs less tracking margin than driving; "
+        "null = the tier's scale", gt=0,
     )
     footprint_coverage: Literal["centre", "conservative"] = field(
         "centre", "Footprint rasterization of the planner and controller inside the loop (overrides "
-        "planning.footprint_coverage): 'centre' = the paper's approximation "
-        "(misses up to about half a cell at the sides "
-        "and corners of a pose off its cell's centre); 'conservative' = every cell the rectangle at the exact pose "
-        "covers (fewer collisions, more no-progress timeouts in narrow places "
-        "at the default scales: docs/navigation.md)"
+        "planning.footprint_coverage): 'centre' = the paper's approximation (misses up to about half a cell at "
+        "the sides and corners of a pose off its cell's centre); 'conservative' = every cell the rectangle at "
+        "the exact pose covers (fewer collisions, more no-progress timeouts in narrow places at the default "
+        "scales: docs/navigation.md)"
     )
     cvar_margin_m: float = field(
         0.15, "Safety margin of the map-based methods: each observed cell's CVaR is lowered to the worst CVaR "
-        "within this radius (a min filter, "
-        "the pillar compression's worst case extended sideways), so paths keep this far from lethal ground", ge=0
+        "within this radius (a min filter, the pillar compression's worst case extended sideways), so paths keep "
+        "this far from lethal ground", ge=0
     )
     cvar_slope_per_m: float = field(
         1.5, "Map-based methods: soft margin; each cell's CVaR is lowered to the worst observed CVaR nearby plus this "
@@ -238,10 +237,9 @@ class NavigatorConfig(ConfigModel):
     )
     uninferred_after_s: Optional[float] = field(
         12.0, "Map-based methods, last tier: after this many seconds without any path (strict, relaxed, tight), "
-        "plan and drive at the "
-        "relaxed footprint on the grid without the margins and without the values no answer gave (hazard_shadow_m, "
-        "fill_unobserved_m: inferred water behind grass, hole filling), which can wall the robot in for good; "
-        "null = off", ge=0,
+        "plan and drive at the relaxed footprint on the grid without the margins and without the values no answer "
+        "gave (hazard_shadow_m, fill_unobserved_m: inferred water behind grass, hole filling), which can wall the "
+        "robot in for good; null = off", ge=0,
     )
     squeeze_after_s: Optional[float] = field(
         20.0, "After the uninferred tier: once the robot has not moved stall_progress_m for this many "
@@ -401,8 +399,7 @@ class NavigatorConfig(ConfigModel):
         0.5, "Collision monitor: a command that, held this long, would move the robot's body (plus "
         "command_check_margin_m) onto an observed lethal cell of the map that it is not on now is replaced by a "
         "turn in place in a safe direction, else a back-off, else a stop, and a replan follows, on every tier; "
-        "seconds, "
-        "0 = off",
+        "seconds, 0 = off",
         ge=0
     )
     command_check_margin_m: float = field(
