@@ -16,8 +16,8 @@
 # shortcut from planning again on the strict grid when the shadow lent nothing; re-measured then (ZeST only):
 # 228/240 (outdoor 51/60, indoor 60/60, mud_trap 59/60, grass_passage 58/60, no collision), against the
 # default camera's 218/240 (docs/navigation-bench-session35-high-mast-fast-seed{0,1,2}.json).
-# Session 37 made relaxed_shortcut_ratio 1.3 and hazard_prior_m 2.5 the defaults; the profile was not measured with
-# them, so it keeps both off (as measured).
+# Session 37 made relaxed_shortcut_ratio 1.3 and hazard_prior_m 2.5 the defaults; the profile keeps both off: with
+# them, outdoors 47/60 against 51/60 (session 38, docs/navigation-sweeps-session38-high-mast-fast-with-session37-*).
 # Use with --config configs/high-mast-fast.yaml.
 sim:
   camera:
