@@ -334,6 +334,8 @@ def test_failure_cause_names_the_terrain_the_stall_and_how_near_the_goal_time_ra
     assert failure_cause(no_distance) == "time limit, far from the goal"
     with pytest.raises(InputError, match="near_m"):
         failure_cause(_failed("outdoor", 0, "timeout", ""), near_m=0.0)
+    with pytest.raises(InputError, match="near_m"):
+        failure_cause(_failed("outdoor", 0, "timeout", ""), near_m=True)
     with pytest.raises(InputError, match="outcome"):
         failure_cause(_failed("outdoor", 0, "lost", ""))
 

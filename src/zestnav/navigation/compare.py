@@ -694,7 +694,7 @@ def failure_cause(episode: dict[str, Any], near_m: float = 3.0) -> str | None:
     InputError
         An unknown outcome, or ``near_m`` not a positive number.
     """
-    if not (isinstance(near_m, (int, float)) and math.isfinite(near_m) and near_m > 0):
+    if isinstance(near_m, bool) or not (isinstance(near_m, (int, float)) and math.isfinite(near_m) and near_m > 0):
         raise InputError(f"near_m: expected a positive number of metres, got {near_m!r}")
     outcome = episode.get("outcome")
     if outcome not in OUTCOMES:
