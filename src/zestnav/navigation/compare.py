@@ -548,17 +548,21 @@ def replicate_summary(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return {"rows": rows, "total": summary("all", "all", list(worlds)), "worlds": listed}
 
 
+def _summary_rows(summary: dict[str, Any]) -> list[tuple[str, str, dict[str, Any]]]:
+    """A summary's rows as ``(scenario, method, row)`` to print, with the total (bold ``all``) when it has several."""
+    rows = [*summary["rows"], *([summary["total"]] if len(summary["rows"]) > 1 else [])]
+    return [("**all**", "**all**", r) if r["scenario"] == "all" else (r["scenario"], r["method"], r) for r in rows]
+
+
 def replicates_markdown(summary: dict[str, Any], max_worlds: int = 50) -> str:
     """Markdown of :func:`replicate_summary`: the per-row table and the worlds that failed at least once."""
     lines = [("| scenario | method | worlds | replicates per world | successes | always | never | mixed | "
               "chance discordance |"), "|---|---|---|---|---|---|---|---|---|"]
-    rows = [*summary["rows"], *([summary["total"]] if len(summary["rows"]) > 1 else [])]
-    for r in rows:
+    for scenario, method, r in _summary_rows(summary):
         reps = (str(r["min_replicates"]) if r["min_replicates"] == r["max_replicates"]
                 else f"{r['min_replicates']}-{r['max_replicates']}")
         dis = "n/a" if r["chance_discordance"] is None else f"{100 * r['chance_discordance']:.1f} %"
-        name = ("**all**", "**all**") if r["scenario"] == "all" else (r["scenario"], r["method"])
-        lines.append(f"| {name[0]} | {name[1]} | {r['worlds']} | {reps} | {r['successes']}/{r['episodes']} "
+        lines.append(f"| {scenario} | {method} | {r['worlds']} | {reps} | {r['successes']}/{r['episodes']} "
                      f"({interval_text(r['success_ci95'])}) | {r['always']} | {r['never']} | {r['mixed']} | {dis} |")
     lines.append("")
     lines.append("always / never / mixed = worlds that succeeded in every, none or some of their noise replicates; "
@@ -667,12 +671,10 @@ def budget_markdown(summary: dict[str, Any]) -> str:
     bs = summary["budgets_s"]
     lines = ["| scenario | method | " + " | ".join(f"{b:g} s" for b in bs) + " |",
              "|---|---|" + "---|" * len(bs)]
-    rows = [*summary["rows"], *([summary["total"]] if len(summary["rows"]) > 1 else [])]
-    for r in rows:
+    for scenario, method, r in _summary_rows(summary):
         n = r["episodes"]
         cells = " | ".join(f"{s}/{n} ({100 * s / n:.0f} %)" for s in r["successes"])
-        name = ("**all**", "**all**") if r["scenario"] == "all" else (r["scenario"], r["method"])
-        lines.append(f"| {name[0]} | {name[1]} | {cells} |")
+        lines.append(f"| {scenario} | {method} | {cells} |")
     lines.append("")
     lines.append(f"Successes within each time budget, read from runs with a {summary['timeout_s']:g} s episode "
                  "limit: an episode counts when it reached the goal by then (the limit only ends the loop).")
@@ -760,10 +762,9 @@ def failures_markdown(summary: dict[str, Any]) -> str:
     causes = summary["causes"]
     lines = ["| scenario | method | episodes | success | " + " | ".join(causes) + " |",
              "|---|---|---|---|" + "---|" * len(causes)]
-    for r in [*summary["rows"], *([summary["total"]] if len(summary["rows"]) > 1 else [])]:
-        name = ("**all**", "**all**") if r["scenario"] == "all" else (r["scenario"], r["method"])
+    for scenario, method, r in _summary_rows(summary):
         cells = "".join(f" {r['failures'][c]} |" for c in causes)
-        lines.append(f"| {name[0]} | {name[1]} | {r['episodes']} | {r['successes']} |{cells}")
+        lines.append(f"| {scenario} | {method} | {r['episodes']} | {r['successes']} |{cells}")
     lines.append("")
     lines.append("stall = the navigator's no-progress limit; time limit = the episode limit, split by whether the "
                  f"robot ever came within {summary['near_m']:g} m of the goal.")
