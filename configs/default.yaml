@@ -487,6 +487,8 @@ navigation:
   tight_after_s: 4.0
   # Map-based methods, last tier: after this many seconds without any path (strict, relaxed, tight), plan and drive at the relaxed footprint on the grid without the margins and without the values no answer gave (hazard_shadow_m, fill_unobserved_m: inferred water behind grass, hole filling), which can wall the robot in for good; null = off
   uninferred_after_s: 12.0
+  # The clock of tight_after_s and uninferred_after_s (time without any path) is stopped by a new path only once the robot has moved stall_progress_m since the clock started: paths that come and go while the robot stands still (a relaxed plan the next grid or the collision monitor rejects) do not keep restarting it (docs/navigation.md, session 39); false = any path stops it
+  no_path_clock_progress: false
   # After the uninferred tier: once the robot has not moved stall_progress_m for this many seconds (no path, or paths it cannot follow), plan and drive on the relaxed grid (without the margins; the inferred values kept) with squeeze_footprint_scale along the path and squeeze_node_footprint_scale for turning in place at a node (a door or gap the tight tier's turning disc does not fit); null = off
   squeeze_after_s: 20.0
   # While the squeeze tier is driven (and with squeeze_monitor_sticky on every tier after its first plan): the collision monitor's look-ahead (command_check_s) there, with the bare outline (the squeeze footprint has no margin to spare); seconds, 0 = command_check_s applies there too

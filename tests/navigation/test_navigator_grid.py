@@ -382,6 +382,31 @@ def test_tight_footprint_is_tried_only_after_tight_after_s_without_any_path(tigh
         assert np.all((nav.path[:, 1] > 1.0) & (nav.path[:, 1] < 1.9))
 
 
+@pytest.mark.parametrize(("clock_progress", "moved", "tight_due"),
+                         [(False, False, False), (True, False, True), (True, True, False)])
+def test_a_path_that_comes_and_goes_stops_the_no_path_clock_only_with_progress(clock_progress, moved, tight_due):
+    cfg = ZestConfig()
+    # the 0.9 m corridor only the tight footprint fits; at 0.6 s the walls vanish for one grid (a plan appears)
+    nav_cfg = cfg.navigation.replace(footprint_scale=3.0, relaxed_footprint_scale=3.0, tight_footprint_scale=1.3,
+                                     tight_after_s=1.0, stall_progress_m=0.5, no_path_clock_progress=clock_progress,
+                                     clear_own_footprint=False)
+    cfg = cfg.replace(navigation=nav_cfg)
+    nav = _GridNavigator(cfg, _corridor_grid(), goal_xy=[5.5, 1.45], seed=0)
+    assert nav.step(0.0, [1.1, 1.45, 0.0]).status == "no_path"
+    assert nav._no_path_since_s == 0.0
+    nav._fixed_grid = _open_grid()
+    state = [1.7, 1.45, 0.0] if moved else [1.1, 1.45, 0.0]  # pushed 0.6 m on: progress
+    nav.step(0.6, state)
+    assert nav.path is not None and nav.tier == "strict"
+    assert (nav._no_path_since_s is None) is (not clock_progress or moved)
+    nav._fixed_grid = _corridor_grid()
+    out = nav.step(1.2, state)  # the path is invalid on the new grid: 1.2 s since the clock started at 0 s
+    if tight_due:
+        assert nav.tier == "tight" and nav.stats.n_tight_plans == 1 and out.status == "tracking"
+    else:  # the clock restarted at 1.2 s (or the robot moved): the tight tier waits
+        assert out.status == "no_path" and nav.stats.n_tight_plans == 0 and nav._no_path_since_s == 1.2
+
+
 @pytest.mark.parametrize("after", [None, 1.0])
 def test_uninferred_tier_plans_through_a_gap_only_hole_filling_closes(after):
     cfg = ZestConfig()

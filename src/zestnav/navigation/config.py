@@ -241,6 +241,12 @@ class NavigatorConfig(ConfigModel):
         "gave (hazard_shadow_m, fill_unobserved_m: inferred water behind grass, hole filling), which can wall the "
         "robot in for good; null = off", ge=0,
     )
+    no_path_clock_progress: bool = field(
+        False, "The clock of tight_after_s and uninferred_after_s (time without any path) is stopped by a new path "
+        "only once the robot has moved stall_progress_m since the clock started: paths that come and go while the "
+        "robot stands still (a relaxed plan the next grid or the collision monitor rejects) do not keep restarting "
+        "it (docs/navigation.md, session 39); false = any path stops it",
+    )
     squeeze_after_s: Optional[float] = field(
         20.0, "After the uninferred tier: once the robot has not moved stall_progress_m for this many "
         "seconds (no path, or paths it cannot follow), plan and drive on the relaxed grid (without the margins; "

@@ -1360,7 +1360,8 @@ class ZestNavigator:
             if path is not None:
                 self.stats.tier_plans[fallback] += 1
         if path is not None:
-            self._no_path_since_s = None
+            if not self.nav.no_path_clock_progress or self._progressed_since(self._no_path_since_s):
+                self._no_path_since_s = None
         elif self._no_path_since_s is None:
             self._no_path_since_s = time_s
         self._next_replan_s = time_s + (self.nav.replan_period_s if tier == "strict"
@@ -1382,6 +1383,17 @@ class ZestNavigator:
         # retry soon: the map changes as the robot looks around
         self._next_replan_s = time_s + min(self.nav.replan_period_s, 0.5)
         return False
+
+    def _progressed_since(self, time_s: float | None) -> bool:
+        """Whether the robot has moved ``stall_progress_m`` since ``time_s`` (True when ``time_s`` is None).
+
+        The progress anchor (:meth:`update`) moves to the robot's position, with the time, whenever the robot is
+        more than ``stall_progress_m`` from it; a later anchor time is progress since ``time_s``.
+        """
+        if time_s is None:
+            return True
+        anchor = self._progress_anchor
+        return anchor is not None and anchor[0] > time_s
 
     def _keep_current(self, state: NDArray[np.float64], new_path: NDArray[np.float64], res: Any,
                       tier: str) -> bool:
