@@ -340,6 +340,16 @@ def test_failure_cause_names_the_terrain_the_stall_and_how_near_the_goal_time_ra
         failure_cause(_failed("outdoor", 0, "lost", ""))
 
 
+def test_failure_cause_reads_the_structured_fields_before_the_message():
+    # records written since session 39 name the terrain and the stall in fields; the message is only the fallback
+    rec = {**_failed("outdoor", 0, "hazard", "stuck in water at (1.00, 2.00), t=3.0s"), "hazard_terrain": "mud"}
+    assert failure_cause(rec) == "hazard: mud"
+    assert failure_cause({**rec, "hazard_terrain": ""}) == "hazard: water"
+    stall = {**_failed("outdoor", 0, "timeout", "", 1.0), "stalled": True}
+    assert failure_cause(stall) == "stall"
+    assert failure_cause({**stall, "stalled": False}) == "time limit, near the goal"
+
+
 def test_failure_summary_counts_each_cause_per_row_and_in_total():
     eps = [_failed("outdoor", 0, "success", "", 0.1), _failed("outdoor", 1, "hazard", "stuck in water at (1, 2)"),
            _failed("outdoor", 2, "hazard", "stuck in mud at (1, 2)"),

@@ -192,11 +192,15 @@ def test_zest_handles_the_semantic_trap_where_geometry_fails(scenario, episode):
     assert g.outcome != "success"
     if scenario == "mud_trap":
         assert g.outcome == "hazard"  # geometry calls the flat mud/water free and drives in
-        # `zest bench failures` reads the terrain from the episode's own message
-        assert failure_cause(g.to_dict()) in ("hazard: mud", "hazard: water")
+        # `zest bench failures` reads the terrain from the record's field, and from its message in older records
+        assert g.hazard_terrain in ("mud", "water") and g.to_dict()["hazard_terrain"] == g.hazard_terrain
+        old = {k: v for k, v in g.to_dict().items() if k != "hazard_terrain"}
+        assert failure_cause(g.to_dict()) == failure_cause(old) == f"hazard: {g.hazard_terrain}"
     else:
         assert g.outcome == "timeout"  # geometry calls the tall grass an obstacle: no way through
-        assert failure_cause(g.to_dict()) in ("stall", "time limit, far from the goal")
+        assert g.hazard_terrain == "" and g.stalled is g.message.startswith("no progress")
+        old = {k: v for k, v in g.to_dict().items() if k != "stalled"}
+        assert failure_cause(g.to_dict()) == failure_cause(old) in ("stall", "time limit, far from the goal")
     assert failure_cause(z.to_dict()) is None
 
 

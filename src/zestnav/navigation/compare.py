@@ -684,9 +684,10 @@ def budget_markdown(summary: dict[str, Any]) -> str:
 def failure_cause(episode: dict[str, Any], near_m: float = 3.0) -> str | None:
     """Why an episode failed, from its record: None for a success.
 
-    ``"collision"``; ``"hazard: <terrain>"`` (the terrain named in the episode's message, e.g.
-    ``"stuck in water at (...)"``; ``"hazard: unknown"`` without one); for a timeout, ``"stall"`` when the
-    navigator gave up on no progress (``"no progress for ..."``), else the episode's time limit, split by
+    ``"collision"``; ``"hazard: <terrain>"`` (the record's ``hazard_terrain``, or in a record written before
+    session 39 the terrain named in its message, e.g. ``"stuck in water at (...)"``; ``"hazard: unknown"``
+    without one); for a timeout, ``"stall"`` when the episode ended on no progress (``stalled``, or a message
+    ``"no progress for ..."``), else the episode's time limit, split by
     whether the robot ever came within ``near_m`` of the goal (``min_goal_distance_m``): ``"time limit,
     near the goal"`` (it was on its way and ran out of time) or ``"time limit, far from the goal"`` (it
     never got there: a search, a detour). A timeout record without ``min_goal_distance_m`` counts as far.
@@ -707,9 +708,12 @@ def failure_cause(episode: dict[str, Any], near_m: float = 3.0) -> str | None:
     if outcome == "collision":
         return "collision"
     if outcome == "hazard":
-        m = _HAZARD_RE.match(message)
-        return f"hazard: {m.group('terrain') if m else 'unknown'}"
-    if message.startswith("no progress"):
+        terrain = episode.get("hazard_terrain")
+        if not (isinstance(terrain, str) and terrain):
+            m = _HAZARD_RE.match(message)  # a record written before session 39
+            terrain = m.group("terrain") if m else "unknown"
+        return f"hazard: {terrain}"
+    if episode.get("stalled") is True or message.startswith("no progress"):
         return "stall"
     d = episode.get("min_goal_distance_m")
     near = isinstance(d, (int, float)) and not isinstance(d, bool) and math.isfinite(d) and d <= near_m

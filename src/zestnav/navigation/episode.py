@@ -104,7 +104,10 @@ class EpisodeResult:
     ``time_s`` and ``path_length_m`` are simulated time and driven distance until the episode
     ended; ``wall_s`` is the CPU wall time it took (reported separately, never in results that
     must be reproducible); ``noise_replicate`` the noise replicate it was run with
-    (:func:`episode_seeds`; in :meth:`to_dict` only when not 0).
+    (:func:`episode_seeds`; in :meth:`to_dict` only when not 0). ``hazard_terrain`` names the hazard terrain the
+    footprint entered (``"water"``, ``"mud/water"``; empty unless the outcome is ``"hazard"``) and ``stalled`` marks a
+    timeout ended by ``navigation.stuck_timeout_s`` without progress rather than by ``sim.episode_timeout_s``; both are
+    in :meth:`to_dict` only when set (records written before session 39 carry them only in ``message``).
     """
 
     scenario: str
@@ -123,6 +126,8 @@ class EpisodeResult:
     wall_s: float
     message: str = ""
     noise_replicate: int = 0
+    hazard_terrain: str = ""
+    stalled: bool = False
 
     @property
     def success(self) -> bool:
@@ -139,6 +144,10 @@ class EpisodeResult:
         d["min_goal_distance_m"] = round(float(d["min_goal_distance_m"]), 6)
         if self.noise_replicate:
             d["noise_replicate"] = int(self.noise_replicate)
+        if self.hazard_terrain:
+            d["hazard_terrain"] = str(self.hazard_terrain)
+        if self.stalled:
+            d["stalled"] = True
         if include_wall:
             d["wall_s"] = round(float(self.wall_s), 3)
         return d
@@ -284,6 +293,7 @@ def run_episode(
     k_frame = ticks(frame_period_s) if (record and frame_period_s) else 0
     length = 0.0
     outcome: Outcome = "timeout"
+    hazard_terrain, stalled = "", False
     message = ""
     command = np.zeros(2)
     last_path_id = None
@@ -351,13 +361,15 @@ def run_episode(
                 ids = footprint_classes(world, state, robot.samples)
                 names = sorted({world.terrains[int(c)].name for c in np.unique(ids)
                                 if int(c) in world.terrains and world.terrains[int(c)].hazard})
-                outcome, message = "hazard", (f"stuck in {'/'.join(names) or 'a hazard'} at ({state[0]:.2f}, "
+                hazard_terrain = '/'.join(names)
+                outcome, message = "hazard", (f"stuck in {hazard_terrain or 'a hazard'} at ({state[0]:.2f}, "
                                               f"{state[1]:.2f}), t={t:.1f}s")
                 break
             if np.hypot(*(state[:2] - anchor_xy)) > 0.5:
                 anchor_xy, anchor_k = state[:2].copy(), k
             elif k - anchor_k >= k_stuck:
                 outcome, message = "timeout", f"no progress for {nav.stuck_timeout_s:g}s at t={t:.1f}s"
+                stalled = True
                 break
         else:
             pass
@@ -372,7 +384,7 @@ def run_episode(
         time_s=float(t_end), path_length_m=float(length), n_queries=st.n_queries, n_answers=st.n_answers,
         tokens=st.tokens, n_replans=st.n_replans, n_plan_failures=st.n_plan_failures,
         min_goal_distance_m=min_goal, wall_s=time.perf_counter() - t_wall, message=message,
-        noise_replicate=int(noise_replicate))
+        noise_replicate=int(noise_replicate), hazard_terrain=hazard_terrain, stalled=stalled)
     if rec is not None:
         if rec.camera_rgb is None:
             rec.camera_rgb = renderer.render(world, pose_to_T(state) @ T_base_optical).rgb
