@@ -6,8 +6,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from zestnav.config import ZestConfig
-from zestnav.errors import InputError
+from zestnav.config import ZestConfig, config_from_dict
+from zestnav.errors import ConfigError, InputError
 from zestnav.mapping.grid import GridMap
 from zestnav.navigation.methods import get_method
 from zestnav.navigation.grid_rules import (
@@ -285,6 +285,29 @@ def test_margin_source_support_flat_only_keeps_the_margin_of_a_raised_speck(flat
     assert lethal[9:11, 5:7].all() and lethal[9:11, 20:22].all()  # the specks themselves either way
     assert not lethal[9:11, 7].any()  # the flat speck spreads no margin
     assert lethal[9:11, 22].all() == flat_only  # the raised one does only with flat_only
+
+
+@pytest.mark.parametrize("clearance_m", [0.0, 0.3])
+def test_margin_source_flat_clearance_keeps_the_margin_of_a_flat_speck_beside_a_raised_cell(clearance_m):
+    """Two 2 x 2 flat lethal specks among passable labels: one 0.1 m west of a raised rock cell (the partly filled
+    face beside a rock), one far from anything raised (a ford's speck). With the clearance the first keeps its
+    hard margin; the far one loses it either way."""
+    nav = _margins_navigator(fill_unobserved_m=0.0, cvar_slope_per_m=0.0, cvar_margin_m=0.15,
+                             margin_source_support=0.5, margin_source_support_flat_only=True,
+                             margin_source_flat_clearance_m=clearance_m)
+    h, w = 20, 30
+    cvar, count = np.full((h, w), 0.8), np.full((h, w), 2.0)
+    cvar[9:11, 5:7] = -0.3  # the ford's speck
+    cvar[9:11, 20:22] = -0.3  # the rock's face
+    elev = np.full((h, w), np.nan)
+    elev[9:11, 22] = 0.7  # the rock, 0.1-0.2 m east of the face
+    g = _flat_grid(cvar, count).with_layers(elevation=elev)
+    lethal = np.asarray(nav._with_margins(g)["cvar"]) < nav.config.planning.cvar_lethal
+    assert lethal[9:11, 5:7].all() and lethal[9:11, 20:22].all()  # the specks themselves either way
+    assert not lethal[9:11, 4].any() and not lethal[9:11, 7].any()  # the ford's speck spreads no margin
+    assert lethal[9:11, 19].all() == (clearance_m > 0)  # the face does only with the clearance
+    with pytest.raises(ConfigError, match=r"navigation\.margin_source_flat_clearance_m"):
+        config_from_dict({"navigation": {"margin_source_flat_clearance_m": -0.1}})
 
 
 @pytest.mark.parametrize("from_inferred", [True, False])

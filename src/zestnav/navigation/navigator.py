@@ -996,13 +996,18 @@ class ZestNavigator:
         """``observed`` without its lethal cells that lack ``margin_source_support`` (:func:`supported_lethal`).
 
         With ``margin_source_support_flat_only`` only flat lethal cells (:meth:`_flat_cells`) can lose their
-        margins: a solid's face keeps them however few of its cells the camera labelled.
+        margins: a solid's face keeps them however few of its cells the camera labelled; with
+        ``margin_source_flat_clearance_m`` only those at least that far from every raised cell.
         """
         pc = self.planner_config
         with np.errstate(invalid="ignore"):
             lethal = observed & (cvar < pc.cvar_lethal)
         if self.nav.margin_source_support_flat_only:
-            lethal = lethal & self._flat_cells(g)
+            flat = self._flat_cells(g)
+            clearance = self.nav.margin_source_flat_clearance_m
+            if clearance > 0 and not flat.all():
+                flat = flat & ~within_m(~flat, clearance, g.resolution_m)
+            lethal = lethal & flat
         keep = supported_lethal(cvar, observed, pc.cvar_lethal, self.nav.margin_source_radius_m,
                                 g.resolution_m, self.nav.margin_source_support)
         return observed & ~(lethal & ~keep)
