@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from zestnav.cli.main import app
@@ -163,6 +164,26 @@ def test_bench_failures_splits_the_failures_by_cause(tmp_path):
     assert res.exit_code == 2 and "near_m" in res.output
     res = CliRunner().invoke(app, ["bench", "failures", str(tmp_path / "none.json")])
     assert res.exit_code == 2 and "cannot read" in res.output
+
+
+def test_bench_time_reads_the_status_times_of_a_real_run(tmp_path):
+    jp = tmp_path / "run.json"
+    res = CliRunner().invoke(app, ["bench", "nav", "--scenarios", "easy", "--methods", "zest", "--episodes", "1",
+                                   "--seed", "0", "--json", str(jp), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    ep = json.loads(jp.read_text())["episodes"][0]
+    assert sum(ep["status_s"].values()) == pytest.approx(ep["time_s"], abs=0.2)
+    out = tmp_path / "time.json"
+    res = CliRunner().invoke(app, ["bench", "time", str(jp), "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(out.read_text())
+    assert summary["rows"][0]["episodes"] == 1 and "tracking" in summary["statuses"]
+    assert sum(summary["rows"][0]["status_share"].values()) == pytest.approx(1.0)
+    assert "| easy | zest |" in res.output and "tier strict" in res.output
+    old = tmp_path / "old.json"
+    old.write_text(_doc(["success"]))  # records without the times
+    res = CliRunner().invoke(app, ["bench", "time", str(old)])
+    assert res.exit_code == 2 and "before session 39" in res.output
 
 
 def test_bench_budget_reads_shorter_budgets_from_a_long_run(tmp_path):

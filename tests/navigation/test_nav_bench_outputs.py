@@ -66,6 +66,23 @@ def test_write_outputs_json_csv(tmp_path):
     assert len(eps) == len(RESULTS) and eps[2]["outcome"] == "hazard"
 
 
+def test_episodes_csv_takes_every_records_fields_and_flattens_the_status_times():
+    import dataclasses
+
+    from zestnav.navigation.bench import episodes_csv
+
+    plain = _r("outdoor", "zest", 0, "success")
+    hazard = dataclasses.replace(_r("outdoor", "zest", 1, "hazard"), hazard_terrain="mud",
+                                 status_s={"tracking": 4.0, "looking": 1.0}, tier_s={"strict": 5.0})
+    stall = dataclasses.replace(_r("outdoor", "zest", 2, "timeout"), stalled=True, status_s={"no_path": 40.0},
+                                tier_s={"strict": 40.0})
+    rows = list(csv.DictReader(io.StringIO(episodes_csv([plain, hazard, stall]))))
+    assert len(rows) == 3
+    assert rows[0]["hazard_terrain"] == "" and rows[1]["hazard_terrain"] == "mud" and rows[2]["stalled"] == "True"
+    assert rows[1]["status_s.tracking"] == "4.0" and rows[1]["status_s.no_path"] == ""
+    assert rows[2]["status_s.no_path"] == "40.0" and rows[2]["tier_s.strict"] == "40.0"
+
+
 def test_episode_seeds_are_stable_and_distinct():
     a = episode_seeds(0, "outdoor", 0)
     assert a == episode_seeds(0, "outdoor", 0)

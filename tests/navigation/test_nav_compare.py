@@ -23,6 +23,8 @@ from zestnav.navigation.compare import (
     run_timeout_s,
     sign_flip_exact_p,
     success_by_budget,
+    time_markdown,
+    time_summary,
     wilson_interval,
 )
 
@@ -371,3 +373,36 @@ def test_failure_summary_counts_each_cause_per_row_and_in_total():
     assert "within 3 m of the goal" in md
     with pytest.raises(InputError, match="no episodes"):
         failure_summary([])
+
+
+def _timed(scn, ep, outcome, time_s, length_m, status_s, tier_s):
+    return {**_ep(scn, "zest", 0, ep, outcome), "time_s": time_s, "path_length_m": length_m, "status_s": status_s,
+            "tier_s": tier_s}
+
+
+def test_time_summary_shares_the_time_by_status_and_tier_per_outcome():
+    eps = [_timed("outdoor", 0, "success", 60.0, 24.0, {"tracking": 50.0, "looking": 10.0}, {"strict": 60.0}),
+           _timed("outdoor", 1, "success", 40.0, 16.0, {"tracking": 40.0}, {"strict": 30.0, "relaxed": 10.0}),
+           _timed("outdoor", 2, "timeout", 120.0, 12.0, {"tracking": 30.0, "no_path": 60.0, "vetoed": 30.0},
+                  {"strict": 100.0, "squeeze": 20.0}),
+           {**_ep("outdoor", "zest", 0, 3, "success")}]  # an older record: skipped
+    out = time_summary(eps)
+    assert out["skipped"] == 1
+    assert out["statuses"] == ["tracking", "no_path", "vetoed", "looking"]  # the largest share first
+    assert out["tiers"] == ["strict", "squeeze", "relaxed"]
+    ok, bad = out["rows"]
+    assert (ok["outcome"], ok["episodes"], bad["outcome"], bad["episodes"]) == ("success", 2, "failure", 1)
+    assert ok["mean_time_s"] == pytest.approx(50.0) and ok["mean_speed_mps"] == pytest.approx(0.4)
+    assert ok["status_share"] == pytest.approx({"tracking": 0.9, "no_path": 0.0, "vetoed": 0.0, "looking": 0.1})
+    assert ok["tier_share"] == pytest.approx({"strict": 0.9, "squeeze": 0.0, "relaxed": 0.1})
+    assert bad["status_share"]["no_path"] == pytest.approx(0.5) and bad["mean_speed_mps"] == pytest.approx(0.1)
+    assert out["total"]["episodes"] == 3 and out["total"]["status_share"]["tracking"] == pytest.approx(120 / 220)
+    md = time_markdown(out)
+    assert "| outdoor | zest | success | 2 | 50.0 | 0.40 | 90.0 % | 0.0 % | 0.0 % | 10.0 % | 90.0 % |" in md
+    assert "| **all** | **all** | **all** | 3 |" in md and "1 episode(s) without status times" in md
+    with pytest.raises(InputError, match="before session 39"):
+        time_summary(eps[3:])
+    with pytest.raises(InputError, match=r"status_s\['tracking'\] must be a finite"):
+        time_summary([{**eps[0], "status_s": {"tracking": float("nan")}}])
+    with pytest.raises(InputError, match="tier_s' must be a non-empty mapping"):
+        time_summary([{**eps[0], "tier_s": {}}])

@@ -43,6 +43,17 @@ def test_zest_reaches_the_goal_in_an_easy_world_deterministically():
     np.testing.assert_allclose(np.array([s for _, s, *_ in ticks]), rec.trajectory[k])
     assert {st for _, _, st, _ in ticks} <= {"tracking", "no_path", "vetoed", "looking", "goal"}
     assert ticks[-1][3] == r2.n_replans
+    # the time under each status: each control tick's status holds until the next tick (the success ends the
+    # loop before a step, so the sums are the episode's time exactly)
+    per_tick = cfg.navigation.control_period_s
+    expect: dict[str, float] = {}
+    for t, _, st, _ in ticks:
+        expect[st] = expect.get(st, 0.0) + min(per_tick, r2.time_s - t)
+    assert set(r2.status_s) == {st for st, v in expect.items() if v > 0}
+    for st, v in expect.items():
+        assert r2.status_s.get(st, 0.0) == pytest.approx(v, abs=1e-6)
+    assert sum(r2.status_s.values()) == pytest.approx(r2.time_s) == sum(r2.tier_s.values())
+    assert "strict" in r2.tier_s and r2.to_dict()["status_s"] == pytest.approx(r2.status_s)
 
 
 def _fixed_latency_config(latency_s):

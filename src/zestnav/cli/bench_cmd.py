@@ -256,4 +256,24 @@ def register(app: typer.Typer) -> None:
             _fail(exc)
         typer.echo(failures_markdown(summary), nl=False)
 
+    @group.command("time")
+    def time_shares(
+        files: list[Path] = typer.Argument(..., help="JSON documents written by `zest bench nav --json` since "
+                                           "session 39 (their episodes carry status_s and tier_s; a quoted glob "
+                                           "pattern takes every file it matches)."),
+        json_path: Path | None = typer.Option(None, "--json", help="Also write the summary as JSON here."),
+    ) -> None:
+        """Where the simulated time went, per scenario, method and outcome (success or failure): mean time and
+        speed, and the share of time under each navigator status (tracking, no_path, vetoed, looking, ...) and
+        each planning tier (strict, relaxed, tight, ...)."""
+        from zestnav.errors import ZestError
+        from zestnav.navigation.compare import load_episodes, time_markdown, time_summary
+
+        try:
+            summary = time_summary(load_episodes(_expand(files)))
+            _write_json(json_path, summary)
+        except (ZestError, OSError) as exc:
+            _fail(exc)
+        typer.echo(time_markdown(summary), nl=False)
+
     app.add_typer(group, name="bench")

@@ -288,11 +288,16 @@ def table_markdown(rows: Sequence[dict[str, Any]]) -> str:
 
 
 def _csv(rows: Sequence[dict[str, Any]]) -> str:
+    """CSV of ``rows``: the columns are every key in the order first seen (a row without one leaves it empty);
+    a nested mapping becomes one column per name (``status_s.tracking``)."""
+    flat = [{f"{k}.{n}" if isinstance(v, dict) else k: x
+             for k, v in r.items() for n, x in (v.items() if isinstance(v, dict) else [(None, v)])} for r in rows]
     buf = io.StringIO()
-    if rows:
-        w = csv.DictWriter(buf, fieldnames=list(rows[0].keys()), lineterminator="\n")
+    if flat:
+        w = csv.DictWriter(buf, fieldnames=list(dict.fromkeys(k for r in flat for k in r)), lineterminator="\n",
+                           restval="")
         w.writeheader()
-        for r in rows:
+        for r in flat:
             w.writerow({k: ("" if v is None else v) for k, v in r.items()})
     return buf.getvalue()
 

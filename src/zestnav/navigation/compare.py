@@ -37,7 +37,7 @@ from zestnav.errors import InputError
 __all__ = ["wilson_interval", "mcnemar_exact_p", "sign_flip_exact_p", "load_episodes", "pair_episodes",
            "compare_runs", "comparison_markdown", "interval_text", "replicate_summary", "replicates_markdown",
            "run_timeout_s", "success_by_budget", "budget_markdown", "failure_cause", "failure_summary",
-           "failures_markdown", "FAILURE_CAUSES", "OUTCOMES"]
+           "failures_markdown", "time_summary", "time_markdown", "FAILURE_CAUSES", "OUTCOMES"]
 
 #: Episode outcomes, in the order the tables list them.
 OUTCOMES = ("success", "collision", "hazard", "timeout")
@@ -772,4 +772,112 @@ def failures_markdown(summary: dict[str, Any]) -> str:
     lines.append("")
     lines.append("stall = the navigator's no-progress limit; time limit = the episode limit, split by whether the "
                  f"robot ever came within {summary['near_m']:g} m of the goal.")
+    return "\n".join(lines) + "\n"
+
+
+def _seconds_by_key(d: dict[str, Any], field: str, where: str) -> dict[str, float]:
+    """An episode record's ``status_s`` or ``tier_s``: name → finite seconds >= 0 (InputError otherwise)."""
+    v = d.get(field)
+    if not isinstance(v, dict) or not v:
+        raise InputError(f"{where}: '{field}' must be a non-empty mapping of names to seconds")
+    out: dict[str, float] = {}
+    for k, s in v.items():
+        if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s < 0:
+            raise InputError(f"{where}: {field}[{k!r}] must be a finite number of seconds >= 0, got {s!r}")
+        out[str(k)] = float(s)
+    return out
+
+
+def time_summary(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Where the simulated time went, per (scenario, method) and outcome: shares of each navigator status and tier.
+
+    Reads each record's ``status_s`` and ``tier_s`` (written by ``zest bench nav`` since session 39); records
+    without them (older runs) are skipped and counted.
+
+    Parameters
+    ----------
+    episodes : sequence of dict
+        Episode records (:func:`load_episodes`).
+
+    Returns
+    -------
+    dict
+        ``{"statuses": [...], "tiers": [...], "skipped": int, "rows": [...], "total": {...}}``. ``statuses`` and
+        ``tiers``: every name present, the largest share first; each row (``scenario``, ``method``, ``outcome``:
+        ``"success"`` or ``"failure"``; ``total`` has ``"all"`` in all three) holds ``episodes``, ``time_s`` (the
+        sum of the status times), ``mean_time_s`` (of the records' ``time_s``), ``mean_speed_mps`` (distance driven
+        over the records' time), and ``status_share`` and ``tier_share`` (name → share of ``time_s``, every name
+        of ``statuses`` / ``tiers``, zeros included).
+
+    Raises
+    ------
+    InputError
+        No episode, no episode with the times, or malformed times.
+    """
+    if not episodes:
+        raise InputError("no episodes to summarise")
+    timed: list[tuple[dict[str, Any], dict[str, float], dict[str, float]]] = []
+    for i, d in enumerate(episodes):
+        if "status_s" not in d and "tier_s" not in d:
+            continue
+        where = f"episodes[{i}] ({_label(tuple(d.get(k) for k in _KEY))})"
+        timed.append((d, _seconds_by_key(d, "status_s", where), _seconds_by_key(d, "tier_s", where)))
+    if not timed:
+        raise InputError("no episode carries status_s / tier_s (records written by `zest bench nav` before "
+                         "session 39 lack them: re-run the episodes)")
+
+    def names(k: int) -> list[str]:
+        tot: dict[str, float] = {}
+        for item in timed:
+            for n, s in item[k].items():
+                tot[n] = tot.get(n, 0.0) + s
+        return sorted(tot, key=lambda n: (-tot[n], n))
+
+    statuses, tiers = names(1), names(2)
+
+    def row(scenario: str, method: str, outcome: str, items: list[Any]) -> dict[str, Any]:
+        t = sum(sum(st.values()) for _, st, _ in items)
+        t_episodes = sum(float(d.get("time_s") or 0.0) for d, _, _ in items)
+        dist = sum(float(d.get("path_length_m") or 0.0) for d, _, _ in items)
+
+        def share(k: int, keys: list[str]) -> dict[str, float]:
+            return {n: (sum(item[k].get(n, 0.0) for item in items) / t if t > 0 else 0.0) for n in keys}
+
+        return {"scenario": scenario, "method": method, "outcome": outcome, "episodes": len(items), "time_s": t,
+                "mean_time_s": t_episodes / len(items), "mean_speed_mps": dist / t_episodes if t_episodes > 0 else 0.0,
+                "status_share": share(1, statuses), "tier_share": share(2, tiers)}
+
+    groups: dict[tuple[str, str, str], list[Any]] = {}
+    for item in timed:
+        d = item[0]
+        groups.setdefault((d["scenario"], d["method"], "success" if d["outcome"] == "success" else "failure"),
+                          []).append(item)
+    # in the order the records come, successes before failures
+    order = {k: i for i, k in enumerate(dict.fromkeys(k[:2] for k in groups))}
+    rows = [row(*key, items) for key, items in sorted(groups.items(),
+                                                      key=lambda kv: (order[kv[0][:2]], kv[0][2] != "success"))]
+    return {"statuses": statuses, "tiers": tiers, "skipped": len(episodes) - len(timed), "rows": rows,
+            "total": row("all", "all", "all", timed)}
+
+
+def time_markdown(summary: dict[str, Any]) -> str:
+    """Markdown of :func:`time_summary`: per row, mean time and speed, then the share of each status and tier."""
+    statuses, tiers = summary["statuses"], summary["tiers"]
+    lines = ["| scenario | method | outcome | episodes | mean time s | speed m/s | "
+             + " | ".join([*statuses, *(f"tier {t}" for t in tiers)]) + " |",
+             "|---|---|---|---|---|---|" + "---|" * (len(statuses) + len(tiers))]
+    rows = [*summary["rows"], *([summary["total"]] if len(summary["rows"]) > 1 else [])]
+    for r in rows:
+        label = ("**all**", "**all**", "**all**") if r["scenario"] == "all" else (r["scenario"], r["method"],
+                                                                                   r["outcome"])
+        shares = "".join(f" {100 * r['status_share'][s]:.1f} % |" for s in statuses)
+        shares += "".join(f" {100 * r['tier_share'][t]:.1f} % |" for t in tiers)
+        lines.append(f"| {' | '.join(label)} | {r['episodes']} | {r['mean_time_s']:.1f} | "
+                     f"{r['mean_speed_mps']:.2f} |{shares}")
+    lines.append("")
+    lines.append("Shares of the simulated time under each navigator status (tracking = driving a path; no_path, "
+                 "vetoed, looking, ... = turning or standing) and each planning tier; speed = distance driven over "
+                 "time.")
+    if summary["skipped"]:
+        lines.append(f"{summary['skipped']} episode(s) without status times (written before session 39) skipped.")
     return "\n".join(lines) + "\n"

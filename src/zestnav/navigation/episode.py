@@ -108,6 +108,10 @@ class EpisodeResult:
     footprint entered (``"water"``, ``"mud/water"``; empty unless the outcome is ``"hazard"``) and ``stalled`` marks a
     timeout ended by ``navigation.stuck_timeout_s`` without progress rather than by ``sim.episode_timeout_s``; both are
     in :meth:`to_dict` only when set (records written before session 39 carry them only in ``message``).
+    ``status_s`` is the simulated time spent under each navigator status (:class:`NavStep`'s ``status``:
+    ``"tracking"``, ``"no_path"``, ``"vetoed"``, ``"looking"``, ...) and ``tier_s`` under each planning tier
+    (``"strict"``, ``"relaxed"``, ...), seconds; each sums to ``time_s``, plus the last step ``sim.dt_s`` when a
+    collision, a hazard or a stall ended the episode during it (``zest bench time`` reads them).
     """
 
     scenario: str
@@ -128,6 +132,8 @@ class EpisodeResult:
     noise_replicate: int = 0
     hazard_terrain: str = ""
     stalled: bool = False
+    status_s: dict[str, float] = field(default_factory=dict)
+    tier_s: dict[str, float] = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -148,6 +154,10 @@ class EpisodeResult:
             d["hazard_terrain"] = str(self.hazard_terrain)
         if self.stalled:
             d["stalled"] = True
+        if self.status_s:
+            d["status_s"] = {k: round(float(v), 6) for k, v in sorted(self.status_s.items())}
+        if self.tier_s:
+            d["tier_s"] = {k: round(float(v), 6) for k, v in sorted(self.tier_s.items())}
         if include_wall:
             d["wall_s"] = round(float(self.wall_s), 3)
         return d
@@ -294,6 +304,10 @@ def run_episode(
     length = 0.0
     outcome: Outcome = "timeout"
     hazard_terrain, stalled = "", False
+    # simulated time under each status and tier: the step's status holds until the next control tick
+    status_ticks: dict[str, int] = {}
+    tier_ticks: dict[str, int] = {}
+    status, tier = "tracking", "strict"
     message = ""
     command = np.zeros(2)
     last_path_id = None
@@ -338,6 +352,7 @@ def run_episode(
             if k % k_ctrl == 0:
                 out = navigator.step(t, state)
                 command = out.command
+                status, tier = str(out.status), str(navigator.tier)
                 if on_step is not None:
                     on_step(t, state.copy(), out, navigator)
                 if rec is not None and out.path is not None and id(out.path) != last_path_id:
@@ -350,6 +365,8 @@ def run_episode(
             if k == n_max:
                 break
             res = robot.step(state, command, dt, world)
+            status_ticks[status] = status_ticks.get(status, 0) + 1
+            tier_ticks[tier] = tier_ticks.get(tier, 0) + 1
             length += float(res.distance_m)
             state = np.asarray(res.state, dtype=np.float64)
             traj.append(state.copy())
@@ -384,7 +401,8 @@ def run_episode(
         time_s=float(t_end), path_length_m=float(length), n_queries=st.n_queries, n_answers=st.n_answers,
         tokens=st.tokens, n_replans=st.n_replans, n_plan_failures=st.n_plan_failures,
         min_goal_distance_m=min_goal, wall_s=time.perf_counter() - t_wall, message=message,
-        noise_replicate=int(noise_replicate), hazard_terrain=hazard_terrain, stalled=stalled)
+        noise_replicate=int(noise_replicate), hazard_terrain=hazard_terrain, stalled=stalled,
+        status_s={k: n * dt for k, n in status_ticks.items()}, tier_s={k: n * dt for k, n in tier_ticks.items()})
     if rec is not None:
         if rec.camera_rgb is None:
             rec.camera_rgb = renderer.render(world, pose_to_T(state) @ T_base_optical).rgb
