@@ -201,7 +201,7 @@ def load_results(paths: Sequence[str | Path]) -> list[EpisodeResult]:
     """
     out = []
     required = [k for k, f in EpisodeResult.__dataclass_fields__.items() if k != "wall_s"
-                and f.default is dataclasses.MISSING]
+                and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
     for i, d in enumerate(load_episodes(paths)):
         missing = [k for k in required if k not in d]
         if missing:
