@@ -455,14 +455,14 @@ navigation:
   fill_lethal_enclosed_only: false
   # Map-based methods: the soft and hard margins (cvar_slope_per_m, cvar_margin_m) also spread from the cells hole filling (fill_unobserved_m) gave a value; false = only from cells the map itself holds values for (labelled, or lent by hazard_shadow_m), so the filled cells close the gaps between stripes of labels without growing the lethal zone by the margins once more
   margins_from_filled: true
-  # Map-based methods: a lethal observed cell spreads the soft and hard margins (cvar_slope_per_m, cvar_margin_m) only when at least this share of the observed cells within margin_source_radius_m is lethal too; a lethal speck among passable labels (a mixed region's answer on a ford) stays lethal itself but closes no more ground round it (docs/navigation.md, session 28); 0 = every lethal cell spreads them
-  margin_source_support: 0.0
-  # Map-based methods: margin_source_support judges only flat lethal cells (mud, water, a ford's specks); a raised one (a box or rock face, a few of whose cells the camera labelled) always spreads the margins (docs/navigation.md, session 29)
-  margin_source_support_flat_only: false
+  # Map-based methods: a lethal observed cell spreads the soft and hard margins (cvar_slope_per_m, cvar_margin_m) only when at least this share of the observed cells within margin_source_radius_m is lethal too; a lethal speck among passable labels (a mixed region's answer on a ford) stays lethal itself but closes no more ground round it (docs/navigation.md, session 28; 0.5 with margin_source_support_flat_only and margin_source_flat_clearance_m the default since session 39); 0 = every lethal cell spreads them
+  margin_source_support: 0.5
+  # Map-based methods: margin_source_support judges only flat lethal cells (mud, water, a ford's specks); a raised one (a box or rock face, a few of whose cells the camera labelled) always spreads the margins (docs/navigation.md, session 29; the default since session 39)
+  margin_source_support_flat_only: true
   # Map-based methods: radius of the neighbourhood margin_source_support counts, metres
   margin_source_radius_m: 0.2
   # With margin_source_support_flat_only: a flat lethal cell within this distance of a raised cell counts as raised and keeps its margins (a rock's face whose partly filled voxels stay below the occupied test sits beside the rock's raised cells; a ford's speck, 2 m from any tree or rock, does not: docs/navigation.md, session 39), metres; 0 = the elevation test alone
-  margin_source_flat_clearance_m: 0.0
+  margin_source_flat_clearance_m: 0.3
   # Map-based methods: the soft and hard margins also spread from the cells only the hazard shadow (hazard_shadow_m) gave a value (water or mud guessed behind tall grass); false (default since session 11) = not from those cells, which keep the lent value themselves (a ford next to a grass patch stays open beside them)
   margins_from_inferred: false
   # Hysteresis of periodic replanning: the current (valid) path is kept unless a new plan to the same place costs less than (1 - this) times the current path's remainder; 0 = always take the new plan
@@ -489,8 +489,8 @@ navigation:
   tight_after_s: 4.0
   # Map-based methods, last tier: after this many seconds without any path (strict, relaxed, tight), plan and drive at the relaxed footprint on the grid without the margins and without the values no answer gave (hazard_shadow_m, fill_unobserved_m: inferred water behind grass, hole filling), which can wall the robot in for good; null = off
   uninferred_after_s: 12.0
-  # The clock of tight_after_s and uninferred_after_s (time without any path) is stopped by a new path only once the robot has moved stall_progress_m since the clock started: paths that come and go while the robot stands still (a relaxed plan the next grid or the collision monitor rejects) do not keep restarting it (docs/navigation.md, session 39); false = any path stops it
-  no_path_clock_progress: false
+  # The clock of tight_after_s and uninferred_after_s (time without any path) is stopped by a new path only once the robot has moved stall_progress_m since the clock started: paths that come and go while the robot stands still (a relaxed plan the next grid or the collision monitor rejects) do not keep restarting it (docs/navigation.md, session 39; the default since then); false = any path stops it
+  no_path_clock_progress: true
   # After the uninferred tier: once the robot has not moved stall_progress_m for this many seconds (no path, or paths it cannot follow), plan and drive on the relaxed grid (without the margins; the inferred values kept) with squeeze_footprint_scale along the path and squeeze_node_footprint_scale for turning in place at a node (a door or gap the tight tier's turning disc does not fit); null = off
   squeeze_after_s: 20.0
   # While the squeeze tier is driven (and with squeeze_monitor_sticky on every tier after its first plan): the collision monitor's look-ahead (command_check_s) there, with the bare outline (the squeeze footprint has no margin to spare); seconds, 0 = command_check_s applies there too

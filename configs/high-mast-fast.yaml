@@ -18,6 +18,8 @@
 # default camera's 218/240 (docs/navigation-bench-session35-high-mast-fast-seed{0,1,2}.json).
 # Session 37 made relaxed_shortcut_ratio 1.3 and hazard_prior_m 2.5 the defaults; the profile keeps both off: with
 # them, outdoors 47/60 against 51/60 (session 38, docs/navigation-sweeps-session38-high-mast-fast-with-session37-*).
+# Session 39 made no_path_clock_progress and the speck rule (margin_source_support 0.5, flat only, 0.3 m clearance)
+# the defaults; the profile keeps them off (not measured with it).
 # Use with --config configs/high-mast-fast.yaml.
 sim:
   camera:
@@ -31,6 +33,8 @@ navigation:
   unshadowed_shortcut_ratio: 1.3
   relaxed_shortcut_ratio: 0.0
   hazard_prior_m: 0.0
+  no_path_clock_progress: false
+  margin_source_support: 0.0
 control:
   w2: 1.0
   n0: -0.5

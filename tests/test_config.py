@@ -44,10 +44,14 @@ def test_shipped_profiles_load_and_change_only_their_keys():
     fast = load_config(REPO / "configs" / "high-mast-fast.yaml")  # the high mast, a faster speed factor, escapes
     assert fast.navigation.escape_after_s == 8.0
     assert fast.navigation.hazard_shadow_nearest and fast.navigation.unshadowed_shortcut_ratio == 1.3
-    # the profile keeps session 37's two new defaults off, as it was measured
+    # the profile keeps session 37's and session 39's new defaults off, as it was measured
     assert fast.navigation.relaxed_shortcut_ratio == 0.0 and fast.navigation.hazard_prior_m == 0.0
+    assert not fast.navigation.no_path_clock_progress and fast.navigation.margin_source_support == 0.0
+    assert nav.no_path_clock_progress and nav.margin_source_support == 0.5 and nav.margin_source_support_flat_only
     fast_nav = fast.navigation.replace(escape_after_s=None, relaxed_shortcut_ratio=nav.relaxed_shortcut_ratio,
-                                       hazard_prior_m=nav.hazard_prior_m)
+                                       hazard_prior_m=nav.hazard_prior_m,
+                                       no_path_clock_progress=nav.no_path_clock_progress,
+                                       margin_source_support=nav.margin_source_support)
     assert fast.replace(control=default.control, navigation=fast_nav) == high
     assert default.navigation.hazard_shadow_nearest and default.navigation.unshadowed_shortcut_ratio == 1.3
     assert fast.control.w2 == 1.0 and fast.control.n0 == -0.5

@@ -156,22 +156,23 @@ class NavigatorConfig(ConfigModel):
         "growing the lethal zone by the margins once more"
     )
     margin_source_support: float = field(
-        0.0, "Map-based methods: a lethal observed cell spreads the soft and hard margins (cvar_slope_per_m, "
+        0.5, "Map-based methods: a lethal observed cell spreads the soft and hard margins (cvar_slope_per_m, "
         "cvar_margin_m) only when at least this share of the observed cells within margin_source_radius_m is "
         "lethal too; a lethal speck among passable labels (a mixed region's answer on a ford) stays lethal itself "
-        "but closes no more ground round it (docs/navigation.md, session 28); 0 = every lethal cell spreads them",
+        "but closes no more ground round it (docs/navigation.md, session 28; 0.5 with margin_source_support_flat_only "
+        "and margin_source_flat_clearance_m the default since session 39); 0 = every lethal cell spreads them",
         ge=0, le=1,
     )
     margin_source_support_flat_only: bool = field(
-        False, "Map-based methods: margin_source_support judges only flat lethal cells (mud, water, a ford's "
+        True, "Map-based methods: margin_source_support judges only flat lethal cells (mud, water, a ford's "
         "specks); a raised one (a box or rock face, a few of whose cells the camera labelled) always spreads the "
-        "margins (docs/navigation.md, session 29)"
+        "margins (docs/navigation.md, session 29; the default since session 39)"
     )
     margin_source_radius_m: float = field(
         0.2, "Map-based methods: radius of the neighbourhood margin_source_support counts, metres", gt=0,
     )
     margin_source_flat_clearance_m: float = field(
-        0.0, "With margin_source_support_flat_only: a flat lethal cell within this distance of a raised cell counts as "
+        0.3, "With margin_source_support_flat_only: a flat lethal cell within this distance of a raised cell counts as "
         "raised and keeps its margins (a rock's face whose partly filled voxels stay below the occupied test sits "
         "beside the rock's raised cells; a ford's speck, 2 m from any tree or rock, does not: docs/navigation.md, "
         "session 39), metres; 0 = the elevation test alone", ge=0,
@@ -248,10 +249,10 @@ class NavigatorConfig(ConfigModel):
         "robot in for good; null = off", ge=0,
     )
     no_path_clock_progress: bool = field(
-        False, "The clock of tight_after_s and uninferred_after_s (time without any path) is stopped by a new path "
+        True, "The clock of tight_after_s and uninferred_after_s (time without any path) is stopped by a new path "
         "only once the robot has moved stall_progress_m since the clock started: paths that come and go while the "
         "robot stands still (a relaxed plan the next grid or the collision monitor rejects) do not keep restarting "
-        "it (docs/navigation.md, session 39); false = any path stops it",
+        "it (docs/navigation.md, session 39; the default since then); false = any path stops it",
     )
     squeeze_after_s: Optional[float] = field(
         20.0, "After the uninferred tier: once the robot has not moved stall_progress_m for this many "
