@@ -381,10 +381,11 @@ def _with_status_times(scn, ep, outcome, time_s, length_m, status_s, tier_s):
 
 
 def test_time_summary_shares_the_time_by_status_and_tier_per_outcome():
-    eps = [_with_status_times("outdoor", 0, "success", 60.0, 24.0, {"tracking": 50.0, "looking": 10.0}, {"strict": 60.0}),
-           _with_status_times("outdoor", 1, "success", 40.0, 16.0, {"tracking": 40.0}, {"strict": 30.0, "relaxed": 10.0}),
-           _with_status_times("outdoor", 2, "timeout", 120.0, 12.0, {"tracking": 30.0, "no_path": 60.0, "vetoed": 30.0},
-                  {"strict": 100.0, "squeeze": 20.0}),
+    timed = _with_status_times
+    eps = [timed("outdoor", 0, "success", 60.0, 24.0, {"tracking": 50.0, "looking": 10.0}, {"strict": 60.0}),
+           timed("outdoor", 1, "success", 40.0, 16.0, {"tracking": 40.0}, {"strict": 30.0, "relaxed": 10.0}),
+           timed("outdoor", 2, "timeout", 120.0, 12.0, {"tracking": 30.0, "no_path": 60.0, "vetoed": 30.0},
+                 {"strict": 100.0, "squeeze": 20.0}),
            {**_ep("outdoor", "zest", 0, 3, "success")}]  # an older record: skipped
     out = time_summary(eps)
     assert out["skipped"] == 1

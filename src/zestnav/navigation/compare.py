@@ -868,8 +868,8 @@ def time_markdown(summary: dict[str, Any]) -> str:
              "|---|---|---|---|---|---|" + "---|" * (len(statuses) + len(tiers))]
     rows = [*summary["rows"], *([summary["total"]] if len(summary["rows"]) > 1 else [])]
     for r in rows:
-        label = ("**all**", "**all**", "**all**") if r["scenario"] == "all" else (r["scenario"], r["method"],
-                                                                                   r["outcome"])
+        total = r["scenario"] == "all"
+        label = ("**all**",) * 3 if total else (r["scenario"], r["method"], r["outcome"])
         shares = "".join(f" {100 * r['status_share'][s]:.1f} % |" for s in statuses)
         shares += "".join(f" {100 * r['tier_share'][t]:.1f} % |" for t in tiers)
         lines.append(f"| {' | '.join(label)} | {r['episodes']} | {r['mean_time_s']:.1f} | "
