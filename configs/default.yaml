@@ -461,7 +461,7 @@ navigation:
   margin_source_support_flat_only: true
   # Map-based methods: radius of the neighbourhood margin_source_support counts, metres
   margin_source_radius_m: 0.2
-  # With margin_source_support_flat_only: a flat lethal cell within this distance of a raised cell counts as raised and keeps its margins (a rock's face whose partly filled voxels stay below the occupied test sits beside the rock's raised cells; a ford's speck, 2 m from any tree or rock, does not: docs/navigation.md, session 39), metres; 0 = the elevation test alone
+  # With margin_source_support_flat_only: a flat lethal cell within this distance of a raised cell counts as raised and keeps its margins (a rock's face whose partly filled voxels stay below the occupied test sits beside the rock's raised cells; a ford's speck, with no tree or rock within 2.2 m of the ford's centre, does not: docs/navigation.md, session 39), metres; 0 = the elevation test alone
   margin_source_flat_clearance_m: 0.3
   # Map-based methods: the soft and hard margins also spread from the cells only the hazard shadow (hazard_shadow_m) gave a value (water or mud guessed behind tall grass); false (default since session 11) = not from those cells, which keep the lent value themselves (a ford next to a grass patch stays open beside them)
   margins_from_inferred: false

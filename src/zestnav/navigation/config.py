@@ -174,8 +174,8 @@ class NavigatorConfig(ConfigModel):
     margin_source_flat_clearance_m: float = field(
         0.3, "With margin_source_support_flat_only: a flat lethal cell within this distance of a raised cell counts as "
         "raised and keeps its margins (a rock's face whose partly filled voxels stay below the occupied test sits "
-        "beside the rock's raised cells; a ford's speck, 2 m from any tree or rock, does not: docs/navigation.md, "
-        "session 39), metres; 0 = the elevation test alone", ge=0,
+        "beside the rock's raised cells; a ford's speck, with no tree or rock within 2.2 m of the ford's centre, "
+        "does not: docs/navigation.md, session 39), metres; 0 = the elevation test alone", ge=0,
     )
     margins_from_inferred: bool = field(
         False, "Map-based methods: the soft and hard margins also spread from the cells only the hazard shadow "
