@@ -157,6 +157,11 @@ def sign_flip_exact_p(differences: Sequence[Rational]) -> float:
     return float(min(1.0, 2.0 * dist[total + t:].sum()))
 
 
+def _finite_number(x: Any) -> bool:
+    """Whether ``x`` is a finite int or float (a bool is not a number here)."""
+    return not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x)
+
+
 def _check_episode(d: Any, where: str) -> dict[str, Any]:
     if not isinstance(d, dict):
         raise InputError(f"{where}: expected an episode object, got {type(d).__name__}")
@@ -599,7 +604,7 @@ def run_timeout_s(paths: Iterable[str | Path]) -> float:
         except (KeyError, TypeError):
             raise InputError(f"{p}: no config.zest.sim.episode_timeout_s (expected the output of "
                              "`zest bench nav --json`)") from None
-        if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or t <= 0:
+        if not _finite_number(t) or t <= 0:
             raise InputError(f"{p}: config.zest.sim.episode_timeout_s must be a positive number, got {t!r}")
         out.append(float(t))
     if not out:
@@ -652,7 +657,7 @@ def success_by_budget(episodes: Sequence[dict[str, Any]], budgets_s: Sequence[fl
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for d in episodes:
         t = d.get("time_s")
-        if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t):
+        if not _finite_number(t):
             raise InputError(f"{_label(tuple(d[k] for k in _KEY))}: time_s must be a finite number, got {t!r}")
         groups.setdefault((d["scenario"], d["method"]), []).append(d)
 
@@ -697,7 +702,7 @@ def failure_cause(episode: dict[str, Any], near_m: float = 3.0) -> str | None:
     InputError
         An unknown outcome, or ``near_m`` not a positive number.
     """
-    if isinstance(near_m, bool) or not (isinstance(near_m, (int, float)) and math.isfinite(near_m) and near_m > 0):
+    if not _finite_number(near_m) or near_m <= 0:
         raise InputError(f"near_m: expected a positive number of metres, got {near_m!r}")
     outcome = episode.get("outcome")
     if outcome not in OUTCOMES:
@@ -716,7 +721,7 @@ def failure_cause(episode: dict[str, Any], near_m: float = 3.0) -> str | None:
     if episode.get("stalled") is True or message.startswith("no progress"):
         return "stall"
     d = episode.get("min_goal_distance_m")
-    near = isinstance(d, (int, float)) and not isinstance(d, bool) and math.isfinite(d) and d <= near_m
+    near = _finite_number(d) and d <= near_m
     return FAILURE_CAUSES[2] if near else FAILURE_CAUSES[3]
 
 
@@ -782,7 +787,7 @@ def _seconds_by_key(d: dict[str, Any], field: str, where: str) -> dict[str, floa
         raise InputError(f"{where}: '{field}' must be a non-empty mapping of names to seconds")
     out: dict[str, float] = {}
     for k, s in v.items():
-        if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s < 0:
+        if not _finite_number(s) or s < 0:
             raise InputError(f"{where}: {field}[{k!r}] must be a finite number of seconds >= 0, got {s!r}")
         out[str(k)] = float(s)
     return out
@@ -866,10 +871,8 @@ def time_markdown(summary: dict[str, Any]) -> str:
     lines = ["| scenario | method | outcome | episodes | mean time s | speed m/s | "
              + " | ".join([*statuses, *(f"tier {t}" for t in tiers)]) + " |",
              "|---|---|---|---|---|---|" + "---|" * (len(statuses) + len(tiers))]
-    rows = [*summary["rows"], *([summary["total"]] if len(summary["rows"]) > 1 else [])]
-    for r in rows:
-        total = r["scenario"] == "all"
-        label = ("**all**",) * 3 if total else (r["scenario"], r["method"], r["outcome"])
+    for scenario, method, r in _summary_rows(summary):
+        label = (scenario, method, "**all**" if r["scenario"] == "all" else r["outcome"])
         shares = "".join(f" {100 * r['status_share'][s]:.1f} % |" for s in statuses)
         shares += "".join(f" {100 * r['tier_share'][t]:.1f} % |" for t in tiers)
         lines.append(f"| {' | '.join(label)} | {r['episodes']} | {r['mean_time_s']:.1f} | "
